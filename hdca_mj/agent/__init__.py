@@ -1,0 +1,5 @@
+"""The HDCA agent: plain NumPy, no MuJoCo. Cognition, automaton, deliberation, navigation."""
+from hdca_mj.agent.agent import HDCAAgent
+from hdca_mj.agent.domain import AgentKind, Coefficients, Domain, DomainError, load_domain
+
+__all__ = ["HDCAAgent", "AgentKind", "Coefficients", "Domain", "DomainError", "load_domain"]

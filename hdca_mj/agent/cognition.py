@@ -1,0 +1,207 @@
+"""The cognitive system: activation ODEs of BDI elements and ground concepts.
+
+Every equation of the paper's reactive cognition lives here:
+
+  eq. 1   dX/dt = sum of coefficient * activation over connected elements
+  eq. 2   the coefficient on I_b in dI_a/dt is sigma_ab * PF(I_a)          (b != a)
+  eq. 3   PF(I_a) = 1 - |I_a| / (sum_i |I_i| + eps)
+  eq. 5   IC(I_a, B_b) = k_ab [r_ab C_ab + (1 - r_ab)],  C_ab = (B_bbar - 10) / -20
+
+In full, for tasks a, b (T of them), desires d (D) and ground concepts G (one per target):
+
+  dI_a/dt = s_a I_a + sum_{b != a} sigma_ab PF(I_a) I_b + sum_d k_ad t_ad D_d
+            + sum_b IC(I_a, B_b) B_b + IC(I_a, B_bbar) B_bbar + g_a G_a
+  dD_d/dt = s_d D_d + sum_b q_db B_bbar
+  dB/dt   = 0   (beliefs are -10 or +10 and change only by mode-transition resets)
+  G_a     = boost while the target is within r_p; outside it G_a falls linearly to its
+            baseline 0 (dG_a/dt = -boost / tau until G_a = 0), so targets are co-active
+            (both > 0, eq. 4) only for a bounded time after leaving r_p
+
+Integration is one forward-Euler step per control tick, then a clip to [-10, 10] (with the
+leak terms s_a, s_d this keeps the linear system bounded).
+
+`step` is the vectorised form used by agents; `reference_step` follows the equations term by
+term in plain Python and exists to test `step` against.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hdca_mj.agent.domain import ACTIVATION_BOUND, Coefficients, Domain
+
+# The clip ufunc itself: np.clip's Python wrapper costs more than clipping five numbers.
+_clip = np._core.umath.clip if hasattr(np, "_core") else np.core.umath.clip
+BELIEF_TRUE = 10.0
+BELIEF_FALSE = -10.0
+
+
+@dataclasses.dataclass
+class CognitiveState:
+    """Activations of every cognitive element (all arrays are float64).
+
+    intentions (T,), desires (D,), beliefs (T,) "task done", beliefs_bar (T,) "task not
+    done" (always -beliefs), ground (T,) ground concepts of the tasks' targets.
+    """
+
+    intentions: np.ndarray
+    desires: np.ndarray
+    beliefs: np.ndarray
+    beliefs_bar: np.ndarray
+    ground: np.ndarray
+
+    @classmethod
+    def initial(cls, domain: Domain) -> "CognitiveState":
+        n = len(domain.tasks)
+        return cls(intentions=domain.initial_intentions.copy(),
+                   desires=domain.initial_desires.copy(),
+                   beliefs=np.full(n, BELIEF_FALSE),
+                   beliefs_bar=np.full(n, BELIEF_TRUE),
+                   ground=np.zeros(n))
+
+    def copy(self) -> "CognitiveState":
+        return CognitiveState(*(getattr(self, f.name).copy() for f in dataclasses.fields(self)))
+
+    def set_done(self, task: int) -> None:
+        self.beliefs[task] = BELIEF_TRUE
+        self.beliefs_bar[task] = BELIEF_FALSE
+
+    def vector(self) -> np.ndarray:
+        return np.concatenate([self.intentions, self.desires, self.beliefs, self.beliefs_bar,
+                               self.ground])
+
+
+def element_names(domain: Domain) -> list[str]:
+    """Names of the entries of `CognitiveState.vector()`, in order."""
+    return ([f"I.{t}" for t in domain.tasks] + [f"D.{d}" for d in domain.desires]
+            + [f"B.{t}" for t in domain.tasks] + [f"Bbar.{t}" for t in domain.tasks]
+            + [f"G.{g}" for g in domain.targets])
+
+
+def persistence_factor(intentions: np.ndarray, eps: float) -> np.ndarray:
+    """Eq. 3: PF(I_a) = 1 - |I_a| / (sum_i |I_i| + eps), for every a. Shape (T,)."""
+    magnitude = np.abs(intentions)
+    return 1.0 - magnitude / (magnitude.sum() + eps)
+
+
+def belief_factor(coefficients: Coefficients, beliefs_bar: np.ndarray) -> np.ndarray:
+    """Eq. 5's bracket r_ab C_ab + (1 - r_ab), with C_ab = (B_bbar - 10) / -20. Shape (T, T)."""
+    c = (beliefs_bar - 10.0) / -20.0
+    r = coefficients.redundancy
+    return r * c[None, :] + (1.0 - r)
+
+
+def derivatives(state: CognitiveState, coefficients: Coefficients,
+                eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """dI/dt (T,) and dD/dt (D,) of the linear, state-dependent system (eqs. 1-3, 5)."""
+    k = coefficients
+    i, d = state.intentions, state.desires
+    bracket = belief_factor(k, state.beliefs_bar)
+    di = (k.intention_self * i
+          + persistence_factor(i, eps) * (k.sigma @ i)
+          + (k.desire * k.trigger) @ d
+          + (k.belief * bracket) @ state.beliefs
+          + (k.belief_bar * bracket) @ state.beliefs_bar
+          + k.ground * state.ground)
+    dd = k.desire_self * d + k.belief_bar_desire @ state.beliefs_bar
+    return di, dd
+
+
+def update_ground(ground: np.ndarray, target_distances: np.ndarray, dt: float,
+                  radius_of_perception: float, boost: float, decay_time: float) -> None:
+    """Ground concepts, in place: the boost inside r_p, a linear fall to 0 outside it.
+
+    Args:
+      ground: (T,) ground-concept activations.
+      target_distances: (T,) distance (m) from the agent to each target.
+      dt: time step (s); radius_of_perception r_p (m); boost (activation);
+      decay_time: seconds to fall from the boost to 0.
+    """
+    np.maximum(ground - dt * boost / decay_time, 0.0, out=ground)
+    ground[target_distances <= radius_of_perception] = boost
+
+
+def step(state: CognitiveState, coefficients: Coefficients, dt: float, eps: float) -> None:
+    """One forward-Euler step of the cognitive ODEs, in place, then the clip to [-10, 10]."""
+    di, dd = derivatives(state, coefficients, eps)
+    state.intentions += dt * di
+    state.desires += dt * dd
+    np.clip(state.intentions, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=state.intentions)
+    np.clip(state.desires, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=state.desires)
+
+
+class CognitiveSystem:
+    """`step` with the belief terms cached: beliefs change only at mode-transition resets, so
+    their contributions (eq. 5) are constant between transitions and are recomputed only
+    when the beliefs change. sigma is read at every step (Hebbian learning changes it during
+    a run); the other coefficients are read once, at construction.
+    """
+
+    def __init__(self, coefficients: Coefficients, dt: float, eps: float):
+        self.coefficients = coefficients
+        self.dt, self.eps = dt, eps
+        self._desire_k = coefficients.desire * coefficients.trigger
+        self._self_i = coefficients.intention_self
+        self._self_d = coefficients.desire_self
+        self._ground_k = coefficients.ground
+        self._key = b""
+        self._drive_i = self._drive_d = None
+
+    def _belief_drives(self, state: CognitiveState) -> tuple[np.ndarray, np.ndarray]:
+        key = state.beliefs.tobytes()
+        if key != self._key:
+            k = self.coefficients
+            bracket = belief_factor(k, state.beliefs_bar)
+            self._drive_i = ((k.belief * bracket) @ state.beliefs
+                             + (k.belief_bar * bracket) @ state.beliefs_bar)
+            self._drive_d = k.belief_bar_desire @ state.beliefs_bar
+            self._key = key
+        return self._drive_i, self._drive_d
+
+    def step(self, state: CognitiveState) -> None:
+        """One forward-Euler step, in place, then the clip to [-10, 10]; equals `step`."""
+        drive_i, drive_d = self._belief_drives(state)
+        i, d = state.intentions, state.desires
+        magnitude = np.abs(i)
+        pf = 1.0 - magnitude / (magnitude.sum() + self.eps)               # eq. 3
+        di = (self._self_i * i + pf * (self.coefficients.sigma @ i)       # eq. 2
+              + self._desire_k @ d + drive_i + self._ground_k * state.ground)
+        dd = self._self_d * d + drive_d
+        i += self.dt * di
+        d += self.dt * dd
+        _clip(i, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=i)
+        _clip(d, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=d)
+
+
+def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
+                   eps: float) -> CognitiveState:
+    """`step`, written term by term from the paper's equations (slow; for tests)."""
+    k = coefficients
+    n_t, n_d = len(state.intentions), len(state.desires)
+    I, D = list(state.intentions), list(state.desires)
+    B, Bbar, G = list(state.beliefs), list(state.beliefs_bar), list(state.ground)
+    total = sum(abs(x) for x in I) + eps
+    new_i, new_d = [], []
+    for a in range(n_t):
+        rate = k.intention_self[a] * I[a]
+        pf = 1.0 - abs(I[a]) / total                                     # eq. 3
+        for b in range(n_t):
+            if b != a:
+                rate += k.sigma[a, b] * pf * I[b]                        # eq. 2
+        for dd in range(n_d):
+            rate += k.desire[a, dd] * k.trigger[a, dd] * D[dd]           # triggers
+        for b in range(n_t):
+            c = (Bbar[b] - 10.0) / -20.0                                 # C_ab
+            r = k.redundancy[a, b]
+            rate += k.belief[a, b] * (r * c + (1 - r)) * B[b]            # eq. 5
+            rate += k.belief_bar[a, b] * (r * c + (1 - r)) * Bbar[b]     # eq. 5, b bar
+        rate += k.ground[a] * G[a]
+        new_i.append(min(10.0, max(-10.0, I[a] + dt * rate)))
+    for dd in range(n_d):
+        rate = k.desire_self[dd] * D[dd]
+        for b in range(n_t):
+            rate += k.belief_bar_desire[dd, b] * Bbar[b]
+        new_d.append(min(10.0, max(-10.0, D[dd] + dt * rate)))
+    return CognitiveState(np.array(new_i), np.array(new_d), np.array(B), np.array(Bbar),
+                          np.array(G))

@@ -1,0 +1,78 @@
+"""Deliberative task sequencing (paper, section 2.1).
+
+Deliberation runs only on mode transitions, and only when the current task was interrupted
+or when the next task must be chosen among candidates whose intentions are essentially equal
+(within the tie margin of the highest). It derives a utility for every candidate task from
+its intention activation and, for AR, geography (the distance bias: path distance from where
+the agent stands) and task knowledge (the minimal-effort rule: a task redundant with one
+already done is precluded). It orders the whole remaining sequence by decreasing utility and
+writes activations back: earlier tasks higher, precluded tasks highly negative.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class DeliberationParams:
+    tie_margin: float        # activation
+    top_level: float         # activation written for the first task of the sequence
+    level_step: float        # activation between consecutive tasks of the sequence
+    precluded_level: float   # activation written for precluded tasks
+    distance_weight: float   # activation per metre (distance bias)
+
+
+def candidates(intentions: np.ndarray, remaining: np.ndarray) -> np.ndarray:
+    """Indices of the tasks the agent may perform: not done and with positive intention."""
+    return np.flatnonzero(remaining & (intentions > 0.0))
+
+
+def essentially_equal(intentions: np.ndarray, options: np.ndarray, margin: float) -> bool:
+    """True when at least two options lie within `margin` of the highest intention."""
+    if len(options) < 2:
+        return False
+    values = np.sort(intentions[options])[::-1]
+    return bool(values[0] - values[1] < margin)
+
+
+@dataclasses.dataclass
+class Plan:
+    sequence: list[int]      # task indices, first to last
+    precluded: list[int]
+    utilities: dict[int, float]
+
+
+def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
+               redundancy: np.ndarray, distances: np.ndarray | None,
+               distance_bias: bool, minimal_effort: bool,
+               p: DeliberationParams) -> Plan:
+    """Orders the remaining tasks and writes activations back into `intentions` (in place).
+
+    Args:
+      intentions: (T,) intention activations; modified in place.
+      remaining: (T,) bool, tasks not yet done.
+      done: (T,) bool, tasks done.
+      redundancy: (T, T) r_ab; a task redundant with a done one is precluded under the
+        minimal-effort rule.
+      distances: (T,) path distance (m) from the agent to each task's target (distance bias).
+    """
+    precluded = []
+    if minimal_effort:
+        precluded = [int(a) for a in np.flatnonzero(remaining)
+                     if np.any(redundancy[a] * done)]
+    options = [int(a) for a in candidates(intentions, remaining) if a not in precluded]
+    utilities = {}
+    for a in options:
+        u = float(intentions[a])
+        if distance_bias:
+            u -= p.distance_weight * float(distances[a])
+        utilities[a] = u
+    # Decreasing utility; equal utilities keep the task order of the domain file.
+    sequence = sorted(options, key=lambda a: (-utilities[a], a))
+    for rank, a in enumerate(sequence):
+        intentions[a] = max(p.top_level - rank * p.level_step, 0.5 * p.level_step)
+    for a in precluded:
+        intentions[a] = p.precluded_level
+    return Plan(sequence, precluded, utilities)

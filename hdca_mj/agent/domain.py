@@ -1,0 +1,413 @@
+"""Domain files: tasks, targets, BDI elements, coefficients, initial activations, agent kinds.
+
+A domain file (TOML, see `tasks/office_errands.toml` for the documented format) is loaded
+into a `Domain`: names, and NumPy arrays laid out for the vectorised cognitive step. Loading
+validates everything and fails with a `DomainError` whose one-line message names the field.
+"""
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from hdca_mj.resources import data_dir
+
+ACTIVATION_BOUND = 10.0
+LEARNING_KINDS = ("hebbian", "bi")
+
+# Coefficient classes: name -> (row kind, column kind, sign rule). The sign rules are the
+# paper's (section 2.2); "neg" is strictly negative, "nonneg" >= 0, "nonpos" <= 0.
+_COEFFICIENTS = {
+    "intention_self": ("task", None, "nonpos"),
+    "intention_intention": ("task", "task", "neg"),
+    "desire_intention": ("task", "desire", "nonneg"),
+    "desire_trigger": ("task", "desire", "trigger"),
+    "belief_intention_own": ("task", None, "neg"),
+    "belief_bar_intention_own": ("task", None, "nonneg"),
+    "belief_intention_redundant": ("task", "task", "neg"),
+    "belief_bar_intention_redundant": ("task", "task", "nonneg"),
+    "ground_intention": ("task", None, "nonneg"),
+    "desire_self": ("desire", None, "nonpos"),
+    "belief_bar_desire": ("desire", "task", "nonneg"),
+}
+_SIGN_TEXT = {
+    "neg": "must be < 0 (paper, 2.2: inhibitory)",
+    "nonneg": "must be >= 0 (paper, 2.2: excitatory or absent)",
+    "nonpos": "must be <= 0 (a leak keeps the linear system bounded)",
+    "trigger": "must be 0 or 1 (a perceptual trigger)",
+}
+_SECTIONS = {
+    "cognition": ("dt", "epsilon", "activation_bound", "radius_of_perception", "ground_boost",
+                  "ground_decay_time"),
+    "deliberation": ("tie_margin", "top_level", "level_step", "precluded_level",
+                     "distance_weight"),
+    "navigation": ("speed", "heading_gain", "attractor_strength", "repeller_range",
+                   "repeller_window", "repeller_window_margin", "repeller_weight",
+                   "max_turn_rate", "waypoint_radius", "replan_period",
+                   "service_request_radius"),
+    "learning": ("c1", "gamma"),
+}
+_TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "agents",
+              *_SECTIONS)
+
+
+class DomainError(ValueError):
+    """A domain or coefficients file that cannot be used; the message names the field."""
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentKind:
+    """An agent of the paper: which deliberation and which learned coefficients it has."""
+
+    name: str
+    deliberation: bool
+    distance_bias: bool
+    minimal_effort: bool
+    learning: tuple[str, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+    """A reconstructed parameter: its value, unit and the reason for the choice."""
+
+    name: str
+    value: Any
+    unit: str
+    why: str
+
+
+@dataclasses.dataclass
+class Coefficients:
+    """Every scalar coefficient of the cognitive system, as arrays (T tasks, D desires).
+
+    Attributes (unit 1/s unless said otherwise):
+      intention_self:   (T,)   self term of dI_a/dt (no persistence factor).
+      sigma:            (T, T) scalar part sigma_ab of the coefficient on I_b in dI_a/dt;
+                        the diagonal is 0. Multiplied by PF(I_a) (eq. 2). Hebbian learning
+                        (eq. 4) adds to it.
+      desire:           (T, D) k_ad on D_d in dI_a/dt.
+      trigger:          (T, D) perceptual triggers t_ad in {0, 1}.
+      belief:           (T, T) k_ab on B_b ("b done") in dI_a/dt (eq. 5); the diagonal is
+                        the own-task term.
+      belief_bar:       (T, T) k_abbar on B_bbar ("b not done") in dI_a/dt (eq. 5).
+      redundancy:       (T, T) r_ab in {0, 1} (eq. 5); BI learning (eq. 6) scales k where 1.
+      ground:           (T,)   coefficient of the task's target ground concept on I_a.
+      desire_self:      (D,)   self term of dD_d/dt.
+      belief_bar_desire:(D, T) coefficient of B_bbar on dD_d/dt.
+    """
+
+    intention_self: np.ndarray
+    sigma: np.ndarray
+    desire: np.ndarray
+    trigger: np.ndarray
+    belief: np.ndarray
+    belief_bar: np.ndarray
+    redundancy: np.ndarray
+    ground: np.ndarray
+    desire_self: np.ndarray
+    belief_bar_desire: np.ndarray
+
+    def copy(self) -> "Coefficients":
+        return Coefficients(**{f.name: getattr(self, f.name).copy()
+                               for f in dataclasses.fields(self)})
+
+
+@dataclasses.dataclass
+class Domain:
+    """A loaded, validated domain file."""
+
+    name: str
+    path: Path
+    tasks: tuple[str, ...]            # intention / belief / mode names, in file order
+    targets: tuple[str, ...]          # the target of each task (ground concept names)
+    desires: tuple[str, ...]
+    task_desire: tuple[int, ...]      # index of each task's desire
+    initial_intentions: np.ndarray    # (T,)
+    initial_desires: np.ndarray       # (D,)
+    coefficients: Coefficients
+    parameters: dict[str, dict[str, Parameter]]
+    agents: dict[str, AgentKind]
+
+    def param(self, section: str, name: str) -> float:
+        return self.parameters[section][name].value
+
+    def agent(self, name: str) -> AgentKind:
+        if name not in self.agents:
+            raise DomainError(f"agent {name!r}: valid choices are {', '.join(self.agents)}")
+        return self.agents[name]
+
+    def all_parameters(self) -> list[Parameter]:
+        """Every reconstructed parameter of the file (for the README's assumptions)."""
+        return [p for section in self.parameters.values() for p in section.values()]
+
+    def redundant_partners(self, task: int) -> list[int]:
+        return [int(b) for b in np.flatnonzero(self.coefficients.redundancy[task])]
+
+
+def default_domain_path() -> Path:
+    return data_dir("tasks") / "office_errands.toml"
+
+
+def read_toml(path: str | Path, what: str = "file") -> dict:
+    """A TOML file as a dict; a missing or malformed file is a one-line DomainError."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise DomainError(f"{path}: no such {what}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise DomainError(f"{path}: not valid TOML ({e})") from None
+
+
+def load_domain(path: str | Path | None = None, overrides: Mapping | None = None,
+                overrides_source: str = "overrides") -> Domain:
+    """Loads and validates a domain file (default: tasks/office_errands.toml).
+
+    Args:
+      overrides: tables in the domain file's own layout (for example an experiment's
+        `[domain.initial.intentions]`), merged over the file before validation. A bare
+        number replaces only the `value` of a {value, unit, why} parameter.
+      overrides_source: named in error messages about the overrides.
+    """
+    path = Path(path) if path is not None else default_domain_path()
+    raw = read_toml(path, "domain file")
+    if overrides:
+        try:
+            raw = _merge(raw, overrides, "")
+        except DomainError as e:
+            raise DomainError(f"{overrides_source}: {e}") from None
+    try:
+        return _build(raw, path)
+    except DomainError as e:
+        raise DomainError(f"{path}{' + ' + overrides_source if overrides else ''}: {e}") from None
+
+
+def _merge(base: Mapping, over: Mapping, field: str) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        sub = f"{field}.{key}" if field else key
+        if key not in base:
+            raise _fail(sub, f"unknown field; valid choices are {', '.join(base)}")
+        old = base[key]
+        if isinstance(old, Mapping) and isinstance(value, Mapping):
+            out[key] = _merge(old, value, sub)
+        elif isinstance(old, Mapping) and set(old) == {"value", "unit", "why"}:
+            out[key] = {**old, "value": value}
+        else:
+            out[key] = value
+    return out
+
+
+def _fail(field: str, problem: str) -> DomainError:
+    return DomainError(f"{field}: {problem}")
+
+
+def _table(raw: Mapping, key: str, field: str) -> Mapping:
+    value = raw.get(key)
+    if not isinstance(value, Mapping):
+        raise _fail(field, "missing table")
+    return value
+
+
+def _number(value: Any, field: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _fail(field, f"must be a number, got {value!r}")
+    if not np.isfinite(value):
+        raise _fail(field, "must be finite")
+    return float(value)
+
+
+def _parameter(raw: Any, field: str, name: str) -> Parameter:
+    if not isinstance(raw, Mapping) or set(raw) != {"value", "unit", "why"}:
+        raise _fail(field, "must be a table {value, unit, why}")
+    return Parameter(name, _number(raw["value"], field + ".value"), str(raw["unit"]),
+                     str(raw["why"]))
+
+
+def _check_keys(table: Mapping, valid: tuple[str, ...] | list[str], field: str) -> None:
+    for key in table:
+        if key not in valid:
+            raise _fail(f"{field}.{key}" if field else key,
+                        f"unknown field; valid choices are {', '.join(valid)}")
+
+
+def _activation(value: Any, field: str) -> float:
+    x = _number(value, field)
+    if not -ACTIVATION_BOUND <= x <= ACTIVATION_BOUND:
+        raise _fail(field, f"activation {x} outside [-10, 10]")
+    return x
+
+
+def _build(raw: Mapping, path: Path) -> Domain:
+    _check_keys(raw, _TOP_LEVEL, "")
+    meta = _table(raw, "domain", "domain")
+    tasks_raw = _table(raw, "tasks", "tasks")
+    if not tasks_raw:
+        raise _fail("tasks", "at least one task is needed")
+    desires = tuple(_table(raw, "desires", "desires").get("names", ()))
+    if not desires or not all(isinstance(d, str) for d in desires):
+        raise _fail("desires.names", "a list of desire names is needed")
+    tasks = tuple(tasks_raw)
+    targets, task_desire = [], []
+    for name, spec in tasks_raw.items():
+        field = f"tasks.{name}"
+        if not isinstance(spec, Mapping):
+            raise _fail(field, "must be a table {target, desire}")
+        _check_keys(spec, ("target", "desire"), field)
+        if not isinstance(spec.get("target"), str):
+            raise _fail(field + ".target", "a target name is needed")
+        if spec.get("desire") not in desires:
+            raise _fail(field + ".desire", f"unknown desire {spec.get('desire')!r}; valid "
+                        f"choices are {', '.join(desires)}")
+        targets.append(spec["target"])
+        task_desire.append(desires.index(spec["desire"]))
+    if len(set(targets)) != len(targets):
+        raise _fail("tasks", "each task needs its own target (one ground concept per target)")
+
+    n_t, n_d = len(tasks), len(desires)
+    redundancy = np.zeros((n_t, n_t))
+    for i, pair in enumerate(raw.get("redundancy", {}).get("pairs", [])):
+        field = f"redundancy.pairs[{i}]"
+        if not isinstance(pair, list) or len(pair) != 2 or pair[0] == pair[1]:
+            raise _fail(field, "a pair of two different task names is needed")
+        for t in pair:
+            if t not in tasks:
+                raise _fail(field, f"unknown task {t!r}; valid choices are {', '.join(tasks)}")
+        a, b = tasks.index(pair[0]), tasks.index(pair[1])
+        redundancy[a, b] = redundancy[b, a] = 1.0
+
+    initial = _table(raw, "initial", "initial")
+    parameters: dict[str, dict[str, Parameter]] = {"initial": {}}
+
+    def initial_vector(kind: str, names: tuple[str, ...]) -> np.ndarray:
+        table = _table(initial, kind, f"initial.{kind}")
+        _check_keys(table, names, f"initial.{kind}")
+        out = np.zeros(len(names))
+        for i, n in enumerate(names):
+            if n not in table:
+                raise _fail(f"initial.{kind}.{n}", "missing initial activation")
+            p = _parameter(table[n], f"initial.{kind}.{n}", f"initial.{kind}.{n}")
+            out[i] = _activation(p.value, f"initial.{kind}.{n}")
+            parameters["initial"][p.name] = p
+        return out
+
+    i0 = initial_vector("intentions", tasks)
+    d0 = initial_vector("desires", desires)
+
+    kinds = {"task": tasks, "desire": desires}
+    coeffs_raw = _table(raw, "coefficients", "coefficients")
+    _check_keys(coeffs_raw, tuple(_COEFFICIENTS), "coefficients")
+    parameters["coefficients"] = {}
+    arrays = {}
+    for cname, (row_kind, col_kind, sign) in _COEFFICIENTS.items():
+        field = f"coefficients.{cname}"
+        spec = coeffs_raw.get(cname)
+        if not isinstance(spec, Mapping):
+            raise _fail(field, "missing table {value, unit, why[, rows]}")
+        _check_keys(spec, ("value", "unit", "why", "rows"), field)
+        p = _parameter({k: spec.get(k) for k in ("value", "unit", "why")}, field, cname)
+        parameters["coefficients"][cname] = p
+        rows = kinds[row_kind]
+        cols = kinds[col_kind] if col_kind else None
+        arr = np.full((len(rows), len(cols)) if cols else (len(rows),), p.value)
+        for rname, rspec in spec.get("rows", {}).items():
+            rfield = f"{field}.rows.{rname}"
+            if rname not in rows:
+                raise _fail(rfield, f"unknown {row_kind}; valid choices are {', '.join(rows)}")
+            r = rows.index(rname)
+            if not isinstance(rspec, Mapping):  # one number: the whole row
+                arr[r] = _number(rspec, rfield)
+                continue
+            if cols is None:
+                raise _fail(rfield, "must be a number")
+            for cname2, v in rspec.items():
+                if cname2 not in cols:
+                    raise _fail(f"{rfield}.{cname2}",
+                                f"unknown {col_kind}; valid choices are {', '.join(cols)}")
+                arr[r, cols.index(cname2)] = _number(v, f"{rfield}.{cname2}")
+        _check_sign(arr, sign, field)
+        arrays[cname] = arr
+
+    # Connection structure: which entries of each class exist at all.
+    not_self = 1.0 - np.eye(n_t)
+    own_desire = np.zeros((n_t, n_d))
+    own_desire[np.arange(n_t), task_desire] = 1.0
+    serves = own_desire.T  # (D, T): task t serves desire d
+    coefficients = Coefficients(
+        intention_self=arrays["intention_self"],
+        sigma=arrays["intention_intention"] * not_self,
+        desire=arrays["desire_intention"] * own_desire,
+        trigger=arrays["desire_trigger"] * own_desire,
+        belief=np.diag(arrays["belief_intention_own"])
+        + arrays["belief_intention_redundant"] * redundancy,
+        belief_bar=np.diag(arrays["belief_bar_intention_own"])
+        + arrays["belief_bar_intention_redundant"] * redundancy,
+        redundancy=redundancy,
+        ground=arrays["ground_intention"],
+        desire_self=arrays["desire_self"],
+        belief_bar_desire=arrays["belief_bar_desire"] * serves,
+    )
+
+    for section, names in _SECTIONS.items():
+        table = _table(raw, section, section)
+        _check_keys(table, names, section)
+        parameters[section] = {}
+        for n in names:
+            if n not in table:
+                raise _fail(f"{section}.{n}", "missing parameter")
+            parameters[section][n] = _parameter(table[n], f"{section}.{n}", f"{section}.{n}")
+    if parameters["learning"]["gamma"].value <= 1.0:
+        raise _fail("learning.gamma", f"{parameters['learning']['gamma'].value} must be > 1 "
+                    "(eq. 6 strengthens links)")
+    if parameters["learning"]["c1"].value <= 0.0:
+        raise _fail("learning.c1", "must be > 0 (eq. 4 scaling constant)")
+    if parameters["cognition"]["activation_bound"].value != ACTIVATION_BOUND:
+        raise _fail("cognition.activation_bound", "must be 10 (the paper's range [-10, 10])")
+    for section, names in (("cognition", ("dt", "epsilon", "radius_of_perception",
+                                          "ground_decay_time")),
+                           ("navigation", ("speed", "max_turn_rate", "waypoint_radius",
+                                           "service_request_radius"))):
+        for n in names:
+            if parameters[section][n].value <= 0:
+                raise _fail(f"{section}.{n}", "must be > 0")
+
+    agents = {}
+    for aname, spec in _table(raw, "agents", "agents").items():
+        field = f"agents.{aname}"
+        keys = ("deliberation", "distance_bias", "minimal_effort", "learning")
+        if not isinstance(spec, Mapping):
+            raise _fail(field, "must be a table")
+        _check_keys(spec, keys, field)
+        for k in keys[:3]:
+            if not isinstance(spec.get(k), bool):
+                raise _fail(f"{field}.{k}", "must be true or false")
+        learning = spec.get("learning", [])
+        if not isinstance(learning, list) or any(x not in LEARNING_KINDS for x in learning):
+            raise _fail(f"{field}.learning",
+                        f"{learning!r}: a list of {', '.join(LEARNING_KINDS)}")
+        if (spec["distance_bias"] or spec["minimal_effort"]) and not spec["deliberation"]:
+            raise _fail(field, "distance_bias and minimal_effort are deliberative rules: "
+                        "they need deliberation = true")
+        agents[aname] = AgentKind(aname, spec["deliberation"], spec["distance_bias"],
+                                  spec["minimal_effort"], tuple(learning))
+    if not agents:
+        raise _fail("agents", "at least one agent kind is needed")
+
+    return Domain(name=str(meta.get("name", path.stem)), path=path, tasks=tasks,
+                  targets=tuple(targets), desires=desires, task_desire=tuple(task_desire),
+                  initial_intentions=i0, initial_desires=d0, coefficients=coefficients,
+                  parameters=parameters, agents=agents)
+
+
+def _check_sign(arr: np.ndarray, sign: str, field: str) -> None:
+    bad = {
+        "neg": arr >= 0,
+        "nonneg": arr < 0,
+        "nonpos": arr > 0,
+        "trigger": (arr != 0) & (arr != 1),
+    }[sign]
+    if np.any(bad):
+        raise _fail(field, f"{arr[bad].flat[0]} {_SIGN_TEXT[sign]}")

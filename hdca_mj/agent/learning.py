@@ -1,0 +1,186 @@
+"""Learning (paper, section 4): Hebbian (eq. 4) and belief-intention (eqs. 5-6) rules.
+
+  eq. 4  at every timestep, for target ground concepts a != b both > 0:
+             k_ab <- k_ab + beta_b / c1
+         (k_ab: scalar part sigma_ab of the coefficient on I_b in dI_a/dt; beta_b: the
+         activation of ground concept b; c1: a scaling constant)
+  eq. 6  after each training run that missed its criterion, for every a != b:
+             k_ab <- k_ab [1 + r_ab (gamma - 1)]     (and likewise k_abbar)
+         r_ab = 0 leaves k_ab alone; gamma > 1 strengthens links and never flips a sign.
+
+Stopping criteria: BI stops at the first run with exactly one pen task (one task of a
+redundant pair); HBI at the first run that has exactly one and takes no less time than the
+run before it. The Hebbian training route ends where the route ends.
+
+Learned coefficients are saved as JSON (`save_learned` / `load_learned`) together with the
+training log, and composed into an agent's coefficients by `coefficients_for`.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from hdca_mj.agent.domain import AgentKind, Coefficients, Domain, DomainError
+
+FORMAT = "hdca-learned-coefficients/1"
+
+
+def hebbian_update(sigma: np.ndarray, ground: np.ndarray, c1: float) -> None:
+    """Eq. 4, in place: sigma_ab += G_b / c1 for every pair a != b with G_a, G_b > 0."""
+    active = ground > 0.0
+    if np.count_nonzero(active) < 2:
+        return
+    pair = np.outer(active, active)
+    np.fill_diagonal(pair, False)
+    sigma += pair * (ground[None, :] / c1)
+
+
+def bi_update(coefficients: Coefficients, gamma: float) -> None:
+    """Eq. 6, in place, on the belief and belief-bar coefficients (a != b)."""
+    r = coefficients.redundancy * (1.0 - np.eye(len(coefficients.redundancy)))
+    factor = 1.0 + r * (gamma - 1.0)
+    coefficients.belief *= factor
+    coefficients.belief_bar *= factor
+
+
+def redundant_count(done_tasks: list[str], domain: Domain) -> int:
+    """How many tasks of redundant pairs a run did (for the office: pen tasks)."""
+    redundant = {domain.tasks[a] for a in np.flatnonzero(domain.coefficients.redundancy.any(1))}
+    return sum(1 for t in done_tasks if t in redundant)
+
+
+def bi_criterion_met(pen_tasks: int) -> bool:
+    """BI stopping criterion: the run did exactly one of the redundant tasks."""
+    return pen_tasks == 1
+
+
+def hbi_criterion_met(pen_tasks: int, time: float, previous_time: float | None) -> bool:
+    """HBI stopping criterion: exactly one pen task and no faster than the run before."""
+    return pen_tasks == 1 and previous_time is not None and time >= previous_time
+
+
+def coefficients_for(domain: Domain, kind: AgentKind,
+                     learned: Mapping[str, Any] | None) -> Coefficients:
+    """The coefficients an agent of `kind` runs with: the domain's, with the learned parts
+    its learning kinds call for (sigma for hebbian; belief links for bi)."""
+    coefficients = domain.coefficients.copy()
+    if not kind.learning:
+        return coefficients
+    if learned is None:
+        raise DomainError(f"agent {kind.name} uses learned coefficients ({', '.join(kind.learning)})"
+                          ": pass a coefficients file (training writes one)")
+    for part in kind.learning:
+        if part not in learned["learning"]:
+            raise DomainError(f"agent {kind.name} needs {part} coefficients; the file has "
+                              f"{', '.join(learned['learning']) or 'none'}")
+    if "hebbian" in kind.learning:
+        coefficients.sigma = np.array(learned["sigma"], dtype=float)
+    if "bi" in kind.learning:
+        coefficients.belief = np.array(learned["belief"], dtype=float)
+        coefficients.belief_bar = np.array(learned["belief_bar"], dtype=float)
+    return coefficients
+
+
+def learned_dict(domain: Domain, coefficients: Coefficients, learning: list[str],
+                 log: Mapping[str, Any]) -> dict:
+    return {"format": FORMAT, "domain": domain.name, "tasks": list(domain.tasks),
+            "learning": list(learning), "sigma": coefficients.sigma.tolist(),
+            "belief": coefficients.belief.tolist(),
+            "belief_bar": coefficients.belief_bar.tolist(), "training": dict(log)}
+
+
+def write_json_atomic(path: str | Path, data: Any) -> None:
+    """Writes JSON so that `path` is either the old file or the whole new one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def load_learned(path: str | Path, domain: Domain) -> dict:
+    """Reads and checks a learned-coefficients file against the domain."""
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except FileNotFoundError:
+        raise DomainError(f"{path}: no such coefficients file") from None
+    except json.JSONDecodeError as e:
+        raise DomainError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise DomainError(f"{path}: format: expected {FORMAT!r}")
+    if data.get("tasks") != list(domain.tasks):
+        raise DomainError(f"{path}: tasks: {data.get('tasks')} do not match the domain's "
+                          f"{list(domain.tasks)}")
+    learning = data.get("learning")
+    if not isinstance(learning, list) or any(x not in ("hebbian", "bi") for x in learning):
+        raise DomainError(f"{path}: learning: a list of hebbian, bi")
+    n = len(domain.tasks)
+    base = domain.coefficients
+    for key in ("sigma", "belief", "belief_bar"):
+        arr = np.asarray(data.get(key), dtype=float)
+        if arr.shape != (n, n) or not np.all(np.isfinite(arr)):
+            raise DomainError(f"{path}: {key}: a finite {n}x{n} matrix is needed")
+        if key != "sigma" and np.any(np.sign(arr) * np.sign(getattr(base, key)) < 0):
+            raise DomainError(f"{path}: {key}: BI learning never flips a sign (eq. 6)")
+    if np.any(np.diag(np.asarray(data["sigma"])) != 0):
+        raise DomainError(f"{path}: sigma: the diagonal must be 0 (self terms are not sigma)")
+    return data
+
+
+class HebbianRouteTrainer:
+    """Hebbian training (section 4.1): the agent drives a pre-specified route, perceiving
+    targets as ground concepts, and applies eq. 4 at every control step until the route ends.
+
+    Args:
+      domain, office_map: as for `HDCAAgent`.
+      route: (x, y) points in metres, visited in order (the planner joins them through the
+        hallways).
+      c1: eq. 4's scaling constant.
+      sigma: the starting sigma (default: the domain's); the trainer changes its own copy.
+    """
+
+    def __init__(self, domain: Domain, office_map: Mapping, route: list, c1: float,
+                 sigma: np.ndarray | None = None, courier: int = 0):
+        from hdca_mj.agent import HDCAAgent  # navigation and perception of the agent
+        kind = AgentKind("training", False, False, False, ())
+        self._agent = HDCAAgent(domain, kind, office_map, courier=courier)
+        self.sigma = (domain.coefficients.sigma if sigma is None else sigma).copy()
+        self.c1 = c1
+        self.route = [np.asarray(p, dtype=float) for p in route]
+        self._leg = 0
+        self.finished = False
+        self.time = 0.0
+        self.coactive_steps = 0
+
+    def step(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        a = self._agent
+        k = a.courier
+        pose = observation["pose"][k]
+        self.time = float(observation["time"][0])
+        offsets = observation["target_offset"][k][a._target_rows]
+        distances = np.hypot(offsets[:, 0], offsets[:, 1])
+        from hdca_mj.agent import cognition
+        cognition.update_ground(a.state.ground, distances, a._dt, *a._ground)
+        if np.count_nonzero(a.state.ground > 0) >= 2:
+            self.coactive_steps += 1
+        hebbian_update(self.sigma, a.state.ground, self.c1)
+        position = pose[:2]
+        if np.linalg.norm(self.route[self._leg] - position) < a._waypoint_radius:
+            self._leg += 1
+            if self._leg == len(self.route):
+                self.finished = True
+                return np.zeros(3)
+        return a.drive_to(pose, observation["obstacle_offset"][k], self.route[self._leg],
+                          service=False)

@@ -1,0 +1,159 @@
+"""Navigation: the deliberative path planner and the dynamical-systems heading control.
+
+Path planning (deliberative level, paper Fig. 1): shortest paths over the hallway graph, whose
+nodes are the intersections and whose edges are the hallway blocks between neighbours. A
+point anywhere in a hallway is located on its block; a route is that point, the
+intersections in order, and the goal.
+
+Heading control (reactive level, after Large, Christensen & Bajcsy 1999): at constant speed
+v, the heading phi obeys
+
+  dphi/dt = gain * (|w_tar| f_tar + |w_obs| f_obs)
+  f_tar   = -a sin(phi - psi_tar)                             attractor: the next waypoint
+  f_obs   = sum_i R_i W_i D_i                                  one repeller per obstacle
+    R_i   = ((phi - psi_i) / dpsi_i) exp(1 - |phi - psi_i| / dpsi_i)
+    W_i   = (tanh(h1 (cos(phi - psi_i) - cos(2 dpsi_i + sigma))) + 1) / 2
+    D_i   = exp(-r_i / d0)
+    dpsi_i = asin(R_robot / d_i)
+
+where each obstacle is the nearest point of a wall, office block or hallway obstacle (one
+virtual obstacle per static object), at distance d_i from the courier's centre and r_i from
+its rim. The commanded turn rate is dphi/dt, clipped; wheel speeds follow from (v, omega).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadingParams:
+    speed: float              # m/s
+    heading_gain: float
+    attractor_strength: float  # 1/s
+    repeller_range: float     # m (d0)
+    repeller_window: float    # h1
+    repeller_window_margin: float  # rad (sigma)
+    repeller_weight: float
+    max_turn_rate: float      # rad/s
+    robot_radius: float       # m
+    axle_track: float         # m
+    wheel_radius: float       # m
+    wheel_speed_limit: float  # rad/s
+
+
+class HallwayGraph:
+    """Shortest paths through the hallway intersections of an office map.
+
+    Args:
+      intersections: name -> (x, y) in metres.
+      pitch: distance between neighbouring intersections (m); neighbours are the pairs at
+        exactly this distance along x or y.
+    """
+
+    def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float):
+        self.names = list(intersections)
+        self.nodes = np.array([intersections[n] for n in self.names], dtype=float)
+        n = len(self.names)
+        dist = np.full((n, n), np.inf)
+        np.fill_diagonal(dist, 0.0)
+        edges = []
+        for a in range(n):
+            for b in range(a + 1, n):
+                delta = np.abs(self.nodes[a] - self.nodes[b])
+                if np.isclose(delta.max(), pitch) and np.isclose(delta.min(), 0.0):
+                    dist[a, b] = dist[b, a] = pitch
+                    edges.append((a, b))
+        if not edges:
+            raise ValueError("office map: no hallway blocks between intersections at the pitch")
+        self.edges = np.array(edges)
+        nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
+        for k in range(n):  # Floyd-Warshall with next hops
+            via = dist[:, k:k + 1] + dist[k:k + 1, :]
+            better = via < dist
+            dist = np.where(better, via, dist)
+            nxt = np.where(better, nxt[:, k:k + 1], nxt)
+        self.dist, self._next = dist, nxt
+        self._a = self.nodes[self.edges[:, 0]]
+        self._ab = self.nodes[self.edges[:, 1]] - self._a
+        self._len2 = np.einsum("ij,ij->i", self._ab, self._ab)
+
+    def locate(self, point: np.ndarray) -> tuple[int, np.ndarray]:
+        """The hallway block nearest to `point` and the point's projection onto it."""
+        t = np.clip(np.einsum("ij,ij->i", point - self._a, self._ab) / self._len2, 0.0, 1.0)
+        proj = self._a + t[:, None] * self._ab
+        e = int(np.argmin(np.einsum("ij,ij->i", proj - point, proj - point)))
+        return e, proj[e]
+
+    def node_path(self, a: int, b: int) -> list[int]:
+        path = [a]
+        while path[-1] != b:
+            path.append(int(self._next[path[-1], b]))
+        return path
+
+    def route(self, start: np.ndarray, goal: np.ndarray) -> tuple[float, list[np.ndarray]]:
+        """Path length (m) and waypoints (intersections then `goal`) from start to goal."""
+        es, ps = self.locate(np.asarray(start, dtype=float))
+        eg, pg = self.locate(np.asarray(goal, dtype=float))
+        if es == eg:
+            return float(np.linalg.norm(pg - ps)), [pg]
+        best, best_pair = np.inf, None
+        for a in self.edges[es]:
+            for b in self.edges[eg]:
+                length = (np.linalg.norm(ps - self.nodes[a]) + self.dist[a, b]
+                          + np.linalg.norm(self.nodes[b] - pg))
+                if length < best:
+                    best, best_pair = length, (a, b)
+        waypoints = [self.nodes[n] for n in self.node_path(*best_pair)] + [pg]
+        return float(best), waypoints
+
+
+def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
+              obstacles_local: np.ndarray, p: HeadingParams) -> float:
+    """dphi/dt (rad/s) of the heading dynamics, clipped to the maximum turn rate.
+
+    Args:
+      yaw: heading phi (rad, world frame).
+      position: (2,) courier position (m, world).
+      waypoint: (2,) the attractor (m, world).
+      obstacles_local: (K, 2) nearest obstacle points in the courier frame (m).
+
+    Plain-float arithmetic: with a handful of obstacles it is several times cheaper than
+    NumPy on arrays this small, and this runs at every control tick.
+    """
+    psi_tar = math.atan2(waypoint[1] - position[1], waypoint[0] - position[0])
+    delta_tar = yaw - psi_tar
+    # Behind the courier sin() fades to 0 at the attractor's unstable point; full strength
+    # there turns the courier around promptly instead of letting it drift on.
+    sin_tar = math.sin(delta_tar)
+    if math.cos(delta_tar) < 0.0:
+        sin_tar = math.copysign(1.0, sin_tar)
+    f_tar = -p.attractor_strength * sin_tar
+    f_obs = 0.0
+    radius = p.robot_radius
+    h1, margin = p.repeller_window, p.repeller_window_margin
+    for x, y in obstacles_local.tolist():
+        d = max(math.hypot(x, y), radius * 1.001)
+        dpsi = math.asin(radius / d)
+        # cos(phi - psi_i) = x / d; far outside the angular window W_i < 3e-4 (skip it).
+        window_arg = h1 * (x / d - math.cos(2.0 * dpsi + margin))
+        if window_arg < -4.0:
+            continue
+        delta = -math.atan2(y, x)                      # phi - psi_i
+        repel = (delta / dpsi) * math.exp(1.0 - abs(delta) / dpsi)
+        window = 0.5 * (math.tanh(window_arg) + 1.0)
+        f_obs += repel * window * math.exp(-(d - radius) / p.repeller_range)
+    rate = p.heading_gain * (f_tar + p.repeller_weight * f_obs)
+    return min(p.max_turn_rate, max(-p.max_turn_rate, rate))
+
+
+def wheel_speeds(speed: float, omega: float, p: HeadingParams) -> tuple[float, float]:
+    """Differential drive: (left, right) wheel speeds (rad/s) for (v m/s, omega rad/s)."""
+    half = 0.5 * omega * p.axle_track
+    lim = p.wheel_speed_limit
+    left = min(lim, max(-lim, (speed - half) / p.wheel_radius))
+    right = min(lim, max(-lim, (speed + half) / p.wheel_radius))
+    return left, right
