@@ -1,0 +1,265 @@
+"""`hdca`: rollouts, training, experiments, reproduction, videos, benchmarks.
+
+Bad input is a one-line error naming the field and the valid choices, with exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import hdca_mj  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
+
+
+class UsageError(Exception):
+    """Input the user must change; printed as one line, exit code 2."""
+
+
+def _print(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def _domain(args):
+    from hdca_mj.agent.domain import load_domain
+    return load_domain(args.domain)
+
+
+def _learned(args, domain):
+    from hdca_mj.agent.learning import load_learned
+    return load_learned(args.coefficients, domain) if args.coefficients else None
+
+
+def cmd_run(args) -> None:
+    from hdca_mj import plots, rollout, traces
+    from hdca_mj.agent.learning import write_json_atomic
+    from hdca_mj.experiments import start_yaw
+    domain = _domain(args)
+    learned = _learned(args, domain)
+    out = Path(args.out)
+    env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
+                           domain.param("cognition", "dt"))
+    if args.video:
+        from hdca_mj import video
+        results = video.record(domain, [args.agent], args.start, args.video, learned=learned,
+                               time_limit=args.time_limit, fps=args.fps, width=args.width,
+                               height=args.height, seed=args.seed)
+        result = results[0]
+    else:
+        result, _ = rollout.run_errands(domain, args.agent, args.start, learned=learned,
+                                        time_limit=args.time_limit, env=env)
+    result.record["seed"] = args.seed
+    out.mkdir(parents=True, exist_ok=True)
+    traces.write_trace(out / "trace.npz", result.trace)
+    plots.activation_plot(result.trace, domain, result.record, out / "trace.png")
+    write_json_atomic(out / "run.json", result.record)
+    r = result.record
+    _print(f"{r['agent']} from {r['start']}: {r['status']} in {r['completion_time_s']} s; "
+           f"tasks {', '.join(f'{t['name']} {t['time']:.1f}s' for t in r['tasks'])}; "
+           f"pen tasks {r['pen_tasks']}; min clearance {r['min_clearance_m']:.3f} m")
+    _print(f"wrote {out / 'run.json'}, {out / 'trace.npz'}, {out / 'trace.png'}"
+           + (f", {args.video}" if args.video else ""))
+
+
+def cmd_train(args) -> None:
+    from hdca_mj import experiments, plots
+    from hdca_mj.agent.learning import write_json_atomic
+    exp = experiments.load_experiment(args.name)
+    learned = experiments.train(exp, _print)
+    out = Path(args.out)
+    write_json_atomic(out, learned)
+    if exp.method != "hebbian":
+        plots.learning_curve(learned["training"], out.with_suffix(".png"))
+    _print(f"wrote {out}")
+
+
+def cmd_experiment(args) -> None:
+    from hdca_mj import experiments, plots
+    out = Path(args.out)
+    result = experiments.run_experiment(args.name, out, workers=args.workers,
+                                        resume=args.resume, progress=_print)
+    if result["method"] != "hebbian":
+        plots.learning_curve(result["training"], out / f"{result['experiment']}.training.png")
+    for c in result["claims"]:
+        mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
+        _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} (paper {c['paper']})")
+    _print(f"wrote {out / (result['experiment'] + '.json')}, "
+           f"{out / (result['experiment'] + '.md')}")
+
+
+def cmd_reproduce(args) -> None:
+    from hdca_mj import experiments, plots, report
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    results = []
+    for name in ("hebbian", "bi", "hbi"):
+        result = experiments.run_experiment(name, out, workers=args.workers,
+                                            resume=args.resume, progress=_print)
+        if result["method"] != "hebbian":
+            plots.learning_curve(result["training"], out / f"{name}.training.png")
+        results.append(result)
+    extras = {}
+    if not args.no_video:
+        from hdca_mj import video
+        from hdca_mj.agent.domain import load_domain
+        from hdca_mj.agent.learning import load_learned
+        domain = load_domain()
+        learned = load_learned(out / "hbi.coefficients.json", domain)
+        path = out / "errands.mp4"
+        video.record(domain, ["AR", "ANR", "AL"], args.video_start, path, learned=learned,
+                     fps=args.fps, width=args.width, height=args.height)
+        extras["three-agent video (section 1 example)"] = path.name
+    report.write_text_atomic(out / "report.md", report.reproduce_markdown(results, extras))
+    held = [c for r in results for c in r["claims"] if c["holds"] is not None]
+    for r in results:
+        for c in r["claims"]:
+            mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
+            _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} "
+                   f"(paper {c['paper']})")
+    _print(f"{sum(c['holds'] for c in held)}/{len(held)} claims hold; "
+           f"{time.perf_counter() - t0:.1f} s; wrote {out / 'report.md'}")
+
+
+def cmd_video(args) -> None:
+    from hdca_mj import video
+    domain = _domain(args)
+    learned = _learned(args, domain)
+    agents = [a.strip() for a in args.agents.split(",") if a.strip()]
+    if not 1 <= len(agents) <= 3:
+        raise UsageError(f"--agents {args.agents!r}: one to three agent kinds, e.g. AR,ANR,AL")
+    for a in agents:
+        domain.agent(a)
+    results = video.record(domain, agents, args.start, args.out, learned=learned,
+                           time_limit=args.time_limit, fps=args.fps, width=args.width,
+                           height=args.height, seed=args.seed)
+    for r in results:
+        rec = r.record
+        _print(f"{rec['agent']}: {rec['status']} in {rec['completion_time_s']} s, "
+               f"{' '.join(rec['sequence'])}")
+    _print(f"wrote {args.out}")
+
+
+def cmd_bench(args) -> None:
+    from hdca_mj import bench
+    bench.run(Path(args.out), quick=args.quick, progress=_print)
+
+
+def cmd_params(args) -> None:
+    domain = _domain(args)
+    _print("| parameter | value | unit | why |")
+    _print("|---|---|---|---|")
+    for p in domain.all_parameters():
+        _print(f"| `{p.name}` | {p.value:g} | {p.unit} | {p.why} |")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 1") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 1")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number > 0") from None
+    if not np.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number > 0")
+    return v
+
+
+def _even_size(text: str) -> int:
+    v = _positive_int(text)
+    if v % 2 or v < 16:
+        raise argparse.ArgumentTypeError(f"{text!r}: an even number of pixels >= 16")
+    return v
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hdca", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def video_options(sp, default_width=640, default_height=480):
+        sp.add_argument("--fps", type=_positive_int, default=20, help="frames per second")
+        sp.add_argument("--width", type=_even_size, default=default_width)
+        sp.add_argument("--height", type=_even_size, default=default_height)
+
+    def common(sp):
+        sp.add_argument("--domain", default=None, help="domain file (default: tasks/office_errands.toml)")
+        sp.add_argument("--coefficients", default=None,
+                        help="learned coefficients (JSON written by training)")
+        sp.add_argument("--time-limit", type=_positive_float, default=150.0, help="seconds")
+        sp.add_argument("--seed", type=int, default=0,
+                        help="start heading: 0 faces east, others draw one from the seed")
+
+    sp = sub.add_parser("run", help="one agent's errand run")
+    sp.add_argument("--agent", required=True, help="AR, ANR, AL, AH, ANH, ABI, ANBI")
+    sp.add_argument("--start", default="I00", help="an intersection I00..I33 or 'x,y' (m)")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--video", default=None, help="also write an MP4 of the run here")
+    common(sp)
+    video_options(sp)
+    sp.set_defaults(func=cmd_run)
+
+    sp = sub.add_parser("train", help="run an experiment's training; write its coefficients")
+    sp.add_argument("name", help="hebbian, bi, hbi, or an experiment file")
+    sp.add_argument("--out", required=True, help="coefficients file to write (JSON)")
+    sp.set_defaults(func=cmd_train)
+
+    sp = sub.add_parser("experiment", help="train, test and summarise one experiment")
+    sp.add_argument("name", help="hebbian, bi, hbi, or an experiment file")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--workers", type=_positive_int, default=1)
+    sp.add_argument("--resume", action="store_true", help="skip runs already written")
+    sp.set_defaults(func=cmd_experiment)
+
+    sp = sub.add_parser("reproduce", help="all three experiments and report.md (the main job)")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--workers", type=_positive_int, default=2)
+    sp.add_argument("--resume", action="store_true", help="skip runs already written")
+    sp.add_argument("--no-video", action="store_true", help="skip the three-agent video")
+    sp.add_argument("--video-start", default="I12", help="start of the three-agent video")
+    video_options(sp)
+    sp.set_defaults(func=cmd_reproduce)
+
+    sp = sub.add_parser("video", help="agents as couriers of one scene, with the activation panel")
+    sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
+    sp.add_argument("--start", default="I12")
+    sp.add_argument("--out", required=True, help="MP4 file to write")
+    common(sp)
+    video_options(sp)
+    sp.set_defaults(func=cmd_video)
+
+    sp = sub.add_parser("bench", help="speed figures as ratios measured in one run")
+    sp.add_argument("--out", required=True, help="folder for bench.json")
+    sp.add_argument("--quick", action="store_true", help="fewer repetitions")
+    sp.set_defaults(func=cmd_bench)
+
+    sp = sub.add_parser("params", help="every reconstructed parameter as a Markdown table")
+    sp.add_argument("--domain", default=None)
+    sp.set_defaults(func=cmd_params)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hdca_mj.agent.domain import DomainError
+    args = parser().parse_args(argv)
+    try:
+        args.func(args)
+    except (UsageError, DomainError, ValueError) as e:
+        print(f"hdca {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"hdca {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

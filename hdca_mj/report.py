@@ -1,0 +1,85 @@
+"""Markdown reports of experiments and of `hdca reproduce`; atomic text writes."""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+ABBREVIATIONS = {"MailLetter": "ML", "RetrieveCheck": "RC", "GetPensFromSC": "SC",
+                 "GetPensFromAO": "AO", "GetChild": "GC"}
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Writes text so that `path` is either the old file or the whole new one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def _seq(record: dict) -> str:
+    return "-".join(ABBREVIATIONS.get(t, t) for t in record["sequence"])
+
+
+def _mark(holds) -> str:
+    return {True: "holds", False: "**does not hold**", None: "reported"}[holds]
+
+
+def claims_table(claims: list[dict]) -> str:
+    lines = ["| claim | paper | ours | verdict |", "|---|---|---|---|"]
+    for c in claims:
+        lines.append(f"| {c['section']} {c['claim']} | {c['paper']} | {c['ours']} | "
+                     f"{_mark(c['holds'])} |")
+    return "\n".join(lines)
+
+
+def experiment_markdown(result: dict) -> str:
+    out = [f"# Experiment `{result['experiment']}` (paper section {result['section']})", "",
+           result["description"], "",
+           f"Training: method `{result['method']}`, learner {result['learner']}, start "
+           f"{result['train_start']}; {result['training'].get('n_runs', 1)} run(s), stopped: "
+           f"{result['training'].get('stopped')}.", ""]
+    runs = result["training"].get("runs") or []
+    if runs:
+        out += ["| training run | time (s) | pen tasks | sequence | criterion |",
+                "|---|---|---|---|---|"]
+        for r in runs:
+            out.append(f"| {r['run']} | {r['completion_time_s']} | {r['pen_tasks']} | "
+                       f"{'-'.join(ABBREVIATIONS.get(t, t) for t in r['sequence'])} | "
+                       f"{'met' if r['criterion_met'] else ''} |")
+        out.append("")
+    out += ["## Summary per agent", "",
+            "| agent | runs | completed | mean completion (s) | exactly one pen | both pens "
+            "| AO and not SC |", "|---|---|---|---|---|---|---|"]
+    for agent, s in result["summary"].items():
+        out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
+                   f"{s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} |")
+    out += ["", "## Claims", "", claims_table(result["claims"]), "", "## Runs", "",
+            "| agent | start | seed | status | time (s) | sequence | pen tasks |",
+            "|---|---|---|---|---|---|---|"]
+    for r in result["runs"] + result.get("extra_runs", []):
+        out.append(f"| {r['agent']} | {r['start']} | {r.get('seed', 0)} | {r['status']} | "
+                   f"{r['completion_time_s']} | {_seq(r)} | {r['pen_tasks']} |")
+    return "\n".join(out) + "\n"
+
+
+def reproduce_markdown(results: list[dict], extras: dict) -> str:
+    held = [c for r in results for c in r["claims"] if c["holds"] is not None]
+    n_ok = sum(c["holds"] for c in held)
+    out = ["# Reproduction of Aaron & Admoni (2010), section 5", "",
+           f"{n_ok} of {len(held)} thresholded claims hold. Absolute seconds differ from the "
+           "paper's (our office is a reconstruction); counts, orderings and ratios are the "
+           "targets.", ""]
+    for r in results:
+        out += [f"## {r['section']} `{r['experiment']}`", "", r["description"], "",
+                claims_table(r["claims"]), "",
+                f"Details: `{r['experiment']}.md`, `{r['experiment']}.json`.", ""]
+    if extras:
+        out += ["## Files", ""] + [f"- {k}: `{v}`" for k, v in extras.items()] + [""]
+    return "\n".join(out)
