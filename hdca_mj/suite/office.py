@@ -1,0 +1,734 @@
+"""Office domain: up to 3 differential-drive couriers running errands in a grid-world office.
+
+The office (assets/office.xml): a 4x4 grid of hallways (intersection I{r}{c} at x = 6c,
+y = 18 - 6r; row 0 north, column 0 west), 9 office blocks between them, 4 outer walls,
+3 hallway obstacles and 5 errand targets (on block faces, one on the west wall). Hallways are
+2 m wide, office blocks 4 m long, the outer walls' inner faces at x, y = -1 and 19; each target
+site is on its face, 1.0 m from its approach point on the hallway centre line. SI units
+throughout (m, rad, s).
+
+Only `Physics` knows MJCF names; the `Errands` task and the agent see arrays.
+"""
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import numbers
+import operator
+import xml.etree.ElementTree as ET
+
+import mujoco as mj
+import numpy as np
+from dm_control import mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+from dm_env import specs
+
+from hdca_mj.resources import data_dir
+
+SUITE = containers.TaggedTasks()
+
+# ---------------------------------------------------------------------------------------------
+# The office layout: stated here, once. (The geometry itself lives in assets/office.xml.)
+PITCH = 6.0            # intersection to intersection
+HALLWAY_WIDTH = 2.0    # = intersection length
+BLOCK_LENGTH = 4.0     # office block side
+GRID = 4               # 4 x 4 intersections
+INTERSECTIONS = collections.OrderedDict(
+    (f"I{r}{c}", (PITCH * c, PITCH * (GRID - 1) - PITCH * r))
+    for r in range(GRID) for c in range(GRID))
+# The office interior (inside the outer walls: their inner faces at -1 and 19 in x and y).
+_INTERIOR = (-HALLWAY_WIDTH / 2, PITCH * (GRID - 1) + HALLWAY_WIDTH / 2)
+
+# Canonical target order (observations, arrays, office_map).
+TARGETS = ("mail_room", "payroll", "supply_cabinet", "admin_office", "child_pickup")
+# The point on the hallway centre line in front of each target, 1.0 m from its site.
+APPROACH_POINTS = collections.OrderedDict([
+    ("mail_room", (18.0, 3.0)),
+    ("payroll", (3.0, 12.0)),
+    ("supply_cabinet", (0.0, 8.0)),
+    ("admin_office", (0.0, 10.0)),
+    ("child_pickup", (15.0, 18.0)),
+])
+# A courier's errand list, and what it carries (same order as the errands).
+ERRANDS = ("mail_letter", "retrieve_check", "get_pens", "get_child")
+CARRIED = ("letter", "check", "pens", "child")
+# The errand each target holds (both pen targets give pens).
+TARGET_ERRAND = collections.OrderedDict([
+    ("mail_room", "mail_letter"),
+    ("payroll", "retrieve_check"),
+    ("supply_cabinet", "get_pens"),
+    ("admin_office", "get_pens"),
+    ("child_pickup", "get_child"),
+])
+_TARGET_ERRAND_INDEX = np.array([ERRANDS.index(TARGET_ERRAND[t]) for t in TARGETS])
+# What a courier carries at the start of an episode: one letter to mail.
+_INITIAL_CARRYING = np.array([1.0, 0.0, 0.0, 0.0])
+
+MAX_ROBOTS = 3
+PHYSICS_TIMESTEP = 0.005  # must match <option timestep> in office.xml
+_STATIC_PREFIXES = ("block_", "wall_", "obstacle_")
+
+_DEFAULT_TIME_LIMIT = 120.0
+_K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
+_CELL = 0.5            # cell size (m) of the nearest-box candidate lists
+_CELL_INV = 1.0 / _CELL
+# The courier centre within this distance of a target site can be serviced there (> the 1.0 m
+# from an approach point to its site).
+_DEFAULT_SERVICE_RADIUS = 1.2
+_TASK_KWARGS = ("start", "n_robots", "start_yaw", "control_timestep", "service_radius",
+                "terminate_when_done")
+
+
+def _courier_prefix(name, k):
+    return name == f"courier{k}" or name.startswith(f"courier{k}_")
+
+
+def get_model_and_assets(n_robots=MAX_ROBOTS):
+    """The office MJCF string with couriers 0..n_robots-1, and its assets dict.
+
+    Couriers k >= n_robots (their bodies with cameras and sites, actuators, sensors and
+    contact excludes) are removed from the XML.
+    """
+    n_robots = _check_n_robots(n_robots)
+    xml = (data_dir("assets") / "office.xml").read_text()
+    if n_robots < MAX_ROBOTS:
+        root = ET.fromstring(xml)
+        drop = range(n_robots, MAX_ROBOTS)
+        for section in root:
+            for element in list(section):
+                name = element.get("name", "")
+                if any(_courier_prefix(name, k) for k in drop):
+                    section.remove(element)
+        xml = ET.tostring(root, encoding="unicode")
+    return xml, {}
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation: every bad value is a ValueError with a one-line message naming the valid range.
+def _is_real(x):
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _check_n_robots(n_robots):
+    if (not isinstance(n_robots, numbers.Integral) or isinstance(n_robots, bool)
+            or not 1 <= n_robots <= MAX_ROBOTS):
+        raise ValueError(f"n_robots {n_robots!r}: valid choices are 1, 2, 3")
+    return int(n_robots)
+
+
+def _check_positive(name, value):
+    if not _is_real(value) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} {value!r}: valid range is a finite number > 0")
+    return float(value)
+
+
+def _check_control_timestep(value):
+    message = (f"control_timestep {value!r}: valid range is a whole multiple of the physics "
+               f"timestep {PHYSICS_TIMESTEP} s (> 0)")
+    if not _is_real(value) or not math.isfinite(value) or value <= 0:
+        raise ValueError(message)
+    n = value / PHYSICS_TIMESTEP
+    if n < 0.5 or abs(n - round(n)) > 1e-6:
+        raise ValueError(message)
+    return float(value)
+
+
+def _check_start(start, physics):
+    """An (x, y) start point: an intersection name, or a point in free hallway space."""
+    message = (f"start {start!r}: valid choices are I00..I33 or an (x, y) point in a hallway")
+    if isinstance(start, str):
+        if start not in INTERSECTIONS:
+            raise ValueError(message)
+        return INTERSECTIONS[start]
+    try:
+        point = tuple(start)
+    except TypeError:
+        raise ValueError(message) from None
+    if len(point) != 2 or not all(_is_real(v) and math.isfinite(v) for v in point):
+        raise ValueError(message)
+    x, y = float(point[0]), float(point[1])
+    lo, hi = _INTERIOR
+    if not (lo < x < hi and lo < y < hi) or physics.clearance_at([[x, y]])[0] < 0.0:
+        raise ValueError(message)
+    return x, y
+
+
+# ---------------------------------------------------------------------------------------------
+@SUITE.add("benchmarking")
+def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
+            **task_kwargs):
+    """The errands task: couriers start at `start` and serve the 5 office targets.
+
+    Task kwargs: start ('I00'..'I33' or an (x, y) hallway point, default 'I00'), n_robots
+    (1..3, default 1), start_yaw (rad, default 0.0), control_timestep (s, default 0.05, a whole
+    multiple of 0.005), service_radius (m, default 1.2), terminate_when_done (default True).
+    """
+    unknown = sorted(set(task_kwargs) - set(_TASK_KWARGS))
+    if unknown:
+        raise ValueError(f"task kwarg {unknown[0]!r}: valid choices are "
+                         f"{', '.join(_TASK_KWARGS + ('time_limit', 'random'))}")
+    time_limit = _check_positive("time_limit", time_limit)
+    control_timestep = _check_control_timestep(task_kwargs.pop("control_timestep", 0.05))
+    n_robots = _check_n_robots(task_kwargs.pop("n_robots", 1))
+    physics = Physics.from_xml_string(*get_model_and_assets(n_robots))
+    task = Errands(physics=physics, random=random, **task_kwargs)
+    environment_kwargs = environment_kwargs or {}
+    return control.Environment(physics, task, time_limit=time_limit,
+                               control_timestep=control_timestep, **environment_kwargs)
+
+
+# The clip ufunc (np.clip's wrapper costs more than the clipping itself).
+_clip = (getattr(np, "_core", None) or np.core).umath.clip
+
+
+def _yaw(w, x, y, z):
+    """Heading (rad, in (-pi, pi]) of the unit quaternion (w, x, y, z): its rotation of the x
+    axis, projected on the floor."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _sqnorm(v):
+    """Squared norm over the last axis."""
+    return np.vecdot(v, v) if hasattr(np, "vecdot") else np.einsum("...i,...i->...", v, v)
+
+
+# ---------------------------------------------------------------------------------------------
+class Physics(mujoco.Physics):
+    """Physics of the office: the only code that knows MJCF names.
+
+    All accessors return fresh NumPy arrays with a leading courier axis n (world frame: x east,
+    y north; courier frame: x forward, y left).
+    """
+
+    def _reload_from_data(self, data):
+        super()._reload_from_data(data)
+        self._build_index()
+
+    def _build_index(self):
+        m = self.model.ptr
+        self._m, self._d = m, self.data.ptr
+        # Views of MuJoCo's buffers, kept: each `MjData` attribute access builds a new array.
+        self._qpos_view, self._sensor_view, self._ctrl_view = (
+            self._d.qpos, self._d.sensordata, self._d.ctrl)
+        self._rk4 = m.opt.integrator == mj.mjtIntegrator.mjINT_RK4
+
+        def oid(objtype, name):
+            i = mj.mj_name2id(m, objtype, name)
+            if i < 0:
+                raise KeyError(f"office model has no {objtype.name} {name!r}")
+            return i
+
+        n = 0
+        while n < MAX_ROBOTS and mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, f"courier{n}") >= 0:
+            n += 1
+        self._n = n
+        J, A, S, G, B = (mj.mjtObj.mjOBJ_JOINT, mj.mjtObj.mjOBJ_ACTUATOR, mj.mjtObj.mjOBJ_SENSOR,
+                         mj.mjtObj.mjOBJ_GEOM, mj.mjtObj.mjOBJ_BODY)
+        ks = range(n)
+        roots = [oid(J, f"courier{k}_root") for k in ks]
+        self._qpos_idx = (m.jnt_qposadr[roots][:, None] + np.arange(7)).reshape(n, 7)
+        self._root_dof_idx = (m.jnt_dofadr[roots][:, None] + np.arange(6)).reshape(n, 6)
+        wheels = [[oid(J, f"courier{k}_{s}_wheel") for s in ("left", "right")] for k in ks]
+        self._wheel_qpos_idx = m.jnt_qposadr[np.array(wheels, dtype=int).reshape(n, 2)]
+        self._wheel_dof_idx = m.jnt_dofadr[np.array(wheels, dtype=int).reshape(n, 2)]
+        self._act_idx = np.array(
+            [[oid(A, f"courier{k}_{s}") for s in ("left", "right")] for k in ks],
+            dtype=int).reshape(n, 2)
+        self._ctrl_in_order = (m.nu == 2 * n
+                               and np.array_equal(self._act_idx.ravel(), np.arange(2 * n)))
+        to_target = np.array([[oid(S, f"courier{k}_to_{t}") for t in TARGETS] for k in ks],
+                             dtype=int).reshape(n, len(TARGETS))
+        self._to_target_idx = m.sensor_adr[to_target][..., None] + np.arange(2)  # (n, 5, 2)
+        speed = np.array([[oid(S, f"courier{k}_{s}_speed") for s in ("left", "right")]
+                          for k in ks], dtype=int).reshape(n, 2)
+        self._wheel_sensor_idx = m.sensor_adr[speed]                           # (n, 2)
+        # Per courier: its [left, right wheel speed, 5 x (target offset x, y)] from sensordata.
+        self._sensed_getters = [
+            operator.itemgetter(*self._wheel_sensor_idx[k].tolist(),
+                                *self._to_target_idx[k].ravel().tolist()) for k in ks]
+        self._qpos_start = [int(i) for i in m.jnt_qposadr[roots]]
+        self._z0 = float(m.body_pos[oid(B, "courier0"), 2])
+
+        # Static geoms (all boxes) and who owns each geom.
+        names = [mj.mj_id2name(m, G, i) or "" for i in range(m.ngeom)]
+        self._static_ids = np.array([i for i, nm in enumerate(names)
+                                     if nm.startswith(_STATIC_PREFIXES)], dtype=int)
+        self._static_names = tuple(names[i] for i in self._static_ids)
+        if np.any(m.geom_type[self._static_ids] != mj.mjtGeom.mjGEOM_BOX):
+            raise ValueError("office model: every block, wall and obstacle must be a box")
+        self._floor_id = oid(G, "floor")
+        self._geom_owner = np.full(m.ngeom, -1, dtype=int)
+        courier_bodies = {oid(B, f"courier{k}"): k for k in ks}
+        for g in range(m.ngeom):
+            k = courier_bodies.get(int(m.body_rootid[m.geom_bodyid[g]]))
+            if k is not None:
+                self._geom_owner[g] = k
+        self._static_mask = np.zeros(m.ngeom, dtype=bool)
+        self._static_mask[self._static_ids] = True
+
+        # Static poses from kinematics on scratch data (static geoms never move).
+        scratch = mj.MjData(m)
+        mj.mj_kinematics(m, scratch)
+        self._box_center = scratch.geom_xpos[self._static_ids, :2].copy()          # (M, 2)
+        self._box_rot = scratch.geom_xmat[self._static_ids].reshape(-1, 3, 3)[:, :2, :2].copy()
+        self._box_half = m.geom_size[self._static_ids, :2].copy()                  # (M, 2)
+        self._box_lo = self._box_center - self._box_half
+        self._box_hi = self._box_center + self._box_half
+        self._boxes_axis_aligned = bool(np.allclose(self._box_rot, np.eye(2), atol=1e-12))
+        # The boxes as Python tuples (lo x, lo y, hi x, hi y, index) for `_nearest_offsets`,
+        # and its per-cell candidate lists (built per K on first use).
+        self._box_tuples = (
+            [tuple(lo) + tuple(hi) + (i,) for i, (lo, hi) in
+             enumerate(zip(self._box_lo.tolist(), self._box_hi.tolist()))]
+            if self._boxes_axis_aligned else None)
+        self._cell_origin = self._box_lo.min(axis=0).tolist()
+        self._cell_count = np.ceil((self._box_hi.max(axis=0) - self._box_lo.min(axis=0))
+                                   / _CELL).astype(int).tolist()
+        self._candidates = {}
+        target_sites = [oid(mj.mjtObj.mjOBJ_SITE, f"target_{t}") for t in TARGETS]
+        self._target_xy = scratch.site_xpos[target_sites, :2].copy()               # (5, 2)
+
+        # Robot constants, read from the model.
+        self.robot_radius = float(m.geom_size[oid(G, "courier0_chassis"), 0])
+        self.wheel_radius = float(m.geom_size[oid(G, "courier0_left_wheel"), 0])
+        self.axle_track = float(m.body_pos[oid(B, "courier0_left_wheel"), 1]
+                                - m.body_pos[oid(B, "courier0_right_wheel"), 1])
+        self.wheel_speed_limit = float(m.actuator_ctrlrange[oid(A, "courier0_left"), 1])
+
+    def step(self, nstep=1):
+        """`mujoco.Physics.step` with less Python around the same MuJoCo calls.
+
+        Same semantics as dm-control's (legacy) step: mj_step2, mj_step(nstep - 1), mj_step1,
+        so positions, sensors and contacts are in sync with the state afterwards (RK4: mj_step
+        then mj_step1); a new MuJoCo warning raises PhysicsError (or logs, when suppressed).
+        """
+        m, d = self._m, self._d
+        before = self._warnings.tolist()
+        if not self.legacy_step:
+            mj.mj_step(m, d, nstep)
+        else:
+            if self._rk4:
+                mj.mj_step(m, d, nstep)
+            else:
+                mj.mj_step2(m, d)
+                if nstep > 1:
+                    mj.mj_step(m, d, nstep - 1)
+            mj.mj_step1(m, d)
+        after = self._warnings.tolist()
+        if after != before:
+            names = [name for name, b, a in zip(mj.mjtWarning.__members__, before, after)
+                     if a > b]
+            message = ("Physics state is invalid. Warning(s) raised: " + ", ".join(names))
+            if self._warnings_cause_exception:
+                raise control.PhysicsError(message)
+            logging.warning(message)
+
+    # -- state ----------------------------------------------------------------------------------
+    def n_couriers(self):
+        """Number of couriers in the model (1..3)."""
+        return self._n
+
+    def courier_poses(self):
+        """(n, 3) [x, y, yaw] of each courier in the world frame (yaw in (-pi, pi])."""
+        q = self._qpos_view.tolist()
+        return np.array([(q[a], q[a + 1], _yaw(*q[a + 3:a + 7])) for a in self._qpos_start])
+
+    def wheel_speeds(self):
+        """(n, 2) [left, right] wheel joint speeds, rad/s (positive drives forward)."""
+        return self._sensor_view.take(self._wheel_sensor_idx)
+
+    def target_offsets(self):
+        """(n, 5, 2) each target site in each courier's frame (proximity sensors), metres."""
+        return self._sensor_view.take(self._to_target_idx)
+
+    def _candidate_cells(self, k_nearest):
+        """cells[ix][iy]: the boxes that can be among the K nearest to any point of that cell.
+
+        The office's bounding box is cut into _CELL x _CELL squares. For a cell C and a box b,
+        let lo(b) / hi(b) be the least / greatest distance from a point of C to b (hi at a
+        corner of C: the distance to a box is convex), and R the K-th smallest hi. Every point
+        of C has K boxes within R, so a box with lo(b) > R is farther than K others from every
+        point of C: dropping it changes nothing, ties included. Boxes keep their order.
+        """
+        k = max(1, min(k_nearest, len(self._box_tuples)))
+        nx, ny = self._cell_count
+        ix, iy = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        c_lo = np.stack([ix, iy], axis=-1) * _CELL + self._cell_origin          # (nx, ny, 2)
+        c_lo = c_lo[:, :, None, :]                                             # (nx, ny, 1, 2)
+        c_hi = c_lo + _CELL
+        gap = np.maximum(0.0, np.maximum(self._box_lo - c_hi, c_lo - self._box_hi))
+        near = np.hypot(gap[..., 0], gap[..., 1])                              # (nx, ny, M)
+        far = np.zeros_like(near)
+        for cx in (c_lo[..., 0], c_hi[..., 0]):
+            for cy in (c_lo[..., 1], c_hi[..., 1]):
+                corner = np.stack(np.broadcast_arrays(cx, cy), axis=-1)
+                off = np.clip(corner, self._box_lo, self._box_hi) - corner
+                far = np.maximum(far, np.hypot(off[..., 0], off[..., 1]))
+        reach = np.sort(far, axis=-1)[..., k - 1:k] + 1e-9                     # rounding
+        keep = near <= reach
+        return [[[b for b, kept in zip(self._box_tuples, keep[i, j]) if kept]
+                 for j in range(ny)] for i in range(nx)]
+
+    def observation_arrays(self, k_nearest=6):
+        """(pose (n,3), wheel_speed (n,2), target_offset (n,5,2), obstacle_offset (n,K,2)).
+
+        The same values as the separate accessors, computed together (every control step).
+        The arrays are fresh (views into one fresh array, never into MuJoCo memory).
+        """
+        k = min(k_nearest, len(self._static_ids))          # K > the boxes: all of them
+        values = self.observation_values(k)
+        n = self._n
+        rows = np.array(values[:-1]).reshape(n, 15 + 2 * k)
+        return (rows[:, 0:3], rows[:, 3:5], rows[:, 5:15].reshape(n, len(TARGETS), 2),
+                rows[:, 15:].reshape(n, k, 2))
+
+    def observation_values(self, k_nearest=6, extra=None):
+        """The observation as one flat list of floats: per courier k, 15 + 2K + len(extra[k])
+        values [x, y, yaw, left and right wheel speed, the 5 target offsets (x, y), the K
+        obstacle offsets (x, y), *extra[k]], then the time. Offsets in the courier frame;
+        K <= the number of static boxes; `extra` (optional) holds a list per courier.
+
+        This runs every control step. Each NumPy call on these tiny arrays costs one to two
+        microseconds (more right after mj_step has filled the caches), which made NumPy the
+        largest cost of a control step; with n <= 3 couriers and 16 boxes, scalar Python and
+        one array built by the caller is cheaper (see `_nearest_offsets`).
+        """
+        q = self._qpos_view.tolist()
+        sensed = self._sensor_view.tolist()
+        cos, sin = math.cos, math.sin
+        values = []
+        for k, a in enumerate(self._qpos_start):
+            x, y = q[a], q[a + 1]
+            yaw = _yaw(*q[a + 3:a + 7])
+            values += (x, y, yaw)
+            values += self._sensed_getters[k](sensed)     # wheel speeds, target offsets
+            values += self._nearest_offsets(x, y, cos(yaw), sin(yaw), k_nearest)
+            if extra is not None:
+                values += extra[k]
+        values.append(self._d.time)
+        return values
+
+    def _nearest_offsets(self, x, y, c, s, k_nearest):
+        """Flat [x0, y0, x1, y1, ...]: offsets from the point (x, y) to the nearest points of
+        the K nearest static boxes, nearest first, in the frame of heading (cos, sin) = (c, s).
+
+        Equally near boxes keep the `office_map` order. One pass over the boxes in scalar Python
+        (the boxes are axis-aligned; otherwise one vectorised pass over rotated boxes).
+        """
+        if self._box_tuples is None:
+            off = self._box_offsets(np.array([[x, y]]))[0]
+            near = [(dx * dx + dy * dy, i, dx, dy)
+                    for i, (dx, dy) in enumerate(off.tolist())]
+        else:
+            cells = self._candidates.get(k_nearest)
+            if cells is None:
+                cells = self._candidates[k_nearest] = self._candidate_cells(k_nearest)
+            fx = (x - self._cell_origin[0]) * _CELL_INV
+            fy = (y - self._cell_origin[1]) * _CELL_INV
+            nx, ny = self._cell_count
+            boxes = (cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
+                     else self._box_tuples)       # outside the office (or NaN): every box
+            near = []
+            for lx, ly, hx, hy, i in boxes:
+                dx = lx - x if x < lx else (hx - x if x > hx else 0.0)
+                dy = ly - y if y < ly else (hy - y if y > hy else 0.0)
+                near.append((dx * dx + dy * dy, i, dx, dy))
+        near.sort()
+        out = []
+        for _, _, dx, dy in near[:k_nearest]:
+            out += (dx * c + dy * s, dy * c - dx * s)      # R(yaw)^T (dx, dy)
+        return out
+
+    def obstacle_offsets(self, k_nearest=6):
+        """(n, K, 2) nearest points of the K nearest static geoms, courier frame, nearest first.
+
+        Static geoms are the blocks, walls and obstacles (boxes); K is at most their number. A
+        point inside a box is its own nearest point (offset 0). Equally near boxes come in
+        `office_map` order.
+        """
+        return self.observation_arrays(k_nearest)[3]
+
+    def target_positions(self):
+        """(5, 2) target site positions in the world frame, canonical order."""
+        return self._target_xy.copy()
+
+    def _box_offsets(self, points):
+        """World-frame vectors (P, M, 2) from each point to the nearest point of each box."""
+        p = points[:, None, :]
+        if self._boxes_axis_aligned:
+            off = _clip(p, self._box_lo, self._box_hi)                   # nearest point
+            off -= p
+            return off
+        d = p - self._box_center                                          # (P, M, 2)
+        r = self._box_rot                                                 # (M, 2, 2)
+        local = np.einsum("pmj,mji->pmi", d, r)                           # R^T d
+        delta = _clip(local, -self._box_half, self._box_half) - local
+        return np.einsum("mij,pmj->pmi", r, delta)                        # R (clamp - local)
+
+    def clearance_at(self, points):
+        """(P,) distance from a courier-sized circle at each (x, y) point to any static geom."""
+        off = self._box_offsets(np.asarray(points, dtype=float).reshape(-1, 2))
+        return np.sqrt(_sqnorm(off).min(axis=1)) - self.robot_radius
+
+    def clearances(self):
+        """(n,) distance from each courier's chassis circle to the nearest static geom, m."""
+        return self.clearance_at(self.courier_poses()[:, :2])
+
+    def wall_contacts(self):
+        """(n,) number of contacts between each courier and static geoms other than the floor."""
+        ncon = self._d.ncon
+        if ncon == 0:
+            return np.zeros(self._n, dtype=int)
+        g = self._d.contact.geom[:ncon]
+        owner = self._geom_owner[g]                                       # (ncon, 2)
+        static = self._static_mask[g]
+        hits = np.concatenate([owner[:, 0][static[:, 1] & (owner[:, 0] >= 0)],
+                               owner[:, 1][static[:, 0] & (owner[:, 1] >= 0)]])
+        return np.bincount(hits, minlength=self._n)
+
+    def time(self):
+        return self._d.time
+
+    # -- commands -------------------------------------------------------------------------------
+    def set_wheel_speeds(self, k, left, right):
+        """Command courier k's wheel speeds (rad/s; clamped to +-wheel_speed_limit by MuJoCo)."""
+        self._d.ctrl[self._act_idx[k]] = (left, right)
+
+    def set_all_wheel_speeds(self, speeds):
+        """Command all wheels at once: speeds (n, 2) or flat (2n,) [left, right, ...] rad/s."""
+        if self._ctrl_in_order and isinstance(speeds, list):
+            self._ctrl_view[:] = speeds
+        elif self._ctrl_in_order:
+            self._d.ctrl[:] = np.reshape(speeds, -1)
+        else:
+            self._d.ctrl[self._act_idx] = np.reshape(speeds, (self._n, 2))
+
+    def place_courier(self, k, x, y, yaw, forward=True):
+        """Put courier k at (x, y) with heading yaw, at rest; recompute kinematics and sensors."""
+        q = self._d.qpos
+        q[self._qpos_idx[k]] = (x, y, self._z0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        q[self._wheel_qpos_idx[k]] = 0.0
+        self._d.qvel[self._root_dof_idx[k]] = 0.0
+        self._d.qvel[self._wheel_dof_idx[k]] = 0.0
+        self._d.ctrl[self._act_idx[k]] = 0.0
+        if forward:
+            self.forward()
+
+    # -- the map ----------------------------------------------------------------------------------
+    def office_map(self):
+        """The office as plain Python data (lists, floats, strings): no MuJoCo objects."""
+        obstacles = []
+        for name, c, half in zip(self._static_names, self._box_center, self._box_half):
+            obstacles.append({"name": name, "center": [float(c[0]), float(c[1])],
+                              "half_size": [float(half[0]), float(half[1])]})
+        return {
+            "intersections": {k: [float(v[0]), float(v[1])] for k, v in INTERSECTIONS.items()},
+            "targets": {t: {"site": [float(v) for v in self._target_xy[i]],
+                            "approach": [float(v) for v in APPROACH_POINTS[t]]}
+                        for i, t in enumerate(TARGETS)},
+            "hallway_width": HALLWAY_WIDTH,
+            "block_length": BLOCK_LENGTH,
+            "pitch": PITCH,
+            "robot_radius": self.robot_radius,
+            "axle_track": self.axle_track,
+            "wheel_radius": self.wheel_radius,
+            "wheel_speed_limit": self.wheel_speed_limit,
+            "obstacles": obstacles,
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+class Errands(base.Task):
+    """n couriers (1..3) running errands in the office. No courier interacts with another.
+
+    Every courier starts at `start` with heading `start_yaw`, at rest, carrying one letter.
+    Each of the 5 targets holds an errand; a courier is *serviced* at a target when its
+    service channel is > 0.5 while its centre is within `service_radius` (default 1.2 m) of the
+    target site (checked at the start of the control step, on the pose the agent observed). Each
+    target services each courier at most once per episode; service away from every target, or a
+    repeated request, does nothing.
+
+    Targets (canonical order) and their errands:
+
+        | # | target          | site (x, y)   | approach (x, y) | errand          | effect        |
+        |---|-----------------|---------------|-----------------|-----------------|---------------|
+        | 0 | mail_room       | (17.0, 3.0)   | (18, 3)         | mail_letter     | letter 1 -> 0 |
+        | 1 | payroll         | (3.0, 11.0)   | (3, 12)         | retrieve_check  | check 0 -> 1  |
+        | 2 | supply_cabinet  | (-1.0, 8.0)   | (0, 8)          | get_pens        | pens += 1     |
+        | 3 | admin_office    | (1.0, 10.0)   | (0, 10)         | get_pens        | pens += 1     |
+        | 4 | child_pickup    | (15.0, 17.0)  | (15, 18)        | get_child       | child 0 -> 1  |
+
+    Each site is on a face: mail_room the east face of block_22, payroll the north face of
+    block_10, supply_cabinet the west wall's inner face, admin_office the west face of block_10,
+    child_pickup the north face of block_02. Every approach point is 1.0 m from its site, inside
+    the default service radius of 1.2 m; the supply cabinet and the admin office face each other
+    across the west hallway, 2 m apart along it (no point is within 1.2 m of both).
+
+    Errand list (order of `errands_done`): mail_letter, retrieve_check, get_pens, get_child;
+    get_pens is done by either pen target. Carried items (order of `carrying`): letter, check,
+    pens, child.
+
+    ## Action space
+
+    `BoundedArray` shape (3n,), float64, named "courier0_left,courier0_right,courier0_service,
+    ...". For courier k, entries 3k..3k+2:
+
+        | idx  | action                     | min | max | unit  |
+        |------|----------------------------|-----|-----|-------|
+        | 3k   | left wheel speed command   | -30 | 30  | rad/s |
+        | 3k+1 | right wheel speed command  | -30 | 30  | rad/s |
+        | 3k+2 | service request (> 0.5)    | 0   | 1   | -     |
+
+    Wheel radius R = 0.06 m and axle track B = 0.30 m: w_L = (v - omega B/2)/R,
+    w_R = (v + omega B/2)/R. Positive wheel speeds drive forward. The agent's top command,
+    1.0 m/s turning at 4.0 rad/s, needs 26.7 rad/s on the outer wheel: within the limit (at
+    that command the wheels slip on the floor: about 0.77 m/s and 4.9 rad/s).
+
+    ## Observation space
+
+    An OrderedDict of float64 arrays, leading courier axis n; all are views of one array
+    made new each step (never of MuJoCo's memory or of an earlier observation):
+
+        | key             | shape    | content                                              | unit   |
+        |-----------------|----------|------------------------------------------------------|--------|
+        | pose            | (n, 3)   | x, y, yaw in the world frame (x east, y north)       | m, rad |
+        | wheel_speed     | (n, 2)   | left, right wheel joint speed                        | rad/s  |
+        | target_offset   | (n, 5, 2)| each target site in the courier frame (x fwd, y left)| m      |
+        | obstacle_offset | (n, 6, 2)| nearest point of the 6 nearest static boxes (blocks, | m      |
+        |                 |          | walls, obstacles), courier frame, nearest first      |        |
+        | serviced        | (n, 5)   | 1.0 where serviced at that target (canonical order)  | -      |
+        | errands_done    | (n, 4)   | 1.0 per errand done (mail_letter, retrieve_check,    | -      |
+        |                 |          | get_pens, get_child)                                 |        |
+        | carrying        | (n, 4)   | counts of letter, check, pens, child                 | -      |
+        | time            | (1,)     | simulated time since the episode start               | s      |
+
+    ## Reward
+
+    In [0, 1]: the mean over couriers of the fraction of its 4 errands done.
+
+    ## Termination
+
+    Discount 0.0 (episode ends) when every courier has done all 4 errands, only if
+    `terminate_when_done`; otherwise (and always) the episode ends at the time limit with
+    discount 1.0.
+    """
+
+    def __init__(self, physics, start="I00", start_yaw=0.0,
+                 service_radius=_DEFAULT_SERVICE_RADIUS,
+                 terminate_when_done=True, random=None):
+        """Checks the settings against the office in `physics` (ValueError when bad)."""
+        self._n = physics.n_couriers()
+        self._start = _check_start(start, physics)
+        if not _is_real(start_yaw) or not math.isfinite(start_yaw):
+            raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad")
+        self._start_yaw = float(start_yaw)
+        self._service_radius = _check_positive("service_radius", service_radius)
+        if not isinstance(terminate_when_done, (bool, np.bool_)):
+            raise ValueError(f"terminate_when_done {terminate_when_done!r}: "
+                             "valid choices are True, False")
+        self._terminate_when_done = bool(terminate_when_done)
+        self._target_xy = physics.target_positions()
+        n = self._n
+        self._action_min = np.tile([-physics.wheel_speed_limit, -physics.wheel_speed_limit, 0.0],
+                                   n)
+        self._action_max = np.tile([physics.wheel_speed_limit, physics.wheel_speed_limit, 1.0],
+                                   n)
+        self._action_names = ",".join(f"courier{k}_{a}" for k in range(n)
+                                      for a in ("left", "right", "service"))
+        # Errand state: one array (copied into each observation) and views into it.
+        nt, ne = len(TARGETS), len(ERRANDS)
+        self._state = np.zeros((n, nt + ne + len(CARRIED)))
+        self._serviced, self._errands_done, self._carrying = (
+            self._state[:, :nt], self._state[:, nt:nt + ne], self._state[:, nt + ne:])
+        # One observation record per courier: Physics.observation_values, then the state.
+        self._row_dtype = np.dtype([
+            ("pose", np.float64, (3,)),
+            ("wheel_speed", np.float64, (2,)),
+            ("target_offset", np.float64, (nt, 2)),
+            ("obstacle_offset", np.float64, (_K_NEAREST, 2)),
+            ("serviced", np.float64, (nt,)),
+            ("errands_done", np.float64, (ne,)),
+            ("carrying", np.float64, (len(CARRIED),)),
+        ])
+        self._reset_errands()
+        super().__init__(random=random)
+
+    def _reset_errands(self):
+        self._serviced[:] = 0.0
+        self._errands_done[:] = 0.0
+        self._carrying[:] = _INITIAL_CARRYING
+        self._reward = 0.0          # cached: errands change only when serviced
+        self._all_done = False
+
+    @property
+    def n_robots(self):
+        return self._n
+
+    def action_spec(self, physics):
+        return specs.BoundedArray(shape=(3 * self._n,), dtype=np.float64,
+                                  minimum=self._action_min, maximum=self._action_max,
+                                  name=self._action_names)
+
+    def initialize_episode(self, physics):
+        x, y = self._start
+        for k in range(self._n):
+            physics.place_courier(k, x, y, self._start_yaw, forward=False)
+        self._reset_errands()
+        super().initialize_episode(physics)
+
+    def before_step(self, action, physics):
+        values = np.asarray(getattr(action, "continuous_actions", action), dtype=float).tolist()
+        service = values[2::3]
+        del values[2::3]                  # left, right wheel of courier 0, 1, ...
+        physics.set_all_wheel_speeds(values)
+        if max(service) > 0.5:
+            self._service(physics, np.array(service) > 0.5)
+
+    def _service(self, physics, request):
+        xy = physics.courier_poses()[:, :2]
+        d = xy[:, None, :] - self._target_xy[None]
+        near = (d[..., 0] ** 2 + d[..., 1] ** 2) <= self._service_radius ** 2
+        hits = near & request[:, None] & (self._serviced == 0.0)
+        for k, i in zip(*np.nonzero(hits)):
+            self._serviced[k, i] = 1.0
+            errand = _TARGET_ERRAND_INDEX[i]
+            self._errands_done[k, errand] = 1.0
+            carrying = self._carrying[k]
+            if errand == 0:      # mail_letter: drop the letter
+                carrying[0] = 0.0
+            elif errand == 1:    # retrieve_check
+                carrying[1] = 1.0
+            elif errand == 2:    # get_pens
+                carrying[2] += 1.0
+            else:                # get_child
+                carrying[3] = 1.0
+        self._reward = float(self._errands_done.mean())
+        self._all_done = bool(self._errands_done.all())
+
+    def get_observation(self, physics):
+        # One fresh array holds the whole observation: one record per courier (a structured
+        # view, `self._row_dtype`), then the time; every entry is a view of it. Few NumPy
+        # calls: each costs a microsecond or two (see Physics.observation_values).
+        flat = np.array(physics.observation_values(_K_NEAREST, extra=self._state.tolist()))
+        rows = np.frombuffer(flat, self._row_dtype, self._n)
+        return collections.OrderedDict([
+            ("pose", rows["pose"]),
+            ("wheel_speed", rows["wheel_speed"]),
+            ("target_offset", rows["target_offset"]),
+            ("obstacle_offset", rows["obstacle_offset"]),
+            ("serviced", rows["serviced"]),
+            ("errands_done", rows["errands_done"]),
+            ("carrying", rows["carrying"]),
+            ("time", flat[-1:]),
+        ])
+
+    def get_reward(self, physics):
+        return self._reward
+
+    def get_termination(self, physics):
+        if self._terminate_when_done and self._all_done:
+            return 0.0
+        return None

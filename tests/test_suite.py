@@ -1,0 +1,290 @@
+"""dm-control suite invariants for every (domain, task) of hdca_mj.suite (after suite_test.py)."""
+import numpy as np
+import pytest
+from dm_control.rl import control
+
+from hdca_mj import suite
+
+TASKS = list(suite.ALL_TASKS)
+# All object types that must be named (dm_control/suite/suite_test.py).
+OBJECT_TYPES = [("body", "nbody"), ("joint", "njnt"), ("geom", "ngeom"), ("site", "nsite"),
+                ("camera", "ncam"), ("light", "nlight"), ("mesh", "nmesh"),
+                ("hfield", "nhfield"), ("texture", "ntex"), ("material", "nmat"),
+                ("equality", "neq"), ("tendon", "ntendon"), ("actuator", "nu"),
+                ("sensor", "nsensor"), ("numeric", "nnumeric"), ("text", "ntext"),
+                ("tuple", "ntuple")]
+
+
+def uniform_random_policy(action_spec, seed=None):
+    rng = np.random.RandomState(seed)
+
+    def policy(time_step):
+        del time_step
+        return rng.uniform(action_spec.minimum, action_spec.maximum)
+    return policy
+
+
+def step_environment(env, policy, num_episodes=2, max_steps_per_episode=10):
+    for _ in range(num_episodes):
+        time_step = env.reset()
+        yield time_step
+        for _ in range(max_steps_per_episode):
+            if time_step.last():
+                break
+            time_step = env.step(policy(time_step))
+            yield time_step
+
+
+def make_trajectory(domain, task, seed, task_kwargs=None, **kwargs):
+    env = suite.load(domain, task, task_kwargs=dict(task_kwargs or {}, random=seed))
+    return step_environment(env, uniform_random_policy(env.action_spec(), seed), **kwargs)
+
+
+def test_constants():
+    assert ("office", "errands") in suite.ALL_TASKS
+    assert len(suite.ALL_TASKS) == sum(len(t) for t in suite.TASKS_BY_DOMAIN.values())
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_components_have_names(domain, task):
+    model = suite.load(domain, task, task_kwargs={"n_robots": 3}).physics.model
+    for object_type, size_field in OBJECT_TYPES:
+        for idx in range(getattr(model, size_field)):
+            assert model.id2name(idx, object_type) != "", f"unnamed {object_type} {idx}"
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_model_has_at_least_2_cameras(domain, task):
+    assert suite.load(domain, task).physics.model.ncam >= 2
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+@pytest.mark.parametrize("n_robots", [1, 3])
+def test_task_conforms_to_spec(domain, task, n_robots):
+    # Note: dm-control's suite_test wants benchmarking actions in [-1, 1]; this suite's actions
+    # are physical (wheel rad/s, service flag), so the bounds are checked against the spec.
+    env = suite.load(domain, task, task_kwargs={"n_robots": n_robots})
+    observation_spec = env.observation_spec()
+    action_spec = env.action_spec()
+    assert action_spec.shape == (3 * n_robots,)
+    assert len(action_spec.name.split(",")) == 3 * n_robots
+    np.testing.assert_array_equal(action_spec.minimum, np.tile([-30.0, -30.0, 0.0], n_robots))
+    np.testing.assert_array_equal(action_spec.maximum, np.tile([30.0, 30.0, 1.0], n_robots))
+    for time_step in step_environment(env, uniform_random_policy(action_spec, 0)):
+        obs = dict(time_step.observation)
+        for name, spec in observation_spec.items():
+            arr = obs.pop(name)
+            assert arr.shape == spec.shape and arr.dtype == spec.dtype, name
+            assert np.all(np.isfinite(arr)), name
+        assert not obs, f"observations not in the spec: {list(obs)}"
+        if time_step.first():
+            assert time_step.reward is None and time_step.discount is None
+        else:
+            assert isinstance(time_step.reward, float) and 0.0 <= time_step.reward <= 1.0
+            assert isinstance(time_step.discount, float) and 0.0 <= time_step.discount <= 1.0
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_observation_layout(domain, task):
+    n = 3
+    env = suite.load(domain, task, task_kwargs={"n_robots": n, "start": "I00"})
+    shapes = {k: v.shape for k, v in env.observation_spec().items()}
+    assert list(shapes) == ["pose", "wheel_speed", "target_offset", "obstacle_offset",
+                            "serviced", "errands_done", "carrying", "time"]
+    assert shapes == {"pose": (n, 3), "wheel_speed": (n, 2), "target_offset": (n, 5, 2),
+                      "obstacle_offset": (n, 6, 2), "serviced": (n, 5), "errands_done": (n, 4),
+                      "carrying": (n, 4), "time": (1,)}
+    obs = env.reset().observation
+    np.testing.assert_allclose(obs["pose"], [[0.0, 18.0, 0.0]] * n, atol=1e-9)
+    np.testing.assert_array_equal(obs["carrying"], [[1, 0, 0, 0]] * n)
+    for _ in range(20):
+        obs = env.step(np.tile([10.0, 10.0, 0.0], n)).observation
+    assert np.all(obs["pose"][:, 0] > 0.3)          # all three drove east, side by side
+    np.testing.assert_allclose(obs["pose"], obs["pose"][[0, 0, 0]], atol=1e-9)
+    assert obs["time"][0] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_environment_is_deterministic(domain, task):
+    for kwargs in ({}, {"n_robots": 3, "start": (6.0, 15.0), "start_yaw": 1.0}):
+        t1 = make_trajectory(domain, task, 0, kwargs, max_steps_per_episode=30)
+        t2 = make_trajectory(domain, task, 0, kwargs, max_steps_per_episode=30)
+        for s1, s2 in zip(t1, t2):
+            assert s1.step_type == s2.step_type
+            assert s1.reward == s2.reward and s1.discount == s2.discount
+            for key in s1.observation:
+                np.testing.assert_array_equal(s1.observation[key], s2.observation[key], key)
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_task_supports_environment_kwargs(domain, task):
+    env = suite.load(domain, task, environment_kwargs=dict(flat_observation=True))
+    assert set(env.observation_spec()) == {control.FLAT_OBSERVATION_KEY}
+    env.reset()
+    env.step(np.zeros(env.action_spec().shape))
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+@pytest.mark.parametrize("n_robots", [1, 3])
+def test_observation_arrays_dont_share_memory(domain, task, n_robots):
+    env = suite.load(domain, task, task_kwargs={"n_robots": n_robots})
+    first = env.reset()
+    second = env.step(np.zeros(env.action_spec().shape))
+    third = env.step(np.zeros(env.action_spec().shape))
+    physics_arrays = [env.physics.data.qpos, env.physics.data.qvel,
+                      env.physics.data.sensordata, env.physics.data.ctrl]
+    for name, first_array in first.observation.items():
+        assert not np.may_share_memory(first_array, second.observation[name]), name
+        assert not np.may_share_memory(second.observation[name], third.observation[name]), name
+        for arr in physics_arrays:
+            assert not np.may_share_memory(third.observation[name], arr), name
+
+
+def test_n_robots_3_start_i00_steps():
+    env = suite.load("office", "errands", task_kwargs={"n_robots": 3, "start": "I00"})
+    time_step = env.reset()
+    policy = uniform_random_policy(env.action_spec(), 1)
+    for _ in range(50):
+        time_step = env.step(policy(time_step))
+    assert time_step.observation["pose"].shape == (3, 3)
+    assert env.physics.n_couriers() == 3
+
+
+def test_termination_when_all_errands_done():
+    env = suite.load("office", "errands")
+    env.reset()
+    env.task._errands_done[:] = 1.0       # pylint: disable=protected-access
+    env.task._all_done = True             # pylint: disable=protected-access
+    ts = env.step(np.zeros(3))
+    assert ts.last() and ts.discount == 0.0
+    env = suite.load("office", "errands", task_kwargs={"terminate_when_done": False})
+    env.reset()
+    env.task._all_done = True             # pylint: disable=protected-access
+    assert env.step(np.zeros(3)).mid()
+
+
+def test_time_limit_ends_with_discount_1():
+    env = suite.load("office", "errands", task_kwargs={"time_limit": 0.5})
+    env.reset()
+    steps = [env.step(np.zeros(3)) for _ in range(10)]
+    assert steps[-1].last() and steps[-1].discount == 1.0
+    assert not any(s.last() for s in steps[:-1])
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    ({"start": "I44"}, "start"),
+    ({"start": "I0"}, "start"),
+    ({"start": (3.0, 3.0)}, "start"),          # inside block_21
+    ({"start": (30.0, 0.0)}, "start"),         # outside the office
+    ({"start": (0.0, -0.9)}, "start"),         # courier would overlap the south wall (y = -1)
+    ({"start": (18.9, 9.0)}, "start"),         # ... the east wall (x = 19)
+    ({"start": (0.9, 9.0)}, "start"),          # ... block_10 (x = 1)
+    ({"start": (9.0, 6.8)}, "start"),          # on obstacle_0
+    ({"start": (9.0, 6.5)}, "start"),          # overlapping obstacle_0 (south face y = 6.6)
+    ({"start": (-1.1, 9.0)}, "start"),         # in the west wall
+    ({"start": (1.0, 2.0, 3.0)}, "start"),
+    ({"start": 5}, "start"),
+    ({"n_robots": 0}, "n_robots"),
+    ({"n_robots": 4}, "n_robots"),
+    ({"n_robots": 1.5}, "n_robots"),
+    ({"n_robots": True}, "n_robots"),
+    ({"time_limit": 0}, "time_limit"),
+    ({"time_limit": -1.0}, "time_limit"),
+    ({"time_limit": float("inf")}, "time_limit"),
+    ({"control_timestep": 0.0123}, "control_timestep"),
+    ({"control_timestep": 0.0}, "control_timestep"),
+    ({"control_timestep": 0.001}, "control_timestep"),
+    ({"service_radius": 0.0}, "service_radius"),
+    ({"start_yaw": float("nan")}, "start_yaw"),
+    ({"terminate_when_done": "yes"}, "terminate_when_done"),
+    ({"bogus": 1}, "bogus"),
+])
+def test_bad_values_raise(kwargs, field):
+    with pytest.raises(ValueError, match=field) as info:
+        suite.load("office", "errands", task_kwargs=kwargs)
+    message = str(info.value)
+    assert "\n" not in message and "valid" in message
+
+
+def test_bad_start_message():
+    with pytest.raises(ValueError) as info:
+        suite.load("office", "errands", task_kwargs={"start": "I44"})
+    assert str(info.value) == ("start 'I44': valid choices are I00..I33 or an (x, y) point "
+                               "in a hallway")
+
+
+def test_good_values():
+    env = suite.load("office", "errands", task_kwargs={
+        "start": (12.0, 7.0), "start_yaw": -1.0, "control_timestep": 0.02, "n_robots": 2,
+        "service_radius": 0.5, "time_limit": 10})
+    assert env.control_timestep() == pytest.approx(0.02)
+    obs = env.reset().observation
+    np.testing.assert_allclose(obs["pose"], [[12.0, 7.0, -1.0]] * 2, atol=1e-9)
+
+
+@pytest.mark.parametrize("start", [(0.0, -0.8), (18.8, 9.0), (0.0, 8.0), (9.0, 6.4),
+                                   (11.6, 15.0), (9.0, -0.4), "I00", "I33"])
+def test_good_starts_near_walls_and_obstacles(start):
+    env = suite.load("office", "errands", task_kwargs={"start": start})
+    pose = env.reset().observation["pose"][0]
+    expected = suite.office.INTERSECTIONS[start] if isinstance(start, str) else start
+    np.testing.assert_allclose(pose[:2], expected, atol=1e-9)
+
+
+def _brute_obstacle_offsets(office_map, x, y, yaw, k=6):
+    """The k nearest box points (courier frame), nearest first, from the plain office map."""
+    offsets = []
+    for box in office_map["obstacles"]:
+        lo = np.subtract(box["center"], box["half_size"])
+        hi = np.add(box["center"], box["half_size"])
+        offsets.append(np.clip([x, y], lo, hi) - [x, y])
+    offsets = np.array(offsets)
+    order = np.argsort(np.hypot(*offsets.T), kind="stable")[:k]
+    c, s = np.cos(yaw), np.sin(yaw)
+    return offsets[order] @ np.array([[c, -s], [s, c]])
+
+
+@pytest.mark.parametrize("n_robots", [1, 3])
+def test_observation_matches_the_physics_now(n_robots):
+    """Every step's observation is the state after that step (not stale), entry by entry."""
+    env = suite.load("office", "errands", task_kwargs={      # 0.6 m from the payroll site
+        "n_robots": n_robots, "start": (3.0, 11.6), "start_yaw": 0.4})
+    physics, task = env.physics, env.task
+    office_map = physics.office_map()
+    policy = uniform_random_policy(env.action_spec(), 3)
+    time_step = env.reset()
+    for step in range(40):
+        obs = time_step.observation
+        poses = physics.courier_poses()
+        np.testing.assert_array_equal(obs["pose"], poses)
+        quat = physics.data.qpos[physics._qpos_idx[:, 3:]]  # pylint: disable=protected-access
+        yaw = np.arctan2(2 * (quat[:, 0] * quat[:, 3] + quat[:, 1] * quat[:, 2]),
+                         1 - 2 * (quat[:, 2] ** 2 + quat[:, 3] ** 2))
+        np.testing.assert_allclose(obs["pose"][:, 2], yaw, atol=1e-12)
+        np.testing.assert_array_equal(obs["wheel_speed"], physics.wheel_speeds())
+        np.testing.assert_array_equal(obs["target_offset"], physics.target_offsets())
+        for k, (x, y, yaw_k) in enumerate(poses):
+            np.testing.assert_allclose(obs["obstacle_offset"][k],
+                                       _brute_obstacle_offsets(office_map, x, y, yaw_k),
+                                       atol=1e-12)
+        # pylint: disable-next=protected-access
+        state = {"serviced": task._serviced, "errands_done": task._errands_done,
+                 "carrying": task._carrying}
+        for key, value in state.items():
+            np.testing.assert_array_equal(obs[key], value, key)
+        assert obs["time"][0] == physics.time() == pytest.approx(0.05 * step)
+        action = policy(time_step)
+        action[2::3] = 1.0 if step in (1, 20) else 0.0
+        time_step = env.step(action)
+        # The wheel-speed sensor is the joint speed after the step: in sync with the state.
+        np.testing.assert_array_equal(
+            time_step.observation["wheel_speed"].ravel(),
+            physics.data.qvel[physics._wheel_dof_idx.ravel()])  # pylint: disable=protected-access
+    assert np.all(time_step.observation["serviced"][:, 1] == 1.0)    # payroll, at step 1
+
+
+def test_unknown_domain_and_task():
+    with pytest.raises(ValueError, match="office"):
+        suite.load("kitchen", "errands")
+    with pytest.raises(ValueError, match="errands"):
+        suite.load("office", "dance")
