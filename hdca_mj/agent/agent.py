@@ -130,11 +130,7 @@ class HDCAAgent:
         pose = observation["pose"][k]
         self.time = float(observation["time"][0])
         self._position = pose[:2]
-        offsets = observation["target_offset"][k]
-        if self._target_rows is not None:
-            offsets = offsets[self._target_rows]
-        distances = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
-        cognition.update_ground(self.state.ground, distances, self._dt, *self._ground)
+        distances = self.perceive(observation)
         if self.hebbian_c1 is not None:
             learning.hebbian_update(self.coefficients.sigma, self.state.ground, self.hebbian_c1)
 
@@ -156,7 +152,7 @@ class HDCAAgent:
             self._select(cause, force_deliberation=cause != "completed")
 
         if not self.finished:
-            self.cognition.step(self.state)
+            self.cognition.step(self.state, self.mode)
             intentions = self.state.intentions
             current = intentions[self.mode]
             if current <= 0.0:
@@ -168,6 +164,16 @@ class HDCAAgent:
         if self.finished:
             return np.zeros(3)
         return self._drive(pose, observation["obstacle_offset"][k], distances[self.mode])
+
+    def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Target proximity sensors -> ground concepts (in place). Returns the distances
+        (m) from the courier to each task's target, shape (T,)."""
+        offsets = observation["target_offset"][self.courier]
+        if self._target_rows is not None:
+            offsets = offsets[self._target_rows]
+        distances = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
+        cognition.update_ground(self.state.ground, distances, self._dt, *self._ground)
+        return distances
 
     # -------------------------------------------------------------------- internals
     def _select(self, cause: str, force_deliberation: bool = False) -> None:

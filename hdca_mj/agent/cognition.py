@@ -7,9 +7,10 @@ Every equation of the paper's reactive cognition lives here:
   eq. 3   PF(I_a) = 1 - |I_a| / (sum_i |I_i| + eps)
   eq. 5   IC(I_a, B_b) = k_ab [r_ab C_ab + (1 - r_ab)],  C_ab = (B_bbar - 10) / -20
 
-In full, for tasks a, b (T of them), desires d (D) and ground concepts G (one per target):
+In full, for tasks a, b (T of them), desires d (D) and ground concepts G (one per target),
+in the mode of task m (the hybrid automaton's current mode; [a = m] is 1 in a's own mode):
 
-  dI_a/dt = s_a I_a + sum_{b != a} sigma_ab PF(I_a) I_b + sum_d k_ad t_ad D_d
+  dI_a/dt = (s_a + c_a [a = m]) I_a + sum_{b != a} sigma_ab PF(I_a) I_b + sum_d k_ad t_ad D_d
             + sum_b IC(I_a, B_b) B_b + IC(I_a, B_bbar) B_bbar + g_a G_a
   dD_d/dt = s_d D_d + sum_b q_db B_bbar
   dB/dt   = 0   (beliefs are -10 or +10 and change only by mode-transition resets)
@@ -92,13 +93,21 @@ def belief_factor(coefficients: Coefficients, beliefs_bar: np.ndarray) -> np.nda
     return r * c[None, :] + (1.0 - r)
 
 
-def derivatives(state: CognitiveState, coefficients: Coefficients,
-                eps: float) -> tuple[np.ndarray, np.ndarray]:
+def self_coefficients(coefficients: Coefficients, mode: int | None) -> np.ndarray:
+    """The self term of each dI_a/dt in `mode` (a task index; None or -1: no task mode)."""
+    out = coefficients.intention_self.copy()
+    if mode is not None and mode >= 0:
+        out[mode] += coefficients.commitment[mode]
+    return out
+
+
+def derivatives(state: CognitiveState, coefficients: Coefficients, eps: float,
+                mode: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """dI/dt (T,) and dD/dt (D,) of the linear, state-dependent system (eqs. 1-3, 5)."""
     k = coefficients
     i, d = state.intentions, state.desires
     bracket = belief_factor(k, state.beliefs_bar)
-    di = (k.intention_self * i
+    di = (self_coefficients(k, mode) * i
           + persistence_factor(i, eps) * (k.sigma @ i)
           + (k.desire * k.trigger) @ d
           + (k.belief * bracket) @ state.beliefs
@@ -122,9 +131,10 @@ def update_ground(ground: np.ndarray, target_distances: np.ndarray, dt: float,
     ground[target_distances <= radius_of_perception] = boost
 
 
-def step(state: CognitiveState, coefficients: Coefficients, dt: float, eps: float) -> None:
-    """One forward-Euler step of the cognitive ODEs, in place, then the clip to [-10, 10]."""
-    di, dd = derivatives(state, coefficients, eps)
+def step(state: CognitiveState, coefficients: Coefficients, dt: float, eps: float,
+         mode: int | None = None) -> None:
+    """One forward-Euler step of the cognitive ODEs in `mode`, in place, then the clip."""
+    di, dd = derivatives(state, coefficients, eps, mode)
     state.intentions += dt * di
     state.desires += dt * dd
     np.clip(state.intentions, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=state.intentions)
@@ -142,7 +152,8 @@ class CognitiveSystem:
         self.coefficients = coefficients
         self.dt, self.eps = dt, eps
         self._desire_k = coefficients.desire * coefficients.trigger
-        self._self_i = coefficients.intention_self
+        self._self_by_mode = {m: self_coefficients(coefficients, m)
+                              for m in [None, *range(len(coefficients.intention_self))]}
         self._self_d = coefficients.desire_self
         self._ground_k = coefficients.ground
         self._key = b""
@@ -159,13 +170,14 @@ class CognitiveSystem:
             self._key = key
         return self._drive_i, self._drive_d
 
-    def step(self, state: CognitiveState) -> None:
-        """One forward-Euler step, in place, then the clip to [-10, 10]; equals `step`."""
+    def step(self, state: CognitiveState, mode: int | None = None) -> None:
+        """One forward-Euler step in `mode`, in place, then the clip; equals `step`."""
         drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
         magnitude = np.abs(i)
         pf = 1.0 - magnitude / (magnitude.sum() + self.eps)               # eq. 3
-        di = (self._self_i * i + pf * (self.coefficients.sigma @ i)       # eq. 2
+        self_i = self._self_by_mode[mode if mode is not None and mode >= 0 else None]
+        di = (self_i * i + pf * (self.coefficients.sigma @ i)       # eq. 2
               + self._desire_k @ d + drive_i + self._ground_k * state.ground)
         dd = self._self_d * d + drive_d
         i += self.dt * di
@@ -175,7 +187,7 @@ class CognitiveSystem:
 
 
 def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
-                   eps: float) -> CognitiveState:
+                   eps: float, mode: int | None = None) -> CognitiveState:
     """`step`, written term by term from the paper's equations (slow; for tests)."""
     k = coefficients
     n_t, n_d = len(state.intentions), len(state.desires)
@@ -185,6 +197,8 @@ def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
     new_i, new_d = [], []
     for a in range(n_t):
         rate = k.intention_self[a] * I[a]
+        if a == mode:
+            rate += k.commitment[a] * I[a]                               # the mode's own term
         pf = 1.0 - abs(I[a]) / total                                     # eq. 3
         for b in range(n_t):
             if b != a:

@@ -22,6 +22,7 @@ LEARNING_KINDS = ("hebbian", "bi")
 # paper's (section 2.2); "neg" is strictly negative, "nonneg" >= 0, "nonpos" <= 0.
 _COEFFICIENTS = {
     "intention_self": ("task", None, "nonpos"),
+    "intention_commitment": ("task", None, "nonneg"),
     "intention_intention": ("task", "task", "neg"),
     "desire_intention": ("task", "desire", "nonneg"),
     "desire_trigger": ("task", "desire", "trigger"),
@@ -85,6 +86,8 @@ class Coefficients:
 
     Attributes (unit 1/s unless said otherwise):
       intention_self:   (T,)   self term of dI_a/dt (no persistence factor).
+      commitment:       (T,)   extra self term of dI_a/dt in task a's own mode (the mode's
+                        own differential equations, section 2.3.1).
       sigma:            (T, T) scalar part sigma_ab of the coefficient on I_b in dI_a/dt;
                         the diagonal is 0. Multiplied by PF(I_a) (eq. 2). Hebbian learning
                         (eq. 4) adds to it.
@@ -100,6 +103,7 @@ class Coefficients:
     """
 
     intention_self: np.ndarray
+    commitment: np.ndarray
     sigma: np.ndarray
     desire: np.ndarray
     trigger: np.ndarray
@@ -338,6 +342,7 @@ def _build(raw: Mapping, path: Path) -> Domain:
     serves = own_desire.T  # (D, T): task t serves desire d
     coefficients = Coefficients(
         intention_self=arrays["intention_self"],
+        commitment=arrays["intention_commitment"],
         sigma=arrays["intention_intention"] * not_self,
         desire=arrays["desire_intention"] * own_desire,
         trigger=arrays["desire_trigger"] * own_desire,

@@ -169,10 +169,7 @@ class HebbianRouteTrainer:
         k = a.courier
         pose = observation["pose"][k]
         self.time = float(observation["time"][0])
-        offsets = observation["target_offset"][k][a._target_rows]
-        distances = np.hypot(offsets[:, 0], offsets[:, 1])
-        from hdca_mj.agent import cognition
-        cognition.update_ground(a.state.ground, distances, a._dt, *a._ground)
+        a.perceive(observation)
         if np.count_nonzero(a.state.ground > 0) >= 2:
             self.coactive_steps += 1
         hebbian_update(self.sigma, a.state.ground, self.c1)

@@ -1,0 +1,136 @@
+"""The vectorised cognitive step against a slow, term-by-term reference of the paper's
+equations, and the learning rules (eqs. 4, 6) on their own."""
+import numpy as np
+import pytest
+
+from hdca_mj.agent import cognition, learning, load_domain
+from hdca_mj.agent.cognition import CognitiveState, CognitiveSystem
+
+
+@pytest.fixture(scope="module")
+def domain():
+    return load_domain()
+
+
+def random_coefficients(domain, rng):
+    """The domain's connection structure with random magnitudes (signs kept)."""
+    k = domain.coefficients.copy()
+    for name in ("intention_self", "commitment", "sigma", "desire", "belief", "belief_bar",
+                 "ground", "desire_self", "belief_bar_desire"):
+        arr = getattr(k, name)
+        arr *= rng.uniform(0.2, 5.0, size=arr.shape)
+    # Hebbian learning may make sigma of any sign; BI learning scales redundant links.
+    k.sigma += rng.normal(0, 0.05, size=k.sigma.shape) * (1 - np.eye(len(k.sigma)))
+    k.belief *= np.where(k.redundancy > 0, rng.uniform(1, 50, size=k.belief.shape), 1.0)
+    return k
+
+
+def random_state(domain, rng):
+    n_t, n_d = len(domain.tasks), len(domain.desires)
+    beliefs = np.where(rng.random(n_t) < 0.4, 10.0, -10.0)
+    return CognitiveState(intentions=rng.uniform(-10, 10, n_t),
+                          desires=rng.uniform(-10, 10, n_d), beliefs=beliefs,
+                          beliefs_bar=-beliefs, ground=rng.uniform(0, 5, n_t))
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_vectorised_step_equals_reference(domain, seed):
+    rng = np.random.default_rng(seed)
+    k = random_coefficients(domain, rng)
+    state = random_state(domain, rng)
+    mode = int(rng.integers(-1, len(domain.tasks)))
+    expected = cognition.reference_step(state, k, 0.05, 1e-6, mode)
+    fast = state.copy()
+    cognition.step(fast, k, 0.05, 1e-6, mode)
+    cached = state.copy()
+    CognitiveSystem(k, 0.05, 1e-6).step(cached, mode)
+    for got in (fast, cached):
+        np.testing.assert_allclose(got.intentions, expected.intentions, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got.desires, expected.desires, rtol=1e-12, atol=1e-12)
+        assert np.all(np.abs(got.intentions) <= 10) and np.all(np.abs(got.desires) <= 10)
+
+
+def test_cached_belief_terms_follow_a_reset(domain):
+    """The cached system must notice beliefs changing (a completion reset)."""
+    rng = np.random.default_rng(7)
+    k = random_coefficients(domain, rng)
+    state = random_state(domain, rng)
+    system = CognitiveSystem(k, 0.05, 1e-6)
+    for tick in range(30):
+        if tick == 10:
+            state.set_done(2)
+        expected = cognition.reference_step(state, k, 0.05, 1e-6, 1)
+        system.step(state, 1)
+        np.testing.assert_allclose(state.intentions, expected.intentions, atol=1e-12)
+
+
+def test_persistence_factor_eq3():
+    pf = cognition.persistence_factor(np.array([10.0, -5.0, 5.0, 0.0]), 1e-9)
+    np.testing.assert_allclose(pf, [0.5, 0.75, 0.75, 1.0])
+
+
+def test_belief_factor_eq5(domain):
+    k = domain.coefficients
+    sc, ao = domain.tasks.index("GetPensFromSC"), domain.tasks.index("GetPensFromAO")
+    not_done = np.full(len(domain.tasks), 10.0)
+    f = cognition.belief_factor(k, not_done)
+    assert f[ao, sc] == 0.0 and f[sc, ao] == 0.0      # r = 1, C = 0 before the task is done
+    assert f[0, 1] == 1.0                             # r = 0: the bracket is 1
+    done_sc = not_done.copy()
+    done_sc[sc] = -10.0
+    assert cognition.belief_factor(k, done_sc)[ao, sc] == 1.0   # C = 1 once done
+
+
+def test_ground_concepts_jump_and_fall_linearly():
+    g = np.zeros(3)
+    cognition.update_ground(g, np.array([1.0, 5.9, 7.0]), 0.1, 6.0, 5.0, 2.0)
+    np.testing.assert_allclose(g, [5.0, 5.0, 0.0])
+    for _ in range(10):  # one second outside r_p: 5 -> 2.5
+        cognition.update_ground(g, np.array([9.0, 9.0, 9.0]), 0.1, 6.0, 5.0, 2.0)
+    np.testing.assert_allclose(g, [2.5, 2.5, 0.0])
+    for _ in range(20):
+        cognition.update_ground(g, np.array([9.0, 9.0, 9.0]), 0.1, 6.0, 5.0, 2.0)
+    np.testing.assert_allclose(g, 0.0)
+
+
+def test_hebbian_eq4_only_coactive_pairs():
+    sigma = np.full((3, 3), -0.01)
+    np.fill_diagonal(sigma, 0.0)
+    learning.hebbian_update(sigma, np.array([4.0, 2.0, 0.0]), 100.0)
+    assert sigma[0, 1] == pytest.approx(-0.01 + 2.0 / 100)   # grows by beta_b / c1
+    assert sigma[1, 0] == pytest.approx(-0.01 + 4.0 / 100)
+    assert sigma[0, 2] == sigma[2, 0] == -0.01                # concept 2 not active
+    assert np.all(np.diag(sigma) == 0)
+    before = sigma.copy()
+    learning.hebbian_update(sigma, np.array([4.0, 0.0, 0.0]), 100.0)  # one active: no pair
+    np.testing.assert_array_equal(sigma, before)
+
+
+def test_bi_eq6_scales_only_redundant_links_and_keeps_signs(domain):
+    k = domain.coefficients.copy()
+    before = k.copy()
+    learning.bi_update(k, 2.0)
+    r = k.redundancy > 0
+    np.testing.assert_allclose(k.belief[r], 2.0 * before.belief[r])
+    np.testing.assert_allclose(k.belief_bar[r], 2.0 * before.belief_bar[r])
+    np.testing.assert_array_equal(k.belief[~r], before.belief[~r])
+    np.testing.assert_array_equal(k.sigma, before.sigma)
+    assert np.all(np.sign(k.belief) == np.sign(before.belief))
+
+
+def test_bi_learned_inhibition_acts_only_after_the_partner_is_done(domain):
+    """Eq. 5's purpose: before either pen task is done the learned links do nothing."""
+    k = domain.coefficients.copy()
+    for _ in range(10):
+        learning.bi_update(k, 2.0)
+    state = CognitiveState.initial(domain)
+    plain = state.copy()
+    cognition.step(state, k, 0.05, 1e-6)
+    cognition.step(plain, domain.coefficients, 0.05, 1e-6)
+    np.testing.assert_allclose(state.intentions, plain.intentions)
+    sc, ao = domain.tasks.index("GetPensFromSC"), domain.tasks.index("GetPensFromAO")
+    state.set_done(ao)
+    plain.set_done(ao)
+    cognition.step(state, k, 0.05, 1e-6)
+    cognition.step(plain, domain.coefficients, 0.05, 1e-6)
+    assert state.intentions[sc] < plain.intentions[sc] - 0.1

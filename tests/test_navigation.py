@@ -1,0 +1,60 @@
+"""Path planning over the hallway graph and the heading dynamics, alone."""
+import math
+
+import numpy as np
+import pytest
+
+from hdca_mj.agent.navigation import HallwayGraph, HeadingParams, turn_rate, wheel_speeds
+
+GRID = {f"I{r}{c}": (6.0 * c, 18.0 - 6.0 * r) for r in range(4) for c in range(4)}
+P = HeadingParams(speed=1.0, heading_gain=4.0, attractor_strength=1.0, repeller_range=0.6,
+                  repeller_window=4.0, repeller_window_margin=0.2, repeller_weight=1.5,
+                  max_turn_rate=4.0, robot_radius=0.18, axle_track=0.3, wheel_radius=0.06,
+                  wheel_speed_limit=30.0)
+
+
+def test_graph_has_the_grid_edges_and_manhattan_distances():
+    g = HallwayGraph(GRID, 6.0)
+    assert len(g.edges) == 24
+    i00, i33 = g.names.index("I00"), g.names.index("I33")
+    assert g.dist[i00, i33] == pytest.approx(36.0)
+
+
+def test_route_goes_through_intersections_to_the_goal():
+    g = HallwayGraph(GRID, 6.0)
+    length, wps = g.route(np.array([0.0, 4.0]), np.array([18.0, 3.0]))
+    assert length == pytest.approx(2 + 18 + 3)
+    np.testing.assert_allclose(wps[-1], [18.0, 3.0])
+    for w in wps[:-1]:  # every other waypoint is an intersection
+        assert any(np.allclose(w, xy) for xy in GRID.values())
+    # Same hallway block: straight there.
+    length, wps = g.route(np.array([0.0, 9.5]), np.array([0.0, 8.0]))
+    assert length == pytest.approx(1.5) and len(wps) == 1
+
+
+def test_attractor_turns_toward_the_waypoint():
+    none = np.zeros((0, 2))
+    left = turn_rate(0.0, np.zeros(2), np.array([1.0, 1.0]), none, P)
+    right = turn_rate(0.0, np.zeros(2), np.array([1.0, -1.0]), none, P)
+    assert left > 0 > right
+    assert left == pytest.approx(P.heading_gain * math.sin(math.pi / 4))
+    # Behind: full turn rate, not the attractor's vanishing sin().
+    assert abs(turn_rate(0.0, np.zeros(2), np.array([-1.0, -0.01]), none, P)) == P.max_turn_rate
+
+
+def test_repeller_turns_away_from_a_near_obstacle():
+    ahead = np.array([5.0, 0.0])
+    obstacle_left = np.array([[0.35, 0.12]])    # just left of straight ahead, close
+    obstacle_right = np.array([[0.35, -0.12]])
+    assert turn_rate(0.0, np.zeros(2), ahead, obstacle_left, P) < 0
+    assert turn_rate(0.0, np.zeros(2), ahead, obstacle_right, P) > 0
+    # A wall beside the courier (outside the angular window) does not steer it.
+    beside = np.array([[0.0, 1.0], [0.0, -1.0]])
+    assert turn_rate(0.0, np.zeros(2), ahead, beside, P) == pytest.approx(0.0, abs=1e-3)
+
+
+def test_wheel_speeds_differential_drive():
+    left, right = wheel_speeds(1.0, 2.0, P)
+    assert left == pytest.approx((1.0 - 2.0 * 0.15) / 0.06)
+    assert right == pytest.approx((1.0 + 2.0 * 0.15) / 0.06)
+    assert max(wheel_speeds(5.0, 0.0, P)) == P.wheel_speed_limit
