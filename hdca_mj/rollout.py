@@ -40,7 +40,7 @@ def start_value(start: Any) -> Any:
 
 
 def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIMIT,
-             start_yaw: float = 0.0, control_timestep: float = 0.1):
+             start_yaw: float = 0.0, control_timestep: float = 0.05):
     """The office errands environment for agent rollouts (the agent decides when it is done).
 
     `control_timestep` must equal the agent's cognitive step (domain `cognition.dt`)."""

@@ -1,0 +1,176 @@
+"""Plots (matplotlib, Agg backend, no display): activation traces and learning curves.
+
+Both figures have a fixed size: 12 x 9 inches at dpi 100, i.e. PNGs of exactly
+1200 x 900 pixels (`FIGSIZE`, `DPI`, `PIXELS`). Files are written atomically (a temp file in
+the same folder, then os.replace).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+FIGSIZE = (12.0, 9.0)   # inches
+DPI = 100
+PIXELS = (int(FIGSIZE[0] * DPI), int(FIGSIZE[1] * DPI))   # (width, height) = (1200, 900)
+
+
+def _plt():
+    import matplotlib
+    if matplotlib.get_backend().lower() != "agg":
+        matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _save(fig, path) -> None:
+    """Saves fig as a PNG of exactly PIXELS (no tight bbox), atomically."""
+    plt = _plt()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=DPI, format="png")
+        _umask = os.umask(0)
+        os.umask(_umask)
+        os.chmod(tmp, 0o666 & ~_umask)   # mkstemp makes 0600
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+
+
+def _mode_label(tasks, m: int) -> str:
+    if m == -1:
+        return "finished"
+    if m == -2:
+        return "start"
+    return tasks[m] if 0 <= m < len(tasks) else str(m)
+
+
+def activation_plot(trace: Mapping, domain, record: Mapping, path) -> None:
+    """Intentions, desires and beliefs over time (three stacked panels), as a 1200x900 PNG.
+
+    Mode transitions are vertical lines annotated with the new mode: solid where the agent
+    deliberated, dotted where it did not (from record["transitions"] when present, else from
+    the trace's mode column). Beliefs are -10 (not done) / +10 (done): each task's belief is
+    drawn as a step line and its "done" time is marked.
+    """
+    plt = _plt()
+    t = np.asarray(trace["time"], dtype=float)
+    values = np.asarray(trace["values"], dtype=float).reshape(len(t), -1)
+    names = [str(n) for n in trace["names"]]
+    tasks = tuple(domain.tasks)
+    col = {n: i for i, n in enumerate(names)}
+
+    fig, axes = plt.subplots(3, 1, figsize=FIGSIZE, dpi=DPI, sharex=True)
+    groups = (("intentions", [f"I.{x}" for x in tasks]),
+              ("desires", [f"D.{x}" for x in domain.desires]),
+              ("beliefs (done = +10)", [f"B.{x}" for x in tasks]))
+    cmap = plt.get_cmap("tab10")
+    for ax, (title, elems) in zip(axes, groups):
+        for i, e in enumerate(elems):
+            if e not in col:
+                continue
+            y = values[:, col[e]] if len(t) else np.array([])
+            label = e.split(".", 1)[1]
+            if title.startswith("beliefs"):
+                # Offset the (identical) -10/+10 levels slightly so every line shows.
+                off = (i - (len(elems) - 1) / 2) * 0.35
+                ax.step(t, y + off, where="post", color=cmap(i), lw=1.6, label=label)
+                done = np.nonzero(y > 0)[0]
+                if done.size:
+                    td = t[done[0]]
+                    ax.plot([td], [10 + off], "o", color=cmap(i), ms=6)
+                    right = len(t) and td > t[0] + 0.75 * (t[-1] - t[0])
+                    ax.annotate(f"{label} done {td:.1f}s", (td, 10 + off),
+                                xytext=(-4 if right else 4, -14 - 11 * i),
+                                textcoords="offset points", fontsize=8, color=cmap(i),
+                                ha="right" if right else "left")
+            else:
+                ax.plot(t, y, color=cmap(i), lw=1.6, label=label)
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.set_ylim(-12, 12)
+        ax.set_ylabel(title)
+        ax.grid(alpha=0.25)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, framealpha=0.9,
+                  borderaxespad=0.0)
+
+    # Mode transitions.
+    transitions = list(record.get("transitions") or [])
+    marks = []
+    if transitions:
+        for tr in transitions:
+            target = tr.get("to", tr.get("target"))
+            label = (target if isinstance(target, str) else
+                     _mode_label(tasks, int(target)) if target is not None else "?")
+            marks.append((float(tr.get("time", 0.0)), label, bool(tr.get("deliberated"))))
+    elif "mode" in trace and len(t):
+        mode = np.asarray(trace["mode"], dtype=int)
+        for i in np.nonzero(np.diff(mode))[0] + 1:
+            marks.append((float(t[i]), _mode_label(tasks, int(mode[i])), False))
+    for tm, label, delib in marks:
+        for ax in axes:
+            ax.axvline(tm, color="crimson" if delib else "0.35",
+                       ls="-" if delib else ":", lw=1.2 if delib else 1.0, alpha=0.8)
+        axes[0].annotate(label + (" (deliberated)" if delib else ""), (tm, 10.5),
+                         xytext=(2, 0), textcoords="offset points", rotation=90,
+                         fontsize=7, va="top", ha="left",
+                         color="crimson" if delib else "0.25")
+    axes[-1].set_xlabel("simulated time (s)")
+    ct = record.get("completion_time_s")
+    ct_s = f"{ct:.1f} s" if isinstance(ct, (int, float)) else "not finished"
+    fig.suptitle(f"{record.get('agent', '?')} from {record.get('start', '?')}: "
+                 f"{record.get('status', '?')}, completion time {ct_s}   "
+                 "(vertical lines: mode changes; solid red = deliberated)", fontsize=12)
+    fig.subplots_adjust(left=0.07, right=0.86, top=0.93, bottom=0.06, hspace=0.08)
+    _save(fig, path)
+
+
+def learning_curve(training_log: Mapping, path) -> None:
+    """Completion time and pen-task count per training run (two panels), as a 1200x900 PNG.
+
+    Runs whose criterion was met are marked with a star; runs that did not complete are
+    drawn as hollow markers.
+    """
+    plt = _plt()
+    runs = list(training_log.get("runs") or [])
+    n = np.array([int(r.get("run", i + 1)) for i, r in enumerate(runs)], dtype=int)
+    ct = np.array([np.nan if r.get("completion_time_s") is None
+                   else float(r["completion_time_s"]) for r in runs], dtype=float)
+    pens = np.array([float(r.get("pen_tasks", np.nan)) for r in runs], dtype=float)
+    met = np.array([bool(r.get("criterion_met")) for r in runs], dtype=bool)
+    ok = np.array([r.get("status", "completed") == "completed" for r in runs], dtype=bool)
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=FIGSIZE, dpi=DPI, sharex=True)
+    for ax, y, label in ((a1, ct, "completion time (s)"), (a2, pens, "pen tasks")):
+        if len(n):
+            ax.plot(n, y, "-", color="0.5", lw=1.0)
+            ax.plot(n[ok], y[ok], "o", color="tab:blue", ms=6, label="completed")
+            if np.any(~ok):
+                ax.plot(n[~ok], y[~ok], "o", mfc="none", color="tab:red", ms=7,
+                        label="not completed")
+            if np.any(met):
+                ax.plot(n[met], y[met], "*", color="gold", mec="k", ms=16,
+                        label="criterion met")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        if len(n):
+            ax.legend(loc="best", fontsize=9)
+    for i in np.nonzero(met)[0][:1]:
+        a1.annotate(f"criterion met (run {n[i]})", (n[i], ct[i]), xytext=(8, 8),
+                    textcoords="offset points", fontsize=9)
+    a2.yaxis.get_major_locator().set_params(integer=True)
+    a2.xaxis.get_major_locator().set_params(integer=True)
+    a2.set_xlabel("training run")
+    method = training_log.get("method", "?")
+    fig.suptitle(f"learning curve ({method}): {len(runs)} training runs", fontsize=13)
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.07, hspace=0.08)
+    _save(fig, path)
