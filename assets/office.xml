@@ -80,7 +80,7 @@
          whole office with its walls (outer faces at x, y = -1.2 and 19.2) is in view -->
     <camera name="top" mode="fixed" pos="9 9 30" xyaxes="1 0 0 0 1 0" projection="orthographic" fovy="21.0"/>
     <!-- the floor covers x, y in [-1.5, 19.5], under the walls -->
-    <geom name="floor" type="plane" pos="9 9 0" size="10.5 10.5 0.05" material="floor" contype="1" conaffinity="1" condim="3"/>
+    <geom name="floor" type="plane" pos="9 9 0" size="10.5 10.5 1" material="floor" contype="1" conaffinity="1" condim="3"/>
 
     <!-- office blocks: block_{r}{c} centred at (6c + 3, 15 - 6r) -->
     <geom name="block_00" class="block" pos="3 15 0.5"/>

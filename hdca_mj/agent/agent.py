@@ -189,7 +189,8 @@ class HDCAAgent:
                                       for a in self._approach])
             plan = deliberation.deliberate(
                 state.intentions, remaining, self.done, self.coefficients.redundancy,
-                distances, kind.distance_bias, kind.minimal_effort, self.deliberation)
+                distances, kind.distance_bias, kind.minimal_effort, self.deliberation,
+                self.domain.initial_intentions)
             options = deliberation.candidates(state.intentions, remaining)
         new = int(options[np.argmax(state.intentions[options])]) if len(options) else FINISHED
         if new != self.mode or plan is not None:

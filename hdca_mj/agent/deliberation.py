@@ -47,7 +47,7 @@ class Plan:
 def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
                redundancy: np.ndarray, distances: np.ndarray | None,
                distance_bias: bool, minimal_effort: bool,
-               p: DeliberationParams) -> Plan:
+               p: DeliberationParams, priorities: np.ndarray | None = None) -> Plan:
     """Orders the remaining tasks and writes activations back into `intentions` (in place).
 
     Args:
@@ -57,6 +57,8 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
       redundancy: (T, T) r_ab; a task redundant with a done one is precluded under the
         minimal-effort rule.
       distances: (T,) path distance (m) from the agent to each task's target (distance bias).
+      priorities: (T,) the agent's standing task priorities (its initial intentions): they
+        order tasks whose utilities are exactly equal (intentions clipped at the same bound).
     """
     precluded = []
     if minimal_effort:
@@ -69,8 +71,9 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
         if distance_bias:
             u -= p.distance_weight * float(distances[a])
         utilities[a] = u
-    # Decreasing utility; equal utilities keep the task order of the domain file.
-    sequence = sorted(options, key=lambda a: (-utilities[a], a))
+    # Decreasing utility; exactly equal utilities by standing priority, then file order.
+    prio = priorities if priorities is not None else np.zeros(len(intentions))
+    sequence = sorted(options, key=lambda a: (-utilities[a], -prio[a], a))
     for rank, a in enumerate(sequence):
         intentions[a] = max(p.top_level - rank * p.level_step, 0.5 * p.level_step)
     for a in precluded:
