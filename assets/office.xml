@@ -40,7 +40,8 @@
       </default>
       <default class="wheel">
         <joint type="hinge" axis="0 1 0" damping="0.001" armature="0.0005"/>
-        <geom type="cylinder" size="0.06 0.008" zaxis="0 1 0" mass="0.2" friction="1 0.005 0.0001" condim="3" material="wheel"/>
+        <!-- a sphere touches the floor at one point: no scrub when turning, one contact -->
+        <geom type="sphere" size="0.06" mass="0.2" friction="1 0.005 0.0001" condim="3" material="wheel"/>
       </default>
       <default class="caster">
         <geom type="sphere" size="0.025" mass="0.05" friction="0 0 0" condim="1" priority="1" material="caster"/>

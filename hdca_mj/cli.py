@@ -56,9 +56,10 @@ def cmd_run(args) -> None:
     plots.activation_plot(result.trace, domain, result.record, out / "trace.png")
     write_json_atomic(out / "run.json", result.record)
     r = result.record
+    tasks = ", ".join(f"{t['name']} {t['time']:.1f}s" for t in r["tasks"])
     _print(f"{r['agent']} from {r['start']}: {r['status']} in {r['completion_time_s']} s; "
-           f"tasks {', '.join(f'{t['name']} {t['time']:.1f}s' for t in r['tasks'])}; "
-           f"pen tasks {r['pen_tasks']}; min clearance {r['min_clearance_m']:.3f} m")
+           f"tasks {tasks}; pen tasks {r['pen_tasks']}; "
+           f"min clearance {r['min_clearance_m']:.3f} m")
     _print(f"wrote {out / 'run.json'}, {out / 'trace.npz'}, {out / 'trace.png'}"
            + (f", {args.video}" if args.video else ""))
 
@@ -93,13 +94,12 @@ def cmd_reproduce(args) -> None:
     from hdca_mj import experiments, plots, report
     out = Path(args.out)
     t0 = time.perf_counter()
-    results = []
-    for name in ("hebbian", "bi", "hbi"):
-        result = experiments.run_experiment(name, out, workers=args.workers,
-                                            resume=args.resume, progress=_print)
+    results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=args.workers,
+                                          resume=args.resume, progress=_print)
+    for result in results:
         if result["method"] != "hebbian":
-            plots.learning_curve(result["training"], out / f"{name}.training.png")
-        results.append(result)
+            plots.learning_curve(result["training"],
+                                 out / f"{result['experiment']}.training.png")
     extras = {}
     if not args.no_video:
         from hdca_mj import video

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
-import os
+import time
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -225,6 +225,7 @@ def _run_key(agent: str, start: Any, seed: int) -> str:
 
 
 def _test_job(args) -> tuple[str, dict]:
+    """One test run (in a worker process or inline): (key, run record)."""
     domain_overrides, agent, start, seed, learned, time_limit, key = args
     domain = load_domain(overrides=domain_overrides)
     env = rollout.make_env(start, 1, time_limit, start_yaw(seed),
@@ -235,38 +236,136 @@ def _test_job(args) -> tuple[str, dict]:
     return key, result.record
 
 
-def run_tests(exp: Experiment, learned: Mapping, starts: tuple, runs_dir: Path,
-              workers: int = 1, resume: bool = False,
-              progress: Callable[[str], None] = lambda s: None) -> list[dict]:
-    """Every (agent, start, seed) run; each is written to runs_dir as it finishes."""
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    jobs, records = [], {}
-    for agent in exp.agents:
-        for start in starts:
-            for seed in exp.seeds:
-                key = _run_key(agent, start, seed)
-                path = runs_dir / f"{key}.json"
-                if resume and path.exists():
-                    records[key] = json.loads(path.read_text())
+def _train_job(path: str) -> dict:
+    return train(load_experiment(path))
+
+
+def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
+    return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit,
+             _run_key(agent, start, seed))
+            for agent in exp.agents for start in starts for seed in exp.seeds]
+
+
+class _Runner:
+    """Runs jobs inline (workers = 1) or on one shared pool of spawned worker processes,
+    so that several experiments' training and test runs overlap. Results do not depend on
+    the schedule: every run is independent and deterministic."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool = (multiprocessing.get_context("spawn").Pool(workers) if workers > 1
+                     else None)
+
+    def submit(self, fn, args, on_done: Callable[[Any], None] | None = None):
+        if self.pool is None:
+            value = fn(args)
+            if on_done:
+                on_done(value)
+            return _Done(value)
+        return self.pool.apply_async(fn, (args,), callback=on_done)
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.close()
+            self.pool.join()
+
+    def terminate(self) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+
+
+class _Done:
+    def __init__(self, value):
+        self.value = value
+
+    def ready(self) -> bool:
+        return True
+
+    def get(self):
+        return self.value
+
+
+def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int = 1,
+                    resume: bool = False, progress: Callable[[str], None] = lambda s: None,
+                    learned_paths: Mapping[str, str | Path] | None = None) -> list[dict]:
+    """Trains and tests every named experiment, sharing one pool of `workers` processes.
+
+    Writes, per experiment NAME: OUT/NAME.coefficients.json (the learned coefficients and
+    training log), OUT/NAME.runs/*.json (each test run, as it finishes), OUT/NAME.json and
+    OUT/NAME.md. With `resume`, coefficients and runs already written are reused. Every file
+    is written atomically, so an interrupted experiment leaves no half-written file.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    exps = [load_experiment(n) for n in names]
+    learned_paths = dict(learned_paths or {})
+    runner = _Runner(workers)
+    try:
+        trainings = {}
+        for exp in exps:
+            coeff_path = out_dir / f"{exp.name}.coefficients.json"
+            if exp.name in learned_paths:
+                trainings[exp.name] = _Done(load_learned(learned_paths[exp.name], exp.domain))
+            elif resume and coeff_path.exists():
+                progress(f"{exp.name}: training resumed from {coeff_path}")
+                trainings[exp.name] = _Done(load_learned(coeff_path, exp.domain))
+            else:
+                progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
+                trainings[exp.name] = runner.submit(
+                    _train_job, str(exp.path),
+                    lambda learned, p=coeff_path: write_json_atomic(p, learned))
+        records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
+        tests: list = []
+        waiting = list(exps)
+        while waiting:
+            for exp in list(waiting):
+                if not trainings[exp.name].ready():
                     continue
-                jobs.append((exp.domain_overrides, agent, start, seed, learned,
-                             exp.time_limit, key))
-    if jobs:
-        progress(f"{exp.name}: {len(jobs)} test runs ({len(records)} resumed)"
-                 f"{f' on {workers} workers' if workers > 1 else ''}")
-    if workers > 1 and len(jobs) > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(min(workers, len(jobs))) as pool:
-            for key, rec in pool.imap_unordered(_test_job, jobs):
-                write_json_atomic(runs_dir / f"{key}.json", rec)
-                records[key] = rec
-    else:
-        for job in jobs:
-            key, rec = _test_job(job)
-            write_json_atomic(runs_dir / f"{key}.json", rec)
-            records[key] = rec
-    order = [_run_key(a, s, seed) for a in exp.agents for s in starts for seed in exp.seeds]
-    return [records[k] for k in order]
+                waiting.remove(exp)
+                learned = trainings[exp.name].get()
+                _report_training(exp, learned, progress)
+                runs_dir = out_dir / f"{exp.name}.runs"
+                runs_dir.mkdir(parents=True, exist_ok=True)
+                jobs = []
+                for job in _test_jobs(exp, learned, exp.test_starts + exp.extra_starts):
+                    path = runs_dir / f"{job[-1]}.json"
+                    if resume and path.exists():
+                        records[exp.name][job[-1]] = json.loads(path.read_text())
+                    else:
+                        jobs.append(job)
+                progress(f"{exp.name}: {len(jobs)} test runs"
+                         f" ({len(records[exp.name])} resumed)")
+
+                def done(item, name=exp.name, runs_dir=runs_dir):
+                    key, rec = item
+                    write_json_atomic(runs_dir / f"{key}.json", rec)
+                    records[name][key] = rec
+
+                tests += [runner.submit(_test_job, job, done) for job in jobs]
+            if waiting:
+                time.sleep(0.02)
+        for t in tests:
+            t.get()  # re-raises a worker's exception
+        runner.close()
+    except BaseException:
+        runner.terminate()
+        raise
+    results = []
+    for exp in exps:
+        learned = trainings[exp.name].get()
+        results.append(_result(exp, learned, records[exp.name], out_dir))
+    return results
+
+
+def _report_training(exp: Experiment, learned: Mapping, progress) -> None:
+    log = learned["training"]
+    for r in log.get("runs", []):
+        progress(f"{exp.name} training run {r['run']}: {r['status']}, {r['completion_time_s']}"
+                 f" s, {r['pen_tasks']} pen tasks{' (criterion met)' if r['criterion_met'] else ''}")
+    if exp.method == "hebbian":
+        progress(f"{exp.name}: route {log.get('route_time_s')} s, "
+                 f"{log.get('coactive_steps')} co-active steps")
 
 
 # ---------------------------------------------------------------------------- summaries
@@ -293,25 +392,18 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
 def run_experiment(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
                    resume: bool = False, progress: Callable[[str], None] = lambda s: None,
                    learned_path: str | Path | None = None) -> dict:
-    """Trains (or loads `learned_path`), tests, and writes OUT/NAME.json, NAME.md and the
-    learned coefficients OUT/NAME.coefficients.json. Returns the result dict."""
-    from hdca_mj import claims, report
+    """One experiment (see `run_experiments`); `learned_path` skips training."""
     exp = load_experiment(name_or_path)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    coeff_path = out_dir / f"{exp.name}.coefficients.json"
-    if learned_path is not None:
-        learned = load_learned(learned_path, exp.domain)
-    elif resume and coeff_path.exists():
-        learned = load_learned(coeff_path, exp.domain)
-        progress(f"{exp.name}: training resumed from {coeff_path}")
-    else:
-        learned = train(exp, progress)
-        write_json_atomic(coeff_path, learned)
-    runs_dir = out_dir / f"{exp.name}.runs"
-    records = run_tests(exp, learned, exp.test_starts, runs_dir, workers, resume, progress)
-    extra = (run_tests(exp, learned, exp.extra_starts, runs_dir, workers, resume, progress)
-             if exp.extra_starts else [])
+    paths = {exp.name: learned_path} if learned_path is not None else None
+    return run_experiments([name_or_path], out_dir, workers, resume, progress, paths)[0]
+
+
+def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
+            out_dir: Path) -> dict:
+    from hdca_mj import claims, report
+    order = lambda starts: [by_key[_run_key(a, s, seed)] for a in exp.agents
+                            for s in starts for seed in exp.seeds]
+    records, extra = order(exp.test_starts), order(exp.extra_starts)
     result = {
         "experiment": exp.name, "section": exp.section, "description": exp.description,
         "method": exp.method, "learner": exp.learner, "agents": list(exp.agents),

@@ -8,14 +8,9 @@ import pytest
 from hdca_mj.suite import office
 
 
-# At the agent's top command (1.0 m/s turning at 4.0 rad/s, 4 m/s^2 sideways) the wheels
-# track their speeds but slip on the floor: about 0.77 m/s at 4.9 rad/s.
-_SLIPS = pytest.mark.xfail(strict=True, reason="the courier slips at 1.0 m/s, 4.0 rad/s")
-
-
-@pytest.mark.parametrize("v,omega", [(1.0, 0.0), (1.0, 1.5), (0.5, -1.0),
-                                     pytest.param(1.0, 4.0, marks=_SLIPS),
-                                     pytest.param(1.0, -4.0, marks=_SLIPS)])
+# Including the agent's top command: 1.0 m/s turning at 4.0 rad/s (4 m/s^2 sideways).
+@pytest.mark.parametrize("v,omega", [(1.0, 0.0), (1.0, 1.5), (0.5, -1.0), (1.0, 4.0),
+                                     (1.0, -4.0)])
 def test_steady_state_speed_and_yaw_rate(v, omega):
     physics = office.Physics.from_xml_string(*office.get_model_and_assets(1))
     omap = physics.office_map()

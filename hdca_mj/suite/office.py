@@ -584,8 +584,8 @@ class Errands(base.Task):
 
     Wheel radius R = 0.06 m and axle track B = 0.30 m: w_L = (v - omega B/2)/R,
     w_R = (v + omega B/2)/R. Positive wheel speeds drive forward. The agent's top command,
-    1.0 m/s turning at 4.0 rad/s, needs 26.7 rad/s on the outer wheel: within the limit (at
-    that command the wheels slip on the floor: about 0.77 m/s and 4.9 rad/s).
+    1.0 m/s turning at 4.0 rad/s, needs 26.7 rad/s on the outer wheel: within the limit, and
+    tracked within 5% (tests/test_drive.py).
 
     ## Observation space
 
