@@ -53,7 +53,7 @@ def _hebbian(result: dict) -> list[dict]:
     out = [_claim("5.1-first-two", "5.1",
                   "AH and ANH complete the same first two tasks at the same times",
                   "MailLetter, RetrieveCheck, simultaneously",
-                  f"AH: {fmt(ah)} | ANH: {fmt(anh)}",
+                  f"AH: {fmt(ah)}; ANH: {fmt(anh)}",
                   first_same and ah["sequence"][:2] == ["MailLetter", "RetrieveCheck"])]
     anh_next = anh["sequence"][2:3]
     ah_next = ah["sequence"][2:4]

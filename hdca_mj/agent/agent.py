@@ -75,6 +75,8 @@ class HDCAAgent:
                         domain.param("cognition", "ground_boost"),
                         domain.param("cognition", "ground_decay_time"))
         self._waypoint_radius = domain.param("navigation", "waypoint_radius")
+        self._heading_substeps = int(domain.param("navigation", "heading_substeps"))
+        self._hysteresis = domain.param("navigation", "replan_hysteresis")
         self._service_radius = domain.param("navigation", "service_request_radius")
         self._replan_every = max(1, int(round(domain.param("navigation", "replan_period")
                                               / self._dt)))
@@ -219,14 +221,21 @@ class HDCAAgent:
         position, yaw = pose[:2], float(pose[2])
         self._ticks += 1
         goal_key = (float(goal[0]), float(goal[1]))
-        if not self._route or self._ticks % self._replan_every == 0 or goal_key != self._goal:
+        if not self._route or goal_key != self._goal:
             self._route = self.graph.route(position, goal)[1]
             self._goal = goal_key
+        elif self._ticks % self._replan_every == 0:
+            # Re-plan from where the courier is, but keep the route it follows unless the new
+            # one is clearly shorter: two equal routes must not take turns at an intersection.
+            length, route = self.graph.route(position, goal)
+            if length < navigation.route_length(position, self._route) - self._hysteresis:
+                self._route = route
         x, y = float(position[0]), float(position[1])
         while (len(self._route) > 1 and math.hypot(self._route[0][0] - x, self._route[0][1] - y)
                < self._waypoint_radius):
             self._route.pop(0)
-        omega = navigation.turn_rate(yaw, position, self._route[0], obstacles, self.heading)
+        omega = navigation.heading_command(yaw, position, self._route[0], obstacles,
+                                           self.heading, self._dt, self._heading_substeps)
         left, right = navigation.wheel_speeds(self.heading.speed, omega, self.heading)
         return np.array([left, right, 1.0 if service else 0.0])
 

@@ -47,7 +47,8 @@ _SECTIONS = {
                      "distance_weight"),
     "navigation": ("speed", "heading_gain", "attractor_strength", "repeller_range",
                    "repeller_window", "repeller_window_margin", "repeller_weight",
-                   "max_turn_rate", "waypoint_radius", "replan_period",
+                   "max_turn_rate", "heading_substeps", "waypoint_radius", "replan_period",
+                   "replan_hysteresis",
                    "service_request_radius"),
     "learning": ("c1", "gamma"),
 }

@@ -111,6 +111,12 @@ class HallwayGraph:
         return float(best), waypoints
 
 
+def route_length(position: np.ndarray, waypoints: list[np.ndarray]) -> float:
+    """Length (m) of the polyline from `position` through `waypoints`."""
+    points = np.vstack([position, *waypoints])
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+
+
 def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
               obstacles_local: np.ndarray, p: HeadingParams) -> float:
     """dphi/dt (rad/s) of the heading dynamics, clipped to the maximum turn rate.
@@ -148,6 +154,34 @@ def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
         f_obs += repel * window * math.exp(-(d - radius) / p.repeller_range)
     rate = p.heading_gain * (f_tar + p.repeller_weight * f_obs)
     return min(p.max_turn_rate, max(-p.max_turn_rate, rate))
+
+
+def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
+                    obstacles_local: np.ndarray, p: HeadingParams, dt: float,
+                    substeps: int) -> float:
+    """The turn rate (rad/s) to hold for one control tick of `dt` seconds.
+
+    The heading dynamics are integrated from the measured yaw over the tick in `substeps`
+    Euler steps (obstacle and waypoint bearings held fixed in the world frame), and the
+    command is the mean rate: a long control tick then follows the same dynamics as a short
+    one, where a single step of steep repellers would overshoot.
+    """
+    if substeps <= 1:
+        return turn_rate(yaw, position, waypoint, obstacles_local, p)
+    h = dt / substeps
+    phi = yaw
+    if len(obstacles_local):
+        # Obstacle points in a frame that turns with the integrated heading.
+        c, s = math.cos(yaw), math.sin(yaw)
+        world = [(c * x - s * y, s * x + c * y) for x, y in obstacles_local.tolist()]
+    for _ in range(substeps):
+        if len(obstacles_local):
+            c, s = math.cos(phi), math.sin(phi)
+            local = np.array([(c * x + s * y, -s * x + c * y) for x, y in world])
+        else:
+            local = obstacles_local
+        phi += h * turn_rate(phi, position, waypoint, local, p)
+    return (phi - yaw) / dt
 
 
 def wheel_speeds(speed: float, omega: float, p: HeadingParams) -> tuple[float, float]:
