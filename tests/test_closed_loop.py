@@ -1,0 +1,116 @@
+"""The whole system against the paper's claims (section 5) and the agent's acceptance
+criteria: closed-loop MuJoCo runs of every agent, from every test start.
+
+Each test reads the measured runs directly (sequences, counts, times); it does not trust the
+report's verdicts. The thresholds are the README's (section "Claims").
+"""
+import numpy as np
+import pytest
+
+from hdca_mj.experiments import INTERSECTIONS
+
+PENS = ("GetPensFromSC", "GetPensFromAO")
+
+
+def runs_of(result, agent, extra=False):
+    return [r for r in result["extra_runs" if extra else "runs"] if r["agent"] == agent]
+
+
+def by_start(runs):
+    return {str(r["start"]): r for r in runs}
+
+
+# ------------------------------------------------------------------ the agent (issue 3)
+def test_every_run_completes_without_touching_a_wall(reproduction):
+    for name in ("hebbian", "bi", "hbi"):
+        result = reproduction[name]
+        for r in result["runs"] + result.get("extra_runs", []):
+            assert r["status"] == "completed", (name, r["agent"], r["start"], r["status"])
+            assert r["errands_done"] and r["wall_contact_steps"] == 0
+            assert r["min_clearance_m"] > 0.05, (name, r["agent"], r["start"])
+
+
+def test_ar_from_every_intersection_goes_to_ao_and_never_sc(reproduction):
+    ar = by_start(runs_of(reproduction["hbi"], "AR"))
+    assert sorted(ar) == sorted(INTERSECTIONS)
+    for start, r in ar.items():
+        assert "GetPensFromAO" in r["sequence"] and "GetPensFromSC" not in r["sequence"], start
+        assert {"MailLetter", "RetrieveCheck", "GetChild"} <= set(r["sequence"])
+
+
+def test_anr_goes_to_both_and_ar_finishes_sooner_from_every_intersection(reproduction):
+    ar = by_start(runs_of(reproduction["hbi"], "AR"))
+    anr = by_start(runs_of(reproduction["hbi"], "ANR"))
+    for start in INTERSECTIONS:
+        assert set(PENS) <= set(anr[start]["sequence"]), start
+        assert ar[start]["completion_time_s"] < anr[start]["completion_time_s"], start
+
+
+def test_ar_deliberates_and_applies_the_minimal_effort_rule(reproduction):
+    """The rule acts in deliberation, after the first pen task (never before)."""
+    for r in runs_of(reproduction["hbi"], "AR"):
+        precluded = [t for t in r["transitions"] if t.get("precluded")]
+        assert precluded, r["start"]
+        first = precluded[0]
+        ao_time = next(t["time"] for t in r["tasks"] if t["name"] == "GetPensFromAO")
+        assert first["precluded"] == ["GetPensFromSC"] and first["time"] >= ao_time
+
+
+# ------------------------------------------------------------- the paper's claims (issue 4)
+def test_5_1_hebbian(reproduction):
+    result = reproduction["hebbian"]
+    ah, anh = runs_of(result, "AH")[0], runs_of(result, "ANH")[0]
+    assert ah["sequence"][:2] == anh["sequence"][:2] == ["MailLetter", "RetrieveCheck"]
+    for a, b in zip(ah["tasks"][:2], anh["tasks"][:2]):
+        assert a["time"] == pytest.approx(b["time"], abs=0.11)   # same control step
+    assert anh["sequence"][2] == "GetChild"
+    assert sorted(ah["sequence"][2:4]) == sorted(PENS)
+
+
+def test_5_2_bi(reproduction):
+    result = reproduction["bi"]
+    training = result["training"]
+    assert training["stopped"] == "criterion met"
+    assert 3 <= training["n_runs"] <= 30                      # paper: 7
+    assert [r["pen_tasks"] for r in training["runs"]][-1] == 1
+    assert all(r["pen_tasks"] == 2 for r in training["runs"][:-1])
+    abi, anbi = runs_of(result, "ABI"), runs_of(result, "ANBI")
+    assert len(abi) == len(anbi) == 16
+    assert sum(r["pen_tasks"] == 1 for r in abi) == 16         # paper: 16/16
+    assert 5 <= sum(r["pen_tasks"] == 1 for r in anbi) <= 11   # paper: 8/16
+
+
+def test_5_3_hbi(reproduction):
+    result = reproduction["hbi"]
+    ar, al, anr = (by_start(runs_of(result, a)) for a in ("AR", "AL", "ANR"))
+    t = lambda r: r["completion_time_s"]
+    assert all(set(PENS) & set(r["sequence"]) == {"GetPensFromAO"} for r in ar.values())
+    assert all(r["pen_tasks"] == 1 for r in al.values())
+    assert all(r["pen_tasks"] == 2 for r in anr.values())
+    assert all(t(al[s]) < t(anr[s]) for s in INTERSECTIONS)
+    mean = lambda d: np.mean([t(r) for r in d.values()])
+    assert 1.00 <= mean(al) / mean(ar) <= 1.03                  # paper: 1.012
+    assert 1.03 <= mean(anr) / mean(ar) <= 1.10                 # paper: 1.063
+    assert sum(al[s]["sequence"] == ar[s]["sequence"] for s in INTERSECTIONS) >= 14  # 15
+    training = result["training"]
+    assert training["stopped"] == "criterion met"
+    last, before = training["runs"][-1], training["runs"][-2]
+    assert last["pen_tasks"] == 1 and last["completion_time_s"] >= before["completion_time_s"]
+
+
+def test_5_3_is_also_reported_from_hallway_midpoints(reproduction):
+    result = reproduction["hbi"]
+    assert len(result["extra_starts"]) == 24
+    for agent in ("AR", "AL", "ANR"):
+        assert len(runs_of(result, agent, extra=True)) == 24
+    midpoint = [c for c in result["claims"] if c["id"] == "5.3-midpoints"]
+    assert midpoint and midpoint[0]["holds"] is None          # reported without a threshold
+
+
+def test_report_verdicts_agree_with_the_runs(reproduction):
+    from hdca_mj import claims
+    for name in ("hebbian", "bi", "hbi"):
+        result = reproduction[name]
+        assert claims.check(result) == result["claims"]
+        assert (reproduction["_out"] / f"{name}.md").exists()
+        assert all(c["holds"] in (True, None) for c in result["claims"]), name

@@ -1,0 +1,121 @@
+"""Experiment runs: parallel equals serial, resume skips what is written, interruptions
+leave nothing half-written, experiment files are validated."""
+import json
+import os
+
+import pytest
+
+from hdca_mj import experiments
+from hdca_mj.agent.domain import DomainError
+from hdca_mj.agent.learning import write_json_atomic
+
+SMALL = """
+[experiment]
+section = "5.2"
+method = "bi"
+description = "a small BI experiment for tests"
+learner = "ABI"
+agents = ["ABI", "ANBI"]
+
+[training]
+start = [0.0, 4.0]
+max_runs = 2
+
+[testing]
+starts = ["I12", "I31"]
+seeds = [0, 3]
+time_limit = 150.0
+
+[domain.initial.intentions]
+GetChild = 4.0
+"""
+
+
+@pytest.fixture
+def small(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    return path
+
+
+def _files(folder):
+    return sorted(p.name for p in folder.rglob("*"))
+
+
+def test_parallel_results_equal_serial(small, tmp_path):
+    serial = experiments.run_experiment(small, tmp_path / "serial", workers=1)
+    parallel = experiments.run_experiment(small, tmp_path / "parallel", workers=2)
+    assert serial == parallel
+    assert len(serial["runs"]) == 2 * 2 * 2
+    assert (tmp_path / "serial" / "small.json").read_text() == \
+        (tmp_path / "parallel" / "small.json").read_text()
+
+
+def test_resume_skips_runs_already_written(small, tmp_path):
+    out = tmp_path / "out"
+    first = experiments.run_experiment(small, out, workers=1)
+    runs = sorted((out / "small.runs").glob("*.json"))
+    kept, removed = runs[0], runs[1]
+    removed.unlink()
+    os.utime(kept, (1, 1))
+    stamp = kept.stat().st_mtime
+    again = experiments.run_experiment(small, out, workers=1, resume=True)
+    assert again == first
+    assert kept.stat().st_mtime == stamp          # reused, not rewritten
+    assert removed.exists()                       # recomputed
+
+
+def test_interrupted_experiment_leaves_no_half_written_file(small, tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    real = experiments._test_job
+    calls = []
+
+    def flaky(job):
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        calls.append(job)
+        return real(job)
+
+    monkeypatch.setattr(experiments, "_test_job", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        experiments.run_experiment(small, out, workers=1)
+    assert not (out / "small.json").exists() and not (out / "small.md").exists()
+    assert not [f for f in _files(out) if f.endswith(".tmp") or f.startswith(".")]
+    assert len(list((out / "small.runs").glob("*.json"))) == 3
+    monkeypatch.setattr(experiments, "_test_job", real)
+    resumed = experiments.run_experiment(small, out, workers=1, resume=True)
+    assert resumed == experiments.run_experiment(small, tmp_path / "fresh", workers=1)
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
+    path = tmp_path / "x.json"
+    write_json_atomic(path, {"a": 1})
+    with pytest.raises(TypeError):
+        write_json_atomic(path, {"a": object()})
+    assert json.loads(path.read_text()) == {"a": 1}
+    assert _files(tmp_path) == ["x.json"]
+
+
+@pytest.mark.parametrize("old,new,field", [
+    ('method = "bi"', 'method = "magic"', "experiment.method"),
+    ('learner = "ABI"', 'learner = "AR"', "experiment.learner"),
+    ('starts = ["I12", "I31"]', 'starts = ["I12", "I99"]', "testing.starts"),
+    ('GetChild = 4.0', 'GetChild = 40.0', "initial.intentions.GetChild"),
+    ('agents = ["ABI", "ANBI"]', 'agents = ["ABI", "XYZ"]', "XYZ"),
+])
+def test_bad_experiment_files_fail_naming_the_field(tmp_path, old, new, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(SMALL.replace(old, new))
+    with pytest.raises(DomainError) as e:
+        experiments.load_experiment(path)
+    assert field in str(e.value) and "\n" not in str(e.value)
+
+
+def test_paper_experiment_files_load():
+    for name in ("hebbian", "bi", "hbi"):
+        exp = experiments.load_experiment(name)
+        assert exp.section.startswith("5.")
+    hbi = experiments.load_experiment("hbi")
+    assert hbi.test_starts == experiments.INTERSECTIONS
+    assert hbi.train_start not in hbi.test_starts
+    assert len(hbi.extra_starts) == 24
