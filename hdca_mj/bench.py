@@ -23,7 +23,7 @@ import numpy as np
 
 from hdca_mj import rollout
 from hdca_mj.agent.domain import load_domain
-from hdca_mj.agent.learning import write_json_atomic
+from hdca_mj.atomic import write_json_atomic
 
 
 def _replay_cost(env, initial: mujoco.MjData, controls: list[np.ndarray], n_sub: int,

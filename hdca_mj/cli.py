@@ -5,6 +5,7 @@ Bad input is a one-line error naming the field and the valid choices, with exit 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -34,11 +35,14 @@ def _learned(args, domain):
 
 def cmd_run(args) -> None:
     from hdca_mj import plots, rollout, traces
-    from hdca_mj.agent.learning import write_json_atomic
+    from hdca_mj.atomic import write_json_atomic
     from hdca_mj.experiments import start_yaw
     domain = _domain(args)
     learned = _learned(args, domain)
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
+                         "existing folder")
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
                            domain.param("cognition", "dt"))
     if args.video:
@@ -66,7 +70,7 @@ def cmd_run(args) -> None:
 
 def cmd_train(args) -> None:
     from hdca_mj import experiments, plots
-    from hdca_mj.agent.learning import write_json_atomic
+    from hdca_mj.atomic import write_json_atomic
     exp = experiments.load_experiment(args.name)
     learned = experiments.train(exp, _print)
     out = Path(args.out)
@@ -92,6 +96,7 @@ def cmd_experiment(args) -> None:
 
 def cmd_reproduce(args) -> None:
     from hdca_mj import experiments, plots, report
+    from hdca_mj.atomic import write_text_atomic
     out = Path(args.out)
     t0 = time.perf_counter()
     results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=args.workers,
@@ -111,7 +116,7 @@ def cmd_reproduce(args) -> None:
         video.record(domain, ["AR", "ANR", "AL"], args.video_start, path, learned=learned,
                      fps=args.fps, width=args.width, height=args.height)
         extras["three-agent video (section 1 example)"] = path.name
-    report.write_text_atomic(out / "report.md", report.reproduce_markdown(results, extras))
+    write_text_atomic(out / "report.md", report.reproduce_markdown(results, extras))
     held = [c for r in results for c in r["claims"] if c["holds"] is not None]
     for r in results:
         for c in r["claims"]:
@@ -181,8 +186,15 @@ def _even_size(text: str) -> int:
     return v
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the project's one-line errors (no usage block); exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hdca", description=__doc__.splitlines()[0])
+    p = _Parser(prog="hdca", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def video_options(sp, default_width=640, default_height=480):
@@ -249,11 +261,24 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from hdca_mj.agent.domain import DomainError
-    args = parser().parse_args(argv)
+    try:
+        args = parser().parse_args(argv)
+    except SystemExit as e:  # --help, or an argparse error already printed
+        return 0 if e.code is None else e.code if isinstance(e.code, int) else 2
     try:
         args.func(args)
     except (UsageError, DomainError, ValueError) as e:
         print(f"hdca {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # stdout closed early (`hdca params | head`): not an error of ours
+        try:  # so that the interpreter's final flush of stdout does not fail again
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 1
+    except OSError as e:  # e.g. --out or --domain names a folder/file of the wrong kind
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"hdca {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"hdca {args.command}: interrupted", file=sys.stderr)

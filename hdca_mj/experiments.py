@@ -21,8 +21,8 @@ import numpy as np
 from hdca_mj import rollout
 from hdca_mj.agent.domain import Domain, DomainError, load_domain, read_toml
 from hdca_mj.agent.learning import (HebbianRouteTrainer, bi_criterion_met, bi_update,
-                                    hbi_criterion_met, learned_dict, load_learned,
-                                    write_json_atomic)
+                                    hbi_criterion_met, learned_dict, load_learned)
+from hdca_mj.atomic import write_json_atomic, write_text_atomic
 from hdca_mj.resources import data_dir
 
 METHODS = ("hebbian", "bi", "hbi")
@@ -420,5 +420,5 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
         result["extra_runs"] = extra
     result["claims"] = claims.check(result)
     write_json_atomic(out_dir / f"{exp.name}.json", result)
-    report.write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
+    write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
     return result

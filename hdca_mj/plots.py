@@ -6,12 +6,11 @@ the same folder, then os.replace).
 """
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
 from typing import Mapping
 
 import numpy as np
+
+from hdca_mj.atomic import atomic_path
 
 FIGSIZE = (12.0, 9.0)   # inches
 DPI = 100
@@ -29,20 +28,9 @@ def _plt():
 def _save(fig, path) -> None:
     """Saves fig as a PNG of exactly PIXELS (no tight bbox), atomically."""
     plt = _plt()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.png", dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=DPI, format="png")
-        _umask = os.umask(0)
-        os.umask(_umask)
-        os.chmod(tmp, 0o666 & ~_umask)   # mkstemp makes 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        with atomic_path(path, suffix=".tmp.png") as tmp:
+            fig.savefig(tmp, dpi=DPI, format="png")
     finally:
         plt.close(fig)
 

@@ -1,26 +1,9 @@
 """Markdown reports of experiments and of `hdca reproduce`; atomic text writes."""
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
 
 ABBREVIATIONS = {"MailLetter": "ML", "RetrieveCheck": "RC", "GetPensFromSC": "SC",
                  "GetPensFromAO": "AO", "GetChild": "GC"}
-
-
-def write_text_atomic(path: str | Path, text: str) -> None:
-    """Writes text so that `path` is either the old file or the whole new one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def _seq(record: dict) -> str:

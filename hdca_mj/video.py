@@ -17,7 +17,6 @@ an fps above the control rate repeats frames), then the final state for one seco
 from __future__ import annotations
 
 import copy
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +25,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 import hdca_mj  # noqa: F401  (MUJOCO_GL default before mujoco is imported)
+from hdca_mj.atomic import atomic_path
 
 COURIER_RGB = ((217, 26, 26), (26, 64, 230), (26, 179, 38))   # courier0 red, 1 blue, 2 green
 _BG = (246, 246, 244)
@@ -495,11 +495,9 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     _ensure_ffmpeg()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.mp4", dir=path.parent)
-    os.close(fd)
     recorder = None
     t0 = time.perf_counter()
-    try:
+    with atomic_path(path, suffix=".tmp.mp4") as tmp:
         with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264",
                                  crf=23, ffmpeg_args=["-preset", "veryfast"]) as writer:
             recorder = _Recorder(writer, width, height, fps, domain, time_limit)
@@ -512,14 +510,6 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
                 recorder.close()
             c0 = time.perf_counter()
         recorder.t_encode += time.perf_counter() - c0          # ffmpeg's flush at close
-        _umask = os.umask(0)
-        os.umask(_umask)
-        os.chmod(tmp, 0o666 & ~_umask)   # mkstemp makes 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     stats = {"frames": recorder.frames, "total_s": time.perf_counter() - t0,
              "render_s": recorder.t_render, "panel_s": recorder.t_panel,
              "encode_s": recorder.t_encode}

@@ -1,5 +1,4 @@
 """Loading and validating domain files: every bad field fails with one line naming it."""
-from pathlib import Path
 
 import numpy as np
 import pytest

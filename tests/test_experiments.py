@@ -7,7 +7,7 @@ import pytest
 
 from hdca_mj import experiments
 from hdca_mj.agent.domain import DomainError
-from hdca_mj.agent.learning import write_json_atomic
+from hdca_mj.atomic import write_json_atomic
 
 SMALL = """
 [experiment]

@@ -18,8 +18,6 @@ training log, and composed into an agent's coefficients by `coefficients_for`.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -92,21 +90,6 @@ def learned_dict(domain: Domain, coefficients: Coefficients, learning: list[str]
             "learning": list(learning), "sigma": coefficients.sigma.tolist(),
             "belief": coefficients.belief.tolist(),
             "belief_bar": coefficients.belief_bar.tolist(), "training": dict(log)}
-
-
-def write_json_atomic(path: str | Path, data: Any) -> None:
-    """Writes JSON so that `path` is either the old file or the whole new one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def load_learned(path: str | Path, domain: Domain) -> dict:

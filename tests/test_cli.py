@@ -1,0 +1,357 @@
+"""The `hdca` command line: outputs of `run`, `params` and `experiment`, and the project's
+error standard: bad input is ONE line on stderr naming the field/option and the valid
+choices, exit code 2, and nothing (no partial or temp file) left in the output folder."""
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hdca_mj import cli
+from hdca_mj.agent.domain import default_domain_path, load_domain
+
+ROOT = Path(__file__).resolve().parents[1]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+AGENTS = ("AR", "ANR", "AL", "AH", "ANH", "ABI", "ANBI")
+RUN_KEYS = {"agent", "start", "status", "completion_time_s", "tasks", "pen_tasks",
+            "transitions", "min_clearance_m"}
+TRACE_KEYS = {"time", "values", "names", "mode", "position"}
+
+
+def hdca_script() -> str:
+    """The installed console script (next to the interpreter running the tests)."""
+    script = Path(sys.executable).with_name("hdca")
+    return str(script) if script.exists() else shutil.which("hdca")
+
+
+def run_cli(argv, capsys):
+    code = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_usage_error(code, err, *words):
+    """Exit code 2 and one non-traceback line on stderr containing every word."""
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    assert "error:" in lines[0]
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+def assert_nothing_written(path: Path):
+    """The output (folder or file) does not exist, or is an empty folder."""
+    if path.is_dir():
+        assert sorted(p.name for p in path.rglob("*")) == []
+    else:
+        assert not path.exists()
+    # no stray temp file beside it either
+    assert sorted(p.name for p in path.parent.glob(f".{path.name}*")) == []
+
+
+def bad_domain(tmp_path, old, new) -> Path:
+    text = default_domain_path().read_text()
+    assert text.count(old) == 1, old
+    path = tmp_path / "bad_domain.toml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+# ----------------------------------------------------------------------------- hdca run
+@pytest.fixture(scope="module")
+def ar_run(tmp_path_factory):
+    """`hdca run --agent AR --start I12 --time-limit 8` (about 1 s)."""
+    out = tmp_path_factory.mktemp("cli") / "run"
+    code = cli.main(["run", "--agent", "AR", "--start", "I12", "--out", str(out),
+                     "--time-limit", "8"])
+    return code, out
+
+
+def test_run_exit_code_and_files(ar_run):
+    code, out = ar_run
+    assert code == 0
+    # exactly the three outputs, no temp files left behind
+    assert sorted(p.name for p in out.iterdir()) == ["run.json", "trace.npz", "trace.png"]
+
+
+def test_run_json(ar_run):
+    _, out = ar_run
+    rec = json.loads((out / "run.json").read_text())
+    assert RUN_KEYS <= set(rec)
+    assert rec["agent"] == "AR"
+    assert rec["start"] == "I12"
+    assert rec["status"] == "timeout"  # five errands take 60-80 s, not 8
+    assert rec["completion_time_s"] is None
+    assert isinstance(rec["tasks"], list) and isinstance(rec["transitions"], list)
+    assert rec["transitions"] and rec["transitions"][0]["from"] == "start"
+    assert rec["pen_tasks"] in (0, 1, 2)
+    assert 0 < rec["min_clearance_m"] < 5
+
+
+def test_run_trace_npz(ar_run):
+    _, out = ar_run
+    with np.load(out / "trace.npz") as f:
+        trace = {k: f[k] for k in f.files}
+    assert TRACE_KEYS <= set(trace)
+    n = len(trace["time"])
+    assert n > 10
+    assert trace["values"].shape == (n, len(trace["names"]))
+    assert trace["mode"].shape == (n,)
+    assert trace["position"].shape == (n, 2)
+    assert np.all(np.diff(trace["time"]) > 0)
+    assert trace["time"][-1] <= 8.0 + 1e-6
+    assert np.all(np.abs(trace["values"]) <= 10.0 + 1e-9)
+    names = [str(s) for s in trace["names"]]
+    for name in ("I.MailLetter", "I.GetChild", "D.getPens", "B.RetrieveCheck",
+                 "Bbar.GetPensFromSC", "G.mail_room"):
+        assert name in names
+
+
+def test_run_trace_png(ar_run):
+    _, out = ar_run
+    data = (out / "trace.png").read_bytes()
+    assert data[:8] == PNG_MAGIC
+    assert data[12:16] == b"IHDR"
+    assert len(data) > 1000
+
+
+def test_run_start_as_xy(tmp_path, capsys):
+    out = tmp_path / "xy"
+    code, stdout, err = run_cli(["run", "--agent", "ANR", "--start", "0,4", "--out", out,
+                                 "--time-limit", "3"], capsys)
+    assert code == 0, err
+    rec = json.loads((out / "run.json").read_text())
+    assert rec["agent"] == "ANR"
+    assert rec["start"] == [0.0, 4.0]
+    assert rec["status"] == "timeout"
+    assert "ANR from" in stdout and "wrote" in stdout
+
+
+# ---------------------------------------------------------------------------- error paths
+def test_unknown_agent(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", "--agent", "XX", "--start", "I12", "--out", out], capsys)
+    assert_usage_error(code, err, "agent", "'XX'", *AGENTS)
+    assert_nothing_written(out)
+
+
+@pytest.mark.parametrize("start", ["I44", "100,100", "1,abc", "1,2,3", "nowhere"])
+def test_bad_start(tmp_path, capsys, start):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", "--agent", "AR", "--start", start, "--out", out,
+                            "--time-limit", "8"], capsys)
+    assert_usage_error(code, err, "start", "I00..I33", "x")
+    assert_nothing_written(out)
+
+
+def test_bad_start_leaves_existing_folder_empty(tmp_path, capsys):
+    out = tmp_path / "existing"
+    out.mkdir()
+    code, _, err = run_cli(["run", "--agent", "AR", "--start", "I44", "--out", out], capsys)
+    assert_usage_error(code, err, "start")
+    assert_nothing_written(out)
+
+
+def test_learned_agent_needs_coefficients(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", "--agent", "AL", "--start", "I12", "--out", out], capsys)
+    assert_usage_error(code, err, "AL", "coefficients file")
+    assert_nothing_written(out)
+
+
+@pytest.mark.parametrize("content, words", [
+    ("{not json", ("coef.json", "not valid JSON")),
+    ('{"format": "something else"}', ("coef.json", "format", "hdca-learned-coefficients")),
+    ("[1, 2, 3]", ("coef.json", "format")),
+])
+def test_bad_coefficients_file(tmp_path, capsys, content, words):
+    coef = tmp_path / "coef.json"
+    coef.write_text(content)
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", "--agent", "AL", "--start", "I12", "--out", out,
+                            "--coefficients", coef], capsys)
+    assert_usage_error(code, err, *words)
+    assert_nothing_written(out)
+
+
+def test_missing_coefficients_file(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", "--agent", "AL", "--out", out,
+                            "--coefficients", tmp_path / "none.json"], capsys)
+    assert_usage_error(code, err, "none.json", "no such coefficients file")
+    assert_nothing_written(out)
+
+
+def test_domain_with_bad_field(tmp_path, capsys):
+    path = bad_domain(tmp_path, "gamma = { value = 1.25,", "gamma = { value = 0.5,")
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", "--agent", "AR", "--start", "I12", "--out", out,
+                            "--domain", path, "--time-limit", "8"], capsys)
+    assert_usage_error(code, err, "bad_domain.toml", "learning.gamma", "0.5", "> 1")
+    assert_nothing_written(out)
+
+
+def test_domain_file_missing_or_not_toml(tmp_path, capsys):
+    code, _, err = run_cli(["params", "--domain", tmp_path / "none.toml"], capsys)
+    assert_usage_error(code, err, "none.toml", "no such domain file")
+    path = tmp_path / "broken.toml"
+    path.write_text("x = [\n")
+    code, _, err = run_cli(["params", "--domain", path], capsys)
+    assert_usage_error(code, err, "broken.toml", "not valid TOML")
+    code, _, err = run_cli(["params", "--domain", tmp_path], capsys)  # a folder
+    assert_usage_error(code, err, str(tmp_path))
+
+
+def test_out_is_an_existing_file(tmp_path, capsys):
+    out = tmp_path / "a_file"
+    out.write_text("keep me")
+    code, _, err = run_cli(["run", "--agent", "AR", "--start", "I12", "--out", out], capsys)
+    assert_usage_error(code, err, "--out", "a_file", "folder")
+    assert out.read_text() == "keep me"
+
+
+def test_unknown_experiment(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["experiment", "nope", "--out", out], capsys)
+    assert_usage_error(code, err, "'nope'", "hebbian", "bi", "hbi", ".toml")
+    assert_nothing_written(out)
+    code, _, err = run_cli(["train", "nope", "--out", tmp_path / "c.json"], capsys)
+    assert_usage_error(code, err, "'nope'", "hebbian", "bi", "hbi")
+    assert_nothing_written(tmp_path / "c.json")
+
+
+def test_workers_zero_is_an_argparse_error(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["experiment", "bi", "--out", out, "--workers", "0"], capsys)
+    assert_usage_error(code, err, "--workers", "'0'", ">= 1")
+    assert_nothing_written(out)
+
+
+def test_argparse_errors_are_one_line(tmp_path, capsys):
+    code, _, err = run_cli([], capsys)
+    assert_usage_error(code, err, "COMMAND")
+    code, _, err = run_cli(["nope"], capsys)
+    assert_usage_error(code, err, "'nope'", "run", "experiment", "params")
+    code, _, err = run_cli(["run", "--agent", "AR"], capsys)
+    assert_usage_error(code, err, "--out")
+    code, _, err = run_cli(["run", "--agent", "AR", "--out", tmp_path / "o",
+                            "--time-limit", "-1"], capsys)
+    assert_usage_error(code, err, "--time-limit", "> 0")
+    assert_nothing_written(tmp_path / "o")
+
+
+def test_video_too_many_agents(tmp_path, capsys):
+    out = tmp_path / "v.mp4"
+    code, _, err = run_cli(["video", "--agents", "AR,ANR,AL,ANH", "--out", out], capsys)
+    assert_usage_error(code, err, "--agents", "AR,ANR,AL,ANH", "one to three")
+    assert_nothing_written(out)
+
+
+def test_video_unknown_agent(tmp_path, capsys):
+    out = tmp_path / "v.mp4"
+    code, _, err = run_cli(["video", "--agents", "AR,XX", "--out", out], capsys)
+    assert_usage_error(code, err, "'XX'", *AGENTS)
+    assert_nothing_written(out)
+
+
+@pytest.mark.parametrize("option, value", [("--width", "641"), ("--height", "8"),
+                                           ("--fps", "0")])
+def test_video_bad_size_or_fps(tmp_path, capsys, option, value):
+    out = tmp_path / "v.mp4"
+    code, _, err = run_cli(["video", option, value, "--out", out], capsys)
+    assert_usage_error(code, err, option, repr(value))
+    assert_nothing_written(out)
+
+
+def test_video_width_below_height(tmp_path, capsys):
+    out = tmp_path / "v.mp4"
+    code, _, err = run_cli(["video", "--width", "320", "--height", "480", "--out", out],
+                           capsys)
+    assert_usage_error(code, err, "320x480", "width", "height")
+    assert_nothing_written(out)
+
+
+# ---------------------------------------------------------------------------- hdca params
+def test_params_table(capsys):
+    code, out, err = run_cli(["params"], capsys)
+    assert code == 0, err
+    lines = out.strip().splitlines()
+    assert lines[0] == "| parameter | value | unit | why |"
+    assert lines[1] == "|---|---|---|---|"
+    rows = lines[2:]
+    assert all(r.startswith("| `") and r.endswith(" |") and r.count(" | ") >= 3 for r in rows)
+    names = [r.split("`")[1] for r in rows]
+    expected = [p.name for p in load_domain().all_parameters()]
+    assert len(expected) > 20
+    assert names == expected
+    assert "learning.gamma" in names and "cognition.dt" in names
+
+
+def test_params_of_a_custom_domain(tmp_path, capsys):
+    path = bad_domain(tmp_path, "gamma = { value = 1.25,", "gamma = { value = 1.5,")
+    code, out, err = run_cli(["params", "--domain", path], capsys)
+    assert code == 0, err
+    row = next(r for r in out.splitlines() if r.startswith("| `learning.gamma` |"))
+    assert row.startswith("| `learning.gamma` | 1.5 |")
+
+
+# ------------------------------------------------------------------------ hdca experiment
+def test_experiment_with_a_tiny_file(tmp_path, capsys):
+    """experiments/bi.toml on two starts with at most two training runs (about 5 s)."""
+    text = (ROOT / "experiments" / "bi.toml").read_text()
+    for old, new in [('starts = "intersections"', 'starts = ["I12", "I23"]'),
+                     ("max_runs = 40", "max_runs = 2"),
+                     ("time_limit = 150.0", "time_limit = 150.0")]:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = tmp_path / "tiny_bi.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    code, stdout, err = run_cli(["experiment", path, "--out", out], capsys)
+    assert code == 0, err
+    for suffix in (".json", ".md", ".coefficients.json"):
+        assert (out / f"tiny_bi{suffix}").is_file(), suffix
+    result = json.loads((out / "tiny_bi.json").read_text())
+    assert {"runs", "summary", "training", "claims"} <= set(result)
+    assert len(result["runs"]) == 4  # ABI and ANBI on two starts
+    assert {r["start"] for r in result["runs"]} == {"I12", "I23"}
+    assert set(result["summary"]) == {"ABI", "ANBI"}
+    assert 1 <= len(result["training"]["runs"]) <= 2
+    coef = json.loads((out / "tiny_bi.coefficients.json").read_text())
+    assert coef["format"] == "hdca-learned-coefficients/1"
+    assert "wrote" in stdout
+    # no temp files anywhere in the output folder
+    assert [p.name for p in out.rglob(".*")] == []
+
+
+def test_experiment_file_with_bad_field(tmp_path, capsys):
+    text = (ROOT / "experiments" / "bi.toml").read_text()
+    path = tmp_path / "bad_exp.toml"
+    path.write_text(text.replace('method = "bi"', 'method = "nope"'))
+    out = tmp_path / "out"
+    code, _, err = run_cli(["experiment", path, "--out", out], capsys)
+    assert_usage_error(code, err, "experiment.method", "'nope'", "hebbian", "bi", "hbi")
+    assert_nothing_written(out)
+
+
+# ------------------------------------------------------------------ the installed script
+def test_script_help():
+    proc = subprocess.run([hdca_script(), "--help"], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    for command in ("run", "train", "experiment", "reproduce", "video", "bench", "params"):
+        assert command in proc.stdout
+
+
+def test_script_error(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.run([hdca_script(), "run", "--agent", "XX", "--out", str(out)],
+                          capture_output=True, text=True, timeout=60)
+    assert_usage_error(proc.returncode, proc.stderr, "agent", "'XX'", *AGENTS)
+    assert proc.stdout == ""
+    assert_nothing_written(out)
