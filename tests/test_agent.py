@@ -1,0 +1,71 @@
+"""The agent alone, in a MuJoCo-free kinematic stand-in of the office (same observations)."""
+import numpy as np
+import pytest
+
+from hdca_mj.agent import HDCAAgent, load_domain
+from hdca_mj.agent.automaton import FINISHED
+from kinematic_office import KinematicOffice
+
+PENS = {"GetPensFromSC", "GetPensFromAO"}
+
+
+@pytest.fixture(scope="module")
+def office_map():
+    from hdca_mj.suite import office
+    physics = office.Physics.from_xml_string(*office.get_model_and_assets(1))
+    return physics.office_map()
+
+
+def run(domain, kind, office_map, start, interrupt_at=None, t_max=150.0):
+    world = KinematicOffice(office_map, office_map["intersections"][start],
+                            control_timestep=domain.param("cognition", "dt"))
+    agent = HDCAAgent(domain, domain.agent(kind), office_map)
+    obs = world.observation()
+    while not agent.finished and world.time < t_max:
+        if interrupt_at is not None and abs(world.time - interrupt_at) < 1e-9:
+            agent.interrupt()
+        obs = world.step(agent.step(obs))
+    return agent, world
+
+
+@pytest.mark.parametrize("start", ["I00", "I12", "I33"])
+def test_ar_and_anr_alone(office_map, start):
+    domain = load_domain()
+    ar, _ = run(domain, "AR", office_map, start)
+    anr, _ = run(domain, "ANR", office_map, start)
+    ar_tasks = {n for n, _ in ar.completed}
+    assert ar.finished and ar_tasks & PENS == {"GetPensFromAO"}
+    assert {"MailLetter", "RetrieveCheck", "GetChild"} <= ar_tasks
+    assert {n for n, _ in anr.completed} == set(domain.tasks)
+    assert ar.finish_time < anr.finish_time
+
+
+def test_completion_resets_and_every_transition_is_recorded(office_map):
+    domain = load_domain()
+    agent, _ = run(domain, "ANR", office_map, "I12")
+    assert agent.mode == FINISHED
+    assert np.all(agent.state.intentions <= 0) and np.all(agent.state.beliefs == 10)
+    causes = [t.cause for t in agent.transitions]
+    assert causes[0] == "start" and causes.count("completed") == len(domain.tasks)
+    times = [t.time for t in agent.transitions]
+    assert times == sorted(times)
+    # Trace: every element at every tick, activations in range.
+    trace = agent.trace()
+    assert trace["values"].shape == (len(trace["time"]), len(trace["names"]))
+    assert np.all(np.abs(trace["values"]) <= 10.0)
+
+
+def test_interruption_forces_deliberation(office_map):
+    domain = load_domain()
+    agent, _ = run(domain, "ANR", office_map, "I12", interrupt_at=5.0)
+    interrupted = [t for t in agent.transitions if t.cause == "interrupted"]
+    assert len(interrupted) == 1 and interrupted[0].deliberated
+    assert interrupted[0].time == pytest.approx(5.0, abs=0.11)
+    assert agent.finished
+
+
+def test_reactive_agents_never_deliberate(office_map):
+    domain = load_domain()
+    agent, _ = run(domain, "ANH", office_map, "I12", interrupt_at=5.0)
+    assert not any(t.deliberated for t in agent.transitions)
+    assert agent.finished
