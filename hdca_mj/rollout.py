@@ -110,7 +110,7 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "agent": agent.kind.name,
         "start": list(start) if isinstance(start, tuple) else start,
         "status": status,
-        "completion_time_s": agent.finish_time,
+        "completion_time_s": None if agent.finish_time is None else round(agent.finish_time, 6),
         "tasks": tasks,
         "sequence": [t["name"] for t in tasks],
         "pen_tasks": redundant_count([t["name"] for t in tasks], agent.domain),
