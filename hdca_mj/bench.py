@@ -50,22 +50,22 @@ def suite_step_ratio(repeats: int = 5, steps: int = 300, n_robots: int = 1) -> d
     spec = env.action_spec()
     actions = rng.uniform(spec.minimum, spec.maximum, size=(steps, spec.shape[0])) * 0.5
     actions[:, 2::3] = 0.0
-    best_env, controls = np.inf, None
+    # The initial state and the controls the task sets (untimed), for the raw replay.
+    env.reset()
+    m = env.physics.model.ptr
+    initial = mujoco.MjData(m)
+    mujoco.mj_copyData(initial, m, env.physics.data.ptr)
+    controls = []
+    for a in actions:
+        env.step(a)
+        controls.append(env.physics.data.ctrl.copy())
+    best_env = np.inf
     for _ in range(repeats):
         env.reset()
-        initial = mujoco.MjData(env.physics.model.ptr)
-        mujoco.mj_copyData(initial, env.physics.model.ptr, env.physics.data.ptr)
-        ctrls = []
         t0 = time.perf_counter()
         for a in actions:
             env.step(a)
         best_env = min(best_env, time.perf_counter() - t0)
-        # The controls the task set (the same every repeat): collected untimed.
-        env.reset()
-        for a in actions:
-            env.step(a)
-            ctrls.append(env.physics.data.ctrl.copy())
-        controls = ctrls
     raw = _replay_cost(env, initial, controls, n_sub, repeats)
     return {"ratio": best_env / raw, "env_us": best_env / steps * 1e6,
             "raw_us": raw / steps * 1e6}
@@ -77,7 +77,7 @@ def rollout_ratio(repeats: int = 3, start: str = "I12") -> dict:
     env = rollout.make_env(start, 1, rollout.DEFAULT_TIME_LIMIT,
                            control_timestep=domain.param("cognition", "dt"))
     n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
-    best, controls, initial = np.inf, None, None
+    best = np.inf
     for _ in range(repeats):
         agent = rollout.make_agent(domain, "AR", env.physics.office_map())
         t0 = time.perf_counter()
