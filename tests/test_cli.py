@@ -13,6 +13,9 @@ import pytest
 from hdca_mj import cli
 from hdca_mj.agent.domain import default_domain_path, load_domain
 
+# The gamma line of the domain file, as it stands (tests replace it).
+GAMMA_LINE = f"gamma = {{ value = {load_domain().param('learning', 'gamma'):g},"
+
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 AGENTS = ("AR", "ANR", "AL", "AH", "ANH", "ABI", "ANBI")
@@ -188,7 +191,7 @@ def test_missing_coefficients_file(tmp_path, capsys):
 
 
 def test_domain_with_bad_field(tmp_path, capsys):
-    path = bad_domain(tmp_path, "gamma = { value = 1.25,", "gamma = { value = 0.5,")
+    path = bad_domain(tmp_path, GAMMA_LINE, "gamma = { value = 0.5,")
     out = tmp_path / "out"
     code, _, err = run_cli(["run", "--agent", "AR", "--start", "I12", "--out", out,
                             "--domain", path, "--time-limit", "8"], capsys)
@@ -293,7 +296,7 @@ def test_params_table(capsys):
 
 
 def test_params_of_a_custom_domain(tmp_path, capsys):
-    path = bad_domain(tmp_path, "gamma = { value = 1.25,", "gamma = { value = 1.5,")
+    path = bad_domain(tmp_path, GAMMA_LINE, "gamma = { value = 1.5,")
     code, out, err = run_cli(["params", "--domain", path], capsys)
     assert code == 0, err
     row = next(r for r in out.splitlines() if r.startswith("| `learning.gamma` |"))

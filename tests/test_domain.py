@@ -33,7 +33,8 @@ def _write(tmp_path, text, old, new):
     ("[coefficients.intention_intention]\nvalue = ", "[coefficients.intention_intention]\n"
      "rows = { Nap = { MailLetter = -0.2 } }\nvalue = ", "coefficients.intention_intention.rows.Nap"),
     ("MailLetter    = { value = 9.0,", "MailLetter    = { value = 12.0,", "initial.intentions.MailLetter"),
-    ("gamma = { value = 1.25,", "gamma = { value = 1.0,", "learning.gamma"),
+    (f"gamma = {{ value = {load_domain().param('learning', 'gamma'):g},", "gamma = { value = 1.0,",
+     "learning.gamma"),
     ('desire = "getPens"', 'desire = "getCoffee"', "tasks.GetPensFromSC.desire"),
     ("[desires]", "[surprise]\nx = 1\n[desires]", "surprise"),
     ("[coefficients.desire_trigger]\nvalue = 1", "[coefficients.desire_trigger]\nvalue = 0.5",
