@@ -1,6 +1,6 @@
 """Experiments (paper, section 5): train a learner, test the agents, summarise, check claims.
 
-An experiment file (experiments/NAME.toml, format documented in experiments/README.md)
+An experiment file (experiments/NAME.toml; its format is documented in experiments/README.md)
 names the learning method (hebbian, bi or hbi), the agents compared, the training start and
 route, the test starts, seeds, and the domain overrides (initial activations, learning
 constants) of that experiment. `run_experiment` trains, then runs every (agent, start, seed)
