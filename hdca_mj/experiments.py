@@ -125,13 +125,19 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
             raise DomainError(f"{path}: training.route: the Hebbian route is a list of "
                               "intersection names or [x, y] points")
         route = list(_starts(route, "training.route", path))
-    max_runs = int(train.get("max_runs", 40))
-    if max_runs < 1:
-        raise DomainError(f"{path}: training.max_runs: must be >= 1")
-    seeds = tuple(int(s) for s in test.get("seeds", [0]))
-    time_limit = float(test.get("time_limit", rollout.DEFAULT_TIME_LIMIT))
-    if time_limit <= 0:
-        raise DomainError(f"{path}: testing.time_limit: must be > 0")
+    max_runs = train.get("max_runs", 40)
+    if not isinstance(max_runs, int) or isinstance(max_runs, bool) or max_runs < 1:
+        raise DomainError(f"{path}: training.max_runs: {max_runs!r}: a whole number >= 1")
+    seeds = test.get("seeds", [0])
+    if not isinstance(seeds, list) or not seeds or not all(
+            isinstance(x, int) and not isinstance(x, bool) for x in seeds):
+        raise DomainError(f"{path}: testing.seeds: {seeds!r}: a list of whole numbers")
+    seeds = tuple(seeds)
+    time_limit = test.get("time_limit", rollout.DEFAULT_TIME_LIMIT)
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or \
+            not time_limit > 0:
+        raise DomainError(f"{path}: testing.time_limit: {time_limit!r}: a number of seconds > 0")
+    time_limit = float(time_limit)
     train_start = train.get("start")
     if isinstance(train_start, list):
         train_start = tuple(float(v) for v in train_start)

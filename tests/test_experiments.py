@@ -102,6 +102,9 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
     ('starts = ["I12", "I31"]', 'starts = ["I12", "I99"]', "testing.starts"),
     ('GetChild = 4.0', 'GetChild = 40.0', "initial.intentions.GetChild"),
     ('agents = ["ABI", "ANBI"]', 'agents = ["ABI", "XYZ"]', "XYZ"),
+    ("max_runs = 2", 'max_runs = "two"', "training.max_runs"),
+    ("seeds = [0, 3]", 'seeds = ["a"]', "testing.seeds"),
+    ("time_limit = 150.0", "time_limit = -1.0", "testing.time_limit"),
 ])
 def test_bad_experiment_files_fail_naming_the_field(tmp_path, old, new, field):
     path = tmp_path / "bad.toml"
