@@ -58,3 +58,16 @@ def test_wheel_speeds_differential_drive():
     assert left == pytest.approx((1.0 - 2.0 * 0.15) / 0.06)
     assert right == pytest.approx((1.0 + 2.0 * 0.15) / 0.06)
     assert max(wheel_speeds(5.0, 0.0, P)) == P.wheel_speed_limit
+
+
+def test_heading_command_integrates_the_dynamics_over_the_tick():
+    from hdca_mj.agent.navigation import heading_command
+    obstacles = np.array([[0.35, 0.12], [0.0, 1.0]])
+    goal = np.array([1.0, 1.0])
+    one = heading_command(0.0, np.zeros(2), goal, obstacles, P, 0.1, 1)
+    assert one == turn_rate(0.0, np.zeros(2), goal, obstacles, P)
+    # Toward a waypoint 45 degrees left, with no obstacles: the heading moves toward it but a
+    # tick of integrated dynamics turns less than a tick at the initial rate would.
+    many = heading_command(0.0, np.zeros(2), goal, np.zeros((0, 2)), P, 0.1, 4)
+    initial = turn_rate(0.0, np.zeros(2), goal, np.zeros((0, 2)), P)
+    assert 0.0 < many < initial

@@ -125,7 +125,8 @@ def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
       yaw: heading phi (rad, world frame).
       position: (2,) courier position (m, world).
       waypoint: (2,) the attractor (m, world).
-      obstacles_local: (K, 2) nearest obstacle points in the courier frame (m).
+      obstacles_local: (K, 2) nearest obstacle points in the courier frame (m), an array or
+        a list of (x, y) pairs.
 
     Plain-float arithmetic: with a handful of obstacles it is several times cheaper than
     NumPy on arrays this small, and this runs at every control tick.
@@ -141,7 +142,8 @@ def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     f_obs = 0.0
     radius = p.robot_radius
     h1, margin = p.repeller_window, p.repeller_window_margin
-    for x, y in obstacles_local.tolist():
+    points = obstacles_local.tolist() if isinstance(obstacles_local, np.ndarray) else obstacles_local
+    for x, y in points:
         d = max(math.hypot(x, y), radius * 1.001)
         dpsi = math.asin(radius / d)
         # cos(phi - psi_i) = x / d; far outside the angular window W_i < 3e-4 (skip it).
@@ -170,16 +172,12 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
         return turn_rate(yaw, position, waypoint, obstacles_local, p)
     h = dt / substeps
     phi = yaw
-    if len(obstacles_local):
-        # Obstacle points in a frame that turns with the integrated heading.
-        c, s = math.cos(yaw), math.sin(yaw)
-        world = [(c * x - s * y, s * x + c * y) for x, y in obstacles_local.tolist()]
+    # Obstacle points fixed in the world, seen from the integrated heading.
+    c, s = math.cos(yaw), math.sin(yaw)
+    world = [(c * x - s * y, s * x + c * y) for x, y in obstacles_local.tolist()]
     for _ in range(substeps):
-        if len(obstacles_local):
-            c, s = math.cos(phi), math.sin(phi)
-            local = np.array([(c * x + s * y, -s * x + c * y) for x, y in world])
-        else:
-            local = obstacles_local
+        c, s = math.cos(phi), math.sin(phi)
+        local = [(c * x + s * y, -s * x + c * y) for x, y in world]
         phi += h * turn_rate(phi, position, waypoint, local, p)
     return (phi - yaw) / dt
 
