@@ -1,7 +1,6 @@
 """Plots: valid PNGs of the documented pixel size (1200 x 900), written atomically."""
 import struct
 
-import pytest
 
 from hdca_mj import plots, rollout
 from hdca_mj.agent.domain import load_domain

@@ -242,7 +242,6 @@ class HDCAAgent:
     def _record(self) -> None:
         s = self.state
         self._trace_t.append(self.time)
-        self._trace_x.append(np.concatenate([s.intentions, s.desires, s.beliefs,
-                                             s.beliefs_bar, s.ground]))
+        self._trace_x.append(s.vector())
         self._trace_mode.append(-2 if self.mode is None else self.mode)
         self._trace_pos.append(self._position.copy())

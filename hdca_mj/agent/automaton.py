@@ -20,7 +20,6 @@ from hdca_mj.agent.cognition import CognitiveState
 
 FINISHED = -1
 MIN_ACTIVATION = -10.0
-CAUSES = ("start", "completed", "overtaken", "dropped", "interrupted")
 
 
 @dataclasses.dataclass

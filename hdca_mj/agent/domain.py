@@ -148,9 +148,6 @@ class Domain:
         """Every reconstructed parameter of the file (for the README's assumptions)."""
         return [p for section in self.parameters.values() for p in section.values()]
 
-    def redundant_partners(self, task: int) -> list[int]:
-        return [int(b) for b in np.flatnonzero(self.coefficients.redundancy[task])]
-
 
 def default_domain_path() -> Path:
     return data_dir("tasks") / "office_errands.toml"
