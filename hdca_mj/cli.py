@@ -146,6 +146,38 @@ def cmd_video(args) -> None:
     _print(f"wrote {args.out}")
 
 
+def cmd_stress(args) -> None:
+    from hdca_mj import stress
+    from hdca_mj.atomic import write_json_atomic, write_text_atomic
+    domain = _domain(args)
+    agents = tuple(a.strip() for a in args.agents.split(",") if a.strip()) if args.agents else ()
+    for a in agents:
+        kind = domain.agent(a)
+        if kind.learning:
+            raise UsageError(f"--agents {args.agents!r}: {a} needs learned coefficients; valid "
+                             "choices are the kinds without learning: " + ", ".join(
+                                 k for k, v in domain.agents.items() if not v.learning))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
+                         "existing folder")
+    cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents)
+    t0 = time.perf_counter()
+    step = max(1, len(cases) // 10)
+
+    def progress(done, total):
+        if done % step == 0 or done == total:
+            _print(f"stress: {done}/{total} cases, {time.perf_counter() - t0:.0f} s")
+    results = stress.run_stress(cases, args.domain, min(args.workers, len(cases)), progress)
+    summary = stress.summarise(results)
+    write_json_atomic(out / "stress.json", {"seed": args.seed, "summary": summary,
+                                            "cases": results})
+    text = stress.markdown(summary, args.seed)
+    write_text_atomic(out / "stress.md", text)
+    _print(text.rstrip())
+    _print(f"wrote {out / 'stress.json'}, {out / 'stress.md'}")
+
+
 def cmd_bench(args) -> None:
     from hdca_mj import bench
     bench.run(Path(args.out), quick=args.quick, progress=_print)
@@ -166,6 +198,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 1") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 1")
+    return v
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 0") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 0")
     return v
 
 
@@ -247,6 +289,19 @@ def parser() -> argparse.ArgumentParser:
     common(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_video)
+
+    sp = sub.add_parser("stress", help="navigation stress: random starts, headings, goal switches")
+    sp.add_argument("--out", required=True, help="output folder (stress.json, stress.md)")
+    sp.add_argument("--cases", type=_non_negative_int, default=500,
+                    help="navigation cases (random free start and heading, goal switched "
+                         "mid-route)")
+    sp.add_argument("--errand-cases", type=_non_negative_int, default=50,
+                    help="errand runs per agent kind of --agents from random starts and headings")
+    sp.add_argument("--agents", default="AR,ANR", help="agent kinds for the errand cases")
+    sp.add_argument("--seed", type=int, default=0, help="draws every case")
+    sp.add_argument("--workers", type=_positive_int, default=2)
+    sp.add_argument("--domain", default=None, help="domain file (default: tasks/office_errands.toml)")
+    sp.set_defaults(func=cmd_stress)
 
     sp = sub.add_parser("bench", help="speed figures as ratios measured in one run")
     sp.add_argument("--out", required=True, help="folder for bench.json")

@@ -17,7 +17,9 @@ from hdca_mj.agent.domain import Domain
 from hdca_mj.agent.learning import coefficients_for, redundant_count
 
 DEFAULT_TIME_LIMIT = 150.0  # s; a run not finished by then is a timeout
-CONTACT_CHECK_CLEARANCE = 0.02  # m; below this clearance, contacts are counted too
+# A courier in contact with the office for this many control ticks in a row is pinned: its run
+# ends there, failed (2 s at 10 Hz; a recovering courier backs off within a few ticks).
+PINNED_CONTACT_TICKS = 20
 
 
 @dataclasses.dataclass
@@ -52,22 +54,27 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
 
 
 def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict:
-    """Runs `agents` (one per courier, in courier order) until all finish or time runs out.
+    """Runs `agents` (one per courier, in courier order) until all finish, time runs out, or
+    a courier is pinned (in contact with the office for PINNED_CONTACT_TICKS control ticks in a row).
 
     Args:
       env: an office errands environment with len(agents) couriers.
       agents: objects with `step(observation) -> (3,) action` and a `finished` flag.
       on_step: called as on_step(env, timestep, agents) after reset and after every step.
 
-    Returns a dict with `timeout` (bool), `min_clearance_m` (n,), `wall_contacts` (n,) and
-    `errands_done` (n, 4) at the end.
+    Returns a dict with `timeout` (bool), `pinned` (n,) bool, `min_clearance_m` (n,) (of the
+    courier's footprint), `wall_contacts` (n,) (control ticks that ended with a contact between
+    any geom of the courier and a static geom), `contact_intervals` (n lists of [t0, t1] s,
+    each a run of such ticks) and `errands_done` (n, 4) at the end.
     """
     physics = env.physics
-    robot_radius = physics.office_map()["robot_radius"]
+    footprint = physics.office_map()["footprint_radius"]
     timestep = env.reset()
     n = len(agents)
     min_clearance = np.full(n, np.inf)
     contacts = np.zeros(n, dtype=int)
+    in_contact = np.zeros(n, dtype=int)        # ticks in a row
+    intervals: list[list[list[float]]] = [[] for _ in range(n)]
     action = np.zeros(3 * n)
     if on_step:
         on_step(env, timestep, agents)
@@ -78,20 +85,29 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         if all(a.finished for a in agents):
             break
         timestep = env.step(action)
-        # The nearest obstacle point is in the observation: clearance = distance - radius.
+        # The nearest obstacle point is in the observation: clearance = distance - footprint.
         nearest = timestep.observation["obstacle_offset"][:, 0]
-        clearance = np.sqrt(np.einsum("ij,ij->i", nearest, nearest)) - robot_radius
+        clearance = np.sqrt(np.einsum("ij,ij->i", nearest, nearest)) - footprint
         np.minimum(min_clearance, clearance, out=min_clearance)
-        # MuJoCo makes a contact only where geoms overlap (margin 0), so contacts need
-        # counting only when a courier is that close.
-        if clearance.min() < CONTACT_CHECK_CLEARANCE:
-            contacts += physics.wall_contacts() > 0
+        touching = physics.wall_contacts() > 0
+        if touching.any() or in_contact.any():
+            now = float(timestep.observation["time"][0])
+            for k in range(n):
+                if touching[k]:
+                    if in_contact[k] == 0:
+                        intervals[k].append([now, now])
+                    intervals[k][-1][1] = now
+            contacts += touching
+            in_contact = np.where(touching, in_contact + 1, 0)
         if on_step:
             on_step(env, timestep, agents)
-        if timestep.last():
+        if timestep.last() or in_contact.max() >= PINNED_CONTACT_TICKS:
             break
-    return {"timeout": not all(a.finished for a in agents),
+    pinned = in_contact >= PINNED_CONTACT_TICKS
+    return {"timeout": not all(a.finished for a in agents) and not pinned.any(),
+            "pinned": pinned,
             "min_clearance_m": min_clearance, "wall_contacts": contacts,
+            "contact_intervals": intervals,
             "errands_done": timestep.observation["errands_done"].copy()}
 
 
@@ -99,17 +115,15 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
     """The JSON-able record of one agent's run."""
     tasks = agent.tasks_record()
     done_errands = bool(np.all(outcome["errands_done"][k] > 0.5))
-    if not agent.finished:
-        status = "timeout"
-    elif done_errands and outcome["wall_contacts"][k] == 0:
-        status = "completed"
-    else:
-        status = "failed"
+    contact_steps = int(outcome["wall_contacts"][k])
+    status, reason = run_status(agent.finished, done_errands, contact_steps,
+                                bool(outcome["pinned"][k]))
     start = start_value(start)
     return {
         "agent": agent.kind.name,
         "start": list(start) if isinstance(start, tuple) else start,
         "status": status,
+        "reason": reason,
         "completion_time_s": None if agent.finish_time is None else round(agent.finish_time, 6),
         "tasks": tasks,
         "sequence": [t["name"] for t in tasks],
@@ -118,8 +132,28 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "transitions": [t.to_dict() for t in agent.transitions],
         "deliberations": sum(t.deliberated for t in agent.transitions),
         "min_clearance_m": round(float(outcome["min_clearance_m"][k]), 4),
-        "wall_contact_steps": int(outcome["wall_contacts"][k]),
+        "wall_contact_steps": contact_steps,
+        "braking_ticks": agent.navigator.braking_ticks,
+        "contact_intervals_s": [[round(a, 6), round(b, 6)]
+                                for a, b in outcome["contact_intervals"][k]],
     }
+
+
+def run_status(finished: bool, errands_done: bool, contact_steps: int, pinned: bool
+               ) -> tuple[str, str | None]:
+    """(status, reason): `completed` (every errand done, the agent finished, no contact),
+    `failed` (pinned against the office, any contact, or finished with errands left), or
+    `timeout` (still going at the time limit)."""
+    if pinned:
+        return "failed", (f"pinned: in contact with the office for {PINNED_CONTACT_TICKS} "
+                          "control ticks in a row")
+    if not finished:
+        return "timeout", "not finished at the time limit"
+    if contact_steps:
+        return "failed", f"touched the office on {contact_steps} control ticks"
+    if not errands_done:
+        return "failed", "finished with errands not done"
+    return "completed", None
 
 
 def make_agent(domain: Domain, kind_name: str, office_map: Mapping,

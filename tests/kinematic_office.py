@@ -34,6 +34,22 @@ class KinematicOffice:
         d = np.hypot(*(p - xy).T)
         return p[np.argsort(d)]
 
+    def clearance(self, xy: np.ndarray) -> float:
+        """Distance from the courier's footprint circle at `xy` to the nearest box."""
+        p = np.clip(xy, self.box_c - self.box_h, self.box_c + self.box_h)
+        return float(np.hypot(*(p - xy).T).min()) - self.map["footprint_radius"]
+
+    def free_distance(self, xy: np.ndarray, yaw: float, limit: float = 1.0) -> list[float]:
+        """[ahead, behind]: marched in 5 mm steps (the slow, obvious way)."""
+        out = []
+        for sign in (1.0, -1.0):
+            u = sign * np.array([np.cos(yaw), np.sin(yaw)])
+            s = 0.0
+            while s < limit and self.clearance(xy + s * u) > 0.0:
+                s += 0.005
+            out.append(min(s, limit))
+        return out
+
     def observation(self) -> dict:
         n = self.n
         to_local = []
@@ -44,8 +60,10 @@ class KinematicOffice:
             rot = np.array([[c, s], [-s, c]])
             to_local.append((self.targets - [x, y]) @ rot.T)
             obstacles.append((self.nearest_points(np.array([x, y]))[:6] - [x, y]) @ rot.T)
+        free = [self.free_distance(self.pose[k, :2], self.pose[k, 2]) for k in range(n)]
         return {"pose": self.pose.copy(), "wheel_speed": np.zeros((n, 2)),
                 "target_offset": np.array(to_local), "obstacle_offset": np.array(obstacles),
+                "free_distance": np.array(free),
                 "serviced": self.serviced.copy(), "time": np.array([self.time])}
 
     def step(self, action: np.ndarray) -> dict:

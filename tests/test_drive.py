@@ -48,8 +48,9 @@ def test_straight_run_down_a_hallway():
     mj.mj_step(m, d, 400)
     x, y, yaw = physics.courier_poses()[0]
     assert 2.7 < x < 3.05 and abs(y - 12.0) < 0.03 and abs(yaw) < 0.02
-    # In the middle of the 2 m hallway: block faces 1.0 m either side, chassis radius 0.18.
-    assert physics.clearances()[0] == pytest.approx(1.0 - 0.18, abs=0.03)
+    # In the middle of the 2 m hallway: block faces 1.0 m either side, footprint radius 0.21
+    # (the wheel spheres, 0.15 m off the centre line, 0.06 m in radius).
+    assert physics.clearances()[0] == pytest.approx(1.0 - physics.footprint_radius, abs=0.03)
 
 
 # The agent's top command: forward 1.0 m/s while turning at 4.0 rad/s.

@@ -28,7 +28,8 @@ def test_random_wheel_controls_raise_no_warnings(n):
     poses = physics.courier_poses()
     # Nobody went through a wall (inner faces at -1 and 19) or into a block, or tipped over.
     assert np.all(np.abs(poses[:, :2] - 9.0) < 10.0 - 0.18 + 0.01)
-    assert np.all(physics.clearances() > -0.01)
+    # (the chassis circle: the footprint circle also holds the wheels, which may touch)
+    assert np.all(physics.clearances() + physics.footprint_radius - physics.robot_radius > -0.01)
     assert np.all(np.abs(d.qpos[physics._qpos_idx[:, 2]] - 0.06) < 0.02)  # pylint: disable=protected-access
 
 
@@ -124,7 +125,7 @@ def test_target_squares_lie_flat_on_their_faces(target):
     normal = np.zeros(2)
     normal[axis] = sign
     np.testing.assert_allclose(approach, pos[:2] + 1.0 * normal)
-    assert physics.clearance_at([approach])[0] == pytest.approx(1.0 - 0.18)
+    assert physics.clearance_at([approach])[0] == pytest.approx(1.0 - physics.footprint_radius)
 
 
 def test_pen_targets_face_each_other_across_the_west_hallway():
@@ -169,7 +170,8 @@ def test_office_map_is_plain_data():
     assert omap["targets"]["admin_office"] == {"site": [1.0, 10.0], "approach": [0.0, 10.0]}
     assert omap["targets"]["supply_cabinet"] == {"site": [-1.0, 8.0], "approach": [0.0, 8.0]}
     for key, value in {"hallway_width": 2.0, "block_length": 4.0, "pitch": 6.0,
-                       "robot_radius": 0.18, "axle_track": 0.30, "wheel_radius": 0.06,
+                       "robot_radius": 0.18, "footprint_radius": 0.21,
+                       "axle_track": 0.30, "wheel_radius": 0.06,
                        "wheel_speed_limit": 30.0}.items():
         assert omap[key] == pytest.approx(value), key
     assert len(omap["obstacles"]) == 16
@@ -212,7 +214,7 @@ def test_accessors():
     np.testing.assert_allclose(obst[0, :2], [[0.0, 1.0], [0.0, -1.0]], atol=1e-9)
     # Courier 2 at (9, 6) in hallway y = 6: obstacle_0 (south face at y = 6.6) is nearest.
     np.testing.assert_allclose(dist[2, 0], 0.6, atol=1e-9)
-    np.testing.assert_allclose(physics.clearances(), dist[:, 0] - 0.18)
+    np.testing.assert_allclose(physics.clearances(), dist[:, 0] - physics.footprint_radius)
     # Brute force comparison against every static box.
     for k, (x, y, yaw) in enumerate(poses):
         brute = []

@@ -90,10 +90,11 @@ def test_observation_layout(domain, task):
     env = suite.load(domain, task, task_kwargs={"n_robots": n, "start": "I00"})
     shapes = {k: v.shape for k, v in env.observation_spec().items()}
     assert list(shapes) == ["pose", "wheel_speed", "target_offset", "obstacle_offset",
-                            "serviced", "errands_done", "carrying", "time"]
+                            "free_distance", "serviced", "errands_done", "carrying", "time"]
     assert shapes == {"pose": (n, 3), "wheel_speed": (n, 2), "target_offset": (n, 5, 2),
-                      "obstacle_offset": (n, 6, 2), "serviced": (n, 5), "errands_done": (n, 4),
-                      "carrying": (n, 4), "time": (1,)}
+                      "obstacle_offset": (n, 6, 2), "free_distance": (n, 2),
+                      "serviced": (n, 5), "errands_done": (n, 4), "carrying": (n, 4),
+                      "time": (1,)}
     obs = env.reset().observation
     np.testing.assert_allclose(obs["pose"], [[0.0, 18.0, 0.0]] * n, atol=1e-9)
     np.testing.assert_array_equal(obs["carrying"], [[1, 0, 0, 0]] * n)
@@ -222,8 +223,9 @@ def test_good_values():
     np.testing.assert_allclose(obs["pose"], [[12.0, 7.0, -1.0]] * 2, atol=1e-9)
 
 
-@pytest.mark.parametrize("start", [(0.0, -0.8), (18.8, 9.0), (0.0, 8.0), (9.0, 6.4),
-                                   (11.6, 15.0), (9.0, -0.4), "I00", "I33"])
+# The courier's footprint (radius 0.21 m, wheels included) fits 1 cm off each face.
+@pytest.mark.parametrize("start", [(0.0, -0.78), (18.78, 9.0), (0.0, 8.0), (9.0, 6.38),
+                                   (11.62, 15.0), (9.0, -0.38), "I00", "I33"])
 def test_good_starts_near_walls_and_obstacles(start):
     env = suite.load("office", "errands", task_kwargs={"start": start})
     pose = env.reset().observation["pose"][0]

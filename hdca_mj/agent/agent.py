@@ -15,7 +15,6 @@ its courier's row of `pose`, `target_offset`, `obstacle_offset`, `serviced` and 
 """
 from __future__ import annotations
 
-import math
 from typing import Mapping
 
 import numpy as np
@@ -23,6 +22,28 @@ import numpy as np
 from hdca_mj.agent import cognition, deliberation, learning, navigation
 from hdca_mj.agent.automaton import (FINISHED, Transition, completion_reset, mode_name)
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
+
+
+def make_navigator(domain: Domain, office_map: Mapping) -> navigation.Navigator:
+    """The path planner and heading and speed control of the domain's `[navigation]`, on the
+    world's map (`Physics.office_map()`: intersections, pitch, courier geometry)."""
+    def nav(name):
+        return domain.param("navigation", name)
+    heading = navigation.HeadingParams(
+        **{k: nav(k) for k in ("speed", "heading_gain", "attractor_strength", "repeller_range",
+                               "repeller_window", "repeller_window_margin", "repeller_weight",
+                               "max_turn_rate")},
+        robot_radius=office_map["robot_radius"], axle_track=office_map["axle_track"],
+        wheel_radius=office_map["wheel_radius"],
+        wheel_speed_limit=office_map["wheel_speed_limit"])
+    speed = navigation.SpeedParams(
+        **{k: nav(k) for k in ("speed", "stop_distance", "braking_time", "reverse_speed")})
+    dt = domain.param("cognition", "dt")
+    return navigation.Navigator(
+        navigation.HallwayGraph(office_map["intersections"], office_map["pitch"],
+                                office_map["obstacles"]), heading,
+        speed, dt, int(nav("heading_substeps")), nav("waypoint_radius"),
+        max(1, int(round(nav("replan_period") / dt))), nav("replan_hysteresis"))
 
 
 class HDCAAgent:
@@ -58,14 +79,8 @@ class HDCAAgent:
         self._target_rows = None if rows == list(range(len(targets))) else np.array(rows)
         self._approach = np.array([office_map["targets"][t]["approach"]
                                    for t in domain.targets], dtype=float)
-        self.graph = navigation.HallwayGraph(office_map["intersections"], office_map["pitch"])
-        nav = {k: domain.param("navigation", k) for k in (
-            "speed", "heading_gain", "attractor_strength", "repeller_range", "repeller_window",
-            "repeller_window_margin", "repeller_weight", "max_turn_rate")}
-        self.heading = navigation.HeadingParams(
-            **nav, robot_radius=office_map["robot_radius"],
-            axle_track=office_map["axle_track"], wheel_radius=office_map["wheel_radius"],
-            wheel_speed_limit=office_map["wheel_speed_limit"])
+        self.navigator = make_navigator(domain, office_map)
+        self.graph = self.navigator.graph
         self.deliberation = deliberation.DeliberationParams(
             **{k: domain.param("deliberation", k) for k in (
                 "tie_margin", "top_level", "level_step", "precluded_level", "distance_weight")})
@@ -75,11 +90,7 @@ class HDCAAgent:
                         domain.param("cognition", "ground_boost"),
                         domain.param("cognition", "ground_decay_time"))
         self._waypoint_radius = domain.param("navigation", "waypoint_radius")
-        self._heading_substeps = int(domain.param("navigation", "heading_substeps"))
-        self._hysteresis = domain.param("navigation", "replan_hysteresis")
         self._service_radius = domain.param("navigation", "service_request_radius")
-        self._replan_every = max(1, int(round(domain.param("navigation", "replan_period")
-                                              / self._dt)))
         self.reset()
 
     # ------------------------------------------------------------------ state and record
@@ -92,9 +103,7 @@ class HDCAAgent:
         self.completed: list[tuple[str, float]] = []
         self.time = 0.0
         self.finish_time: float | None = None
-        self._route: list[np.ndarray] = []
-        self._goal: tuple[float, float] | None = None
-        self._ticks = 0
+        self.navigator.reset()
         self._interrupted: str | None = None
         self._position = np.zeros(2)
         self._trace_t: list[float] = []
@@ -165,7 +174,8 @@ class HDCAAgent:
         self._record()
         if self.finished:
             return np.zeros(3)
-        return self._drive(pose, observation["obstacle_offset"][k], distances[self.mode])
+        return self.drive_to(observation, self._approach[self.mode],
+                             service=distances[self.mode] < self._service_radius)
 
     def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
@@ -206,37 +216,16 @@ class HDCAAgent:
             self.mode = new
             if new == FINISHED:
                 self.finish_time = self.time
-                self._route = []
-            else:
-                self._route = []  # planned on the next drive
+            self.navigator.forget_route()  # planned on the next drive
 
-    def _drive(self, pose: np.ndarray, obstacles: np.ndarray, target_distance: float
-               ) -> np.ndarray:
-        return self.drive_to(pose, obstacles, self._approach[self.mode],
-                             service=target_distance < self._service_radius)
-
-    def drive_to(self, pose: np.ndarray, obstacles: np.ndarray, goal: np.ndarray,
+    def drive_to(self, observation: Mapping[str, np.ndarray], goal: np.ndarray,
                  service: bool) -> np.ndarray:
-        """Action (left, right, service) that drives along the planned route to `goal`."""
-        position, yaw = pose[:2], float(pose[2])
-        self._ticks += 1
-        goal_key = (float(goal[0]), float(goal[1]))
-        if not self._route or goal_key != self._goal:
-            self._route = self.graph.route(position, goal)[1]
-            self._goal = goal_key
-        elif self._ticks % self._replan_every == 0:
-            # Re-plan from where the courier is, but keep the route it follows unless the new
-            # one is clearly shorter: two equal routes must not take turns at an intersection.
-            length, route = self.graph.route(position, goal)
-            if length < navigation.route_length(position, self._route) - self._hysteresis:
-                self._route = route
-        x, y = float(position[0]), float(position[1])
-        while (len(self._route) > 1 and math.hypot(self._route[0][0] - x, self._route[0][1] - y)
-               < self._waypoint_radius):
-            self._route.pop(0)
-        omega = navigation.heading_command(yaw, position, self._route[0], obstacles,
-                                           self.heading, self._dt, self._heading_substeps)
-        left, right = navigation.wheel_speeds(self.heading.speed, omega, self.heading)
+        """Action (left, right, service) that drives this courier along the planned route to
+        `goal` (m, world)."""
+        k = self.courier
+        left, right = self.navigator.wheels(observation["pose"][k],
+                                            observation["obstacle_offset"][k],
+                                            observation["free_distance"][k], goal)
         return np.array([left, right, 1.0 if service else 0.0])
 
     def _record(self) -> None:

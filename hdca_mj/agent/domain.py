@@ -48,8 +48,8 @@ _SECTIONS = {
     "navigation": ("speed", "heading_gain", "attractor_strength", "repeller_range",
                    "repeller_window", "repeller_window_margin", "repeller_weight",
                    "max_turn_rate", "heading_substeps", "waypoint_radius", "replan_period",
-                   "replan_hysteresis",
-                   "service_request_radius"),
+                   "replan_hysteresis", "service_request_radius", "stop_distance",
+                   "braking_time", "reverse_speed"),
     "learning": ("c1", "gamma"),
 }
 _TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "agents",
@@ -372,7 +372,8 @@ def _build(raw: Mapping, path: Path) -> Domain:
     for section, names in (("cognition", ("dt", "epsilon", "radius_of_perception",
                                           "ground_decay_time")),
                            ("navigation", ("speed", "max_turn_rate", "waypoint_radius",
-                                           "service_request_radius"))):
+                                           "service_request_radius", "stop_distance",
+                                           "braking_time", "reverse_speed"))):
         for n in names:
             if parameters[section][n].value <= 0:
                 raise _fail(f"{section}.{n}", "must be > 0")

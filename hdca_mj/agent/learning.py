@@ -162,5 +162,4 @@ class HebbianRouteTrainer:
             if self._leg == len(self.route):
                 self.finished = True
                 return np.zeros(3)
-        return a.drive_to(pose, observation["obstacle_offset"][k], self.route[self._leg],
-                          service=False)
+        return a.drive_to(observation, self.route[self._leg], service=False)

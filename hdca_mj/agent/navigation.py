@@ -19,6 +19,20 @@ v, the heading phi obeys
 where each obstacle is the nearest point of a wall, office block or hallway obstacle (one
 virtual obstacle per static object), at distance d_i from the courier's centre and r_i from
 its rim. The commanded turn rate is dphi/dt, clipped; wheel speeds follow from (v, omega).
+
+Forward speed (ours, not the paper's: the paper's kinematic couriers keep a constant speed, and
+a physical courier pressed nose-first against a wall at constant speed cannot turn away from
+it): with f_ahead and f_behind the free distances the courier's footprint can drive straight
+ahead and back before it touches anything (the world's `free_distance` sensor),
+
+  v = min(v_free, (f_ahead - s_stop) / tau)               bounded below by
+      max(-v_reverse, -(f_behind - s_stop) / tau)         (the midpoint where the two cross)
+
+so v is the paper's constant speed wherever more than s_stop + v_free tau is free ahead; the
+courier brakes when the way ahead closes, stops at s_stop, and backs off, as far as the room
+behind allows, when it is nearer than s_stop or touching. The attractor's weight |w_tar| is
+v / v_free (clipped to [0, 1]): 1 in free space; where the way is blocked the repellers alone
+turn the courier in place until the way ahead is free.
 """
 from __future__ import annotations
 
@@ -45,6 +59,14 @@ class HeadingParams:
     wheel_speed_limit: float  # rad/s
 
 
+@dataclasses.dataclass(frozen=True)
+class SpeedParams:
+    speed: float              # m/s, v_free
+    stop_distance: float      # m, s_stop
+    braking_time: float       # s, tau
+    reverse_speed: float      # m/s, v_reverse
+
+
 class HallwayGraph:
     """Shortest paths through the hallway intersections of an office map.
 
@@ -52,9 +74,12 @@ class HallwayGraph:
       intersections: name -> (x, y) in metres.
       pitch: distance between neighbouring intersections (m); neighbours are the pairs at
         exactly this distance along x or y.
+      boxes: the world's static boxes, each {"center": (x, y), "half_size": (hx, hy)} in
+        metres, axis-aligned (`visible` tests against them; none: everything is visible).
     """
 
-    def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float):
+    def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float,
+                 boxes: Sequence[Mapping] = ()):
         self.names = list(intersections)
         self.nodes = np.array([intersections[n] for n in self.names], dtype=float)
         n = len(self.names)
@@ -77,6 +102,9 @@ class HallwayGraph:
             dist = np.where(better, via, dist)
             nxt = np.where(better, nxt[:, k:k + 1], nxt)
         self.dist, self._next = dist, nxt
+        self._boxes = [(b["center"][0] - b["half_size"][0], b["center"][1] - b["half_size"][1],
+                        b["center"][0] + b["half_size"][0], b["center"][1] + b["half_size"][1])
+                       for b in boxes]
         self._a = self.nodes[self.edges[:, 0]]
         self._ab = self.nodes[self.edges[:, 1]] - self._a
         self._len2 = np.einsum("ij,ij->i", self._ab, self._ab)
@@ -87,6 +115,28 @@ class HallwayGraph:
         proj = self._a + t[:, None] * self._ab
         e = int(np.argmin(np.einsum("ij,ij->i", proj - point, proj - point)))
         return e, proj[e]
+
+    def visible(self, a: Sequence[float], b: Sequence[float]) -> bool:
+        """Whether the straight segment from a to b (m) misses every box (slab test)."""
+        ax, ay = float(a[0]), float(a[1])
+        dx, dy = float(b[0]) - ax, float(b[1]) - ay
+        for lx, ly, hx, hy in self._boxes:
+            t0, t1 = 0.0, 1.0
+            for p, d, lo, hi in ((ax, dx, lx, hx), (ay, dy, ly, hy)):
+                if d == 0.0:
+                    if not lo < p < hi:
+                        t0, t1 = 1.0, 0.0
+                        break
+                    continue
+                u, w = (lo - p) / d, (hi - p) / d
+                if u > w:
+                    u, w = w, u
+                t0, t1 = max(t0, u), min(t1, w)
+                if t0 >= t1:
+                    break
+            if t0 < t1:
+                return False
+        return True
 
     def node_path(self, a: int, b: int) -> list[int]:
         path = [a]
@@ -118,7 +168,8 @@ def route_length(position: np.ndarray, waypoints: list[np.ndarray]) -> float:
 
 
 def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
-              obstacles_local: np.ndarray, p: HeadingParams) -> float:
+              obstacles_local: np.ndarray, p: HeadingParams, target_weight: float = 1.0
+              ) -> float:
     """dphi/dt (rad/s) of the heading dynamics, clipped to the maximum turn rate.
 
     Args:
@@ -127,6 +178,7 @@ def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
       waypoint: (2,) the attractor (m, world).
       obstacles_local: (K, 2) nearest obstacle points in the courier frame (m), an array or
         a list of (x, y) pairs.
+      target_weight: |w_tar| in [0, 1] (1 in free space; see `target_weight`).
 
     Plain-float arithmetic: with a handful of obstacles it is several times cheaper than
     NumPy on arrays this small, and this runs at every control tick.
@@ -138,7 +190,7 @@ def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     sin_tar = math.sin(delta_tar)
     if math.cos(delta_tar) < 0.0:
         sin_tar = math.copysign(1.0, sin_tar)
-    f_tar = -p.attractor_strength * sin_tar
+    f_tar = -target_weight * p.attractor_strength * sin_tar
     f_obs = 0.0
     radius = p.robot_radius
     h1, margin = p.repeller_window, p.repeller_window_margin
@@ -160,7 +212,7 @@ def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
 
 def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
                     obstacles_local: np.ndarray, p: HeadingParams, dt: float,
-                    substeps: int) -> float:
+                    substeps: int, target_weight: float = 1.0) -> float:
     """The turn rate (rad/s) to hold for one control tick of `dt` seconds.
 
     The heading dynamics are integrated from the measured yaw over the tick in `substeps`
@@ -169,7 +221,7 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     one, where a single step of steep repellers would overshoot.
     """
     if substeps <= 1:
-        return turn_rate(yaw, position, waypoint, obstacles_local, p)
+        return turn_rate(yaw, position, waypoint, obstacles_local, p, target_weight)
     h = dt / substeps
     phi = yaw
     # Obstacle points fixed in the world, seen from the integrated heading.
@@ -178,8 +230,27 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     for _ in range(substeps):
         c, s = math.cos(phi), math.sin(phi)
         local = [(c * x + s * y, -s * x + c * y) for x, y in world]
-        phi += h * turn_rate(phi, position, waypoint, local, p)
+        phi += h * turn_rate(phi, position, waypoint, local, p, target_weight)
     return (phi - yaw) / dt
+
+
+def forward_speed(free_ahead: float, free_behind: float, p: SpeedParams) -> float:
+    """The forward speed (m/s; negative backs off) for the free distances (m) ahead and
+    behind the courier's footprint."""
+    upper = min(p.speed, (free_ahead - p.stop_distance) / p.braking_time)
+    room = (p.stop_distance - free_behind) / p.braking_time   # the least the room behind allows
+    if upper >= room:
+        return max(upper, -p.reverse_speed)
+    return max(0.5 * (upper + room), -p.reverse_speed)        # boxed in: split the difference
+
+
+def target_weight(speed: float, p: SpeedParams) -> float:
+    """|w_tar|: the attractor's weight, the allowed speed as a fraction of the free speed,
+    in [0, 1]. In free space it is 1 (the fixed weights of the paper's navigation); where the
+    way ahead is blocked it is 0 and the repellers alone turn the courier (competing weights,
+    as in Large, Christensen & Bajcsy 1999): a waypoint straight behind an obstacle cannot hold
+    the courier facing the obstacle at a standstill."""
+    return min(1.0, max(0.0, speed / p.speed))
 
 
 def wheel_speeds(speed: float, omega: float, p: HeadingParams) -> tuple[float, float]:
@@ -189,3 +260,66 @@ def wheel_speeds(speed: float, omega: float, p: HeadingParams) -> tuple[float, f
     left = min(lim, max(-lim, (speed - half) / p.wheel_radius))
     right = min(lim, max(-lim, (speed + half) / p.wheel_radius))
     return left, right
+
+
+class Navigator:
+    """The deliberative path planner and the reactive heading and speed control, per tick.
+
+    Follows the shortest hallway route to a goal, re-planned every `replan_every` ticks with
+    hysteresis; a new goal (a new mode, an interruption) plans at once.
+    """
+
+    def __init__(self, graph: HallwayGraph, heading: HeadingParams, speed: SpeedParams,
+                 dt: float, substeps: int, waypoint_radius: float, replan_every: int,
+                 hysteresis: float):
+        self.graph, self.heading, self.speed = graph, heading, speed
+        self.dt, self.substeps = dt, substeps
+        self.waypoint_radius, self.replan_every, self.hysteresis = (
+            waypoint_radius, replan_every, hysteresis)
+        self.reset()
+
+    def reset(self) -> None:
+        self.route: list[np.ndarray] = []
+        self.goal: tuple[float, float] | None = None
+        self._ticks = 0
+        self.braking_ticks = 0   # ticks below the free speed (the speed bound acting)
+
+    def forget_route(self) -> None:
+        """Plans anew on the next tick (the goal may be the same)."""
+        self.route = []
+
+    def wheels(self, pose: np.ndarray, obstacles: np.ndarray, free: np.ndarray,
+               goal: np.ndarray) -> tuple[float, float]:
+        """(left, right) wheel speeds (rad/s) for one tick toward `goal` (m, world).
+
+        Args:
+          pose: (3,) x, y (m), yaw (rad), world frame.
+          obstacles: (K, 2) nearest obstacle points, courier frame (m).
+          free: (2,) free distance ahead and behind (m).
+          goal: (2,) world frame (m).
+        """
+        position, yaw = pose[:2], float(pose[2])
+        self._ticks += 1
+        goal_key = (float(goal[0]), float(goal[1]))
+        if not self.route or goal_key != self.goal:
+            self.route = self.graph.route(position, goal)[1]
+            self.goal = goal_key
+        elif self._ticks % self.replan_every == 0:
+            # Re-plan from where the courier is, but keep the route it follows unless the new
+            # one is clearly shorter (two equal routes must not take turns at an intersection)
+            # or its next waypoint is out of sight (the courier was pushed round a corner).
+            length, route = self.graph.route(position, goal)
+            if (length < route_length(position, self.route) - self.hysteresis
+                    or not self.graph.visible(position, self.route[0])):
+                self.route = route
+        x, y = float(position[0]), float(position[1])
+        route = self.route
+        while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
+               < self.waypoint_radius):
+            route.pop(0)
+        v = forward_speed(float(free[0]), float(free[1]), self.speed)
+        if v < self.speed.speed:
+            self.braking_ticks += 1
+        omega = heading_command(yaw, position, route[0], obstacles, self.heading, self.dt,
+                                self.substeps, target_weight(v, self.speed))
+        return wheel_speeds(v, omega, self.heading)

@@ -73,6 +73,10 @@ _STATIC_PREFIXES = ("block_", "wall_", "obstacle_")
 
 _DEFAULT_TIME_LIMIT = 120.0
 _K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
+# free_distance: how far the courier's footprint can drive straight ahead / back before it
+# touches a static box, up to this range (m; beyond it the value is the range). A courier's
+# speed control needs a few tenths of a metre of it.
+FREE_DISTANCE_RANGE = 1.0
 _CELL = 0.5            # cell size (m) of the nearest-box candidate lists
 _CELL_INV = 1.0 / _CELL
 # The courier centre within this distance of a target site can be serviced there (> the 1.0 m
@@ -190,6 +194,46 @@ def _yaw(w, x, y, z):
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def _ray_to_rounded_boxes(x, y, ux, uy, boxes, r, limit):
+    """Least s in [0, limit] where the circle of radius r at (x, y) + s (ux, uy) touches one
+    of the axis-aligned `boxes` (lo x, lo y, hi x, hi y, index); `limit` if none; 0 if it
+    touches at s = 0."""
+    best = limit
+    for lx, ly, hx, hy, _ in boxes:
+        dx = lx - x if x < lx else (x - hx if x > hx else 0.0)
+        dy = ly - y if y < ly else (y - hy if y > hy else 0.0)
+        if dx * dx + dy * dy <= r * r:
+            return 0.0
+        if dx > r + best or dy > r + best:
+            continue
+        # The two rectangles of the rounded box, then its four corner circles.
+        for ax0, ay0, ax1, ay1 in ((lx - r, ly, hx + r, hy), (lx, ly - r, hx, hy + r)):
+            t0, t1 = 0.0, best
+            for p, u, lo, hi in ((x, ux, ax0, ax1), (y, uy, ay0, ay1)):
+                if u == 0.0:
+                    if not lo <= p <= hi:
+                        t0, t1 = 1.0, 0.0
+                        break
+                    continue
+                a, b = (lo - p) / u, (hi - p) / u
+                if a > b:
+                    a, b = b, a
+                t0, t1 = max(t0, a), min(t1, b)
+                if t0 > t1:
+                    break
+            if t0 <= t1:
+                best = t0
+        for cx, cy in ((lx, ly), (lx, hy), (hx, ly), (hx, hy)):
+            ox, oy = x - cx, y - cy
+            b = ox * ux + oy * uy
+            disc = b * b - (ox * ox + oy * oy - r * r)
+            if disc >= 0.0:
+                t = -b - math.sqrt(disc)
+                if 0.0 <= t < best:
+                    best = t
+    return best
+
+
 def _sqnorm(v):
     """Squared norm over the last axis."""
     return np.vecdot(v, v) if hasattr(np, "vecdot") else np.einsum("...i,...i->...", v, v)
@@ -288,6 +332,7 @@ class Physics(mujoco.Physics):
         self._cell_count = np.ceil((self._box_hi.max(axis=0) - self._box_lo.min(axis=0))
                                    / _CELL).astype(int).tolist()
         self._candidates = {}
+        self._ahead_cells = None
         target_sites = [oid(mj.mjtObj.mjOBJ_SITE, f"target_{t}") for t in TARGETS]
         self._target_xy = scratch.site_xpos[target_sites, :2].copy()               # (5, 2)
 
@@ -297,6 +342,20 @@ class Physics(mujoco.Physics):
         self.axle_track = float(m.body_pos[oid(B, "courier0_left_wheel"), 1]
                                 - m.body_pos[oid(B, "courier0_right_wheel"), 1])
         self.wheel_speed_limit = float(m.actuator_ctrlrange[oid(A, "courier0_left"), 1])
+        # The courier's footprint: the circle about its centre that holds every geom that can
+        # touch the office (the wheel spheres stick out beyond the chassis).
+        root = oid(B, "courier0")
+        reach = 0.0
+        for g in range(m.ngeom):
+            if (int(m.body_rootid[m.geom_bodyid[g]]) != root
+                    or (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0)):
+                continue
+            offset = scratch.geom_xpos[g, :2] - scratch.xpos[root, :2]
+            size = m.geom_size[g]
+            extent = math.hypot(size[0], size[1]) if m.geom_type[g] == mj.mjtGeom.mjGEOM_BOX \
+                else float(size[0])
+            reach = max(reach, float(np.hypot(*offset)) + extent)
+        self.footprint_radius = reach
 
     def step(self, nstep=1):
         """`mujoco.Physics.step` with less Python around the same MuJoCo calls.
@@ -373,7 +432,8 @@ class Physics(mujoco.Physics):
                  for j in range(ny)] for i in range(nx)]
 
     def observation_arrays(self, k_nearest=6):
-        """(pose (n,3), wheel_speed (n,2), target_offset (n,5,2), obstacle_offset (n,K,2)).
+        """(pose (n,3), wheel_speed (n,2), target_offset (n,5,2), obstacle_offset (n,K,2),
+        free_distance (n,2)).
 
         The same values as the separate accessors, computed together (every control step).
         The arrays are fresh (views into one fresh array, never into MuJoCo memory).
@@ -381,14 +441,15 @@ class Physics(mujoco.Physics):
         k = min(k_nearest, len(self._static_ids))          # K > the boxes: all of them
         values = self.observation_values(k)
         n = self._n
-        rows = np.array(values[:-1]).reshape(n, 15 + 2 * k)
+        rows = np.array(values[:-1]).reshape(n, 17 + 2 * k)
         return (rows[:, 0:3], rows[:, 3:5], rows[:, 5:15].reshape(n, len(TARGETS), 2),
-                rows[:, 15:].reshape(n, k, 2))
+                rows[:, 15:15 + 2 * k].reshape(n, k, 2), rows[:, 15 + 2 * k:])
 
     def observation_values(self, k_nearest=6, extra=None):
-        """The observation as one flat list of floats: per courier k, 15 + 2K + len(extra[k])
+        """The observation as one flat list of floats: per courier k, 17 + 2K + len(extra[k])
         values [x, y, yaw, left and right wheel speed, the 5 target offsets (x, y), the K
-        obstacle offsets (x, y), *extra[k]], then the time. Offsets in the courier frame;
+        obstacle offsets (x, y), the free distance ahead and behind, *extra[k]], then the
+        time. Offsets in the courier frame;
         K <= the number of static boxes; `extra` (optional) holds a list per courier.
 
         This runs every control step. Each NumPy call on these tiny arrays costs one to two
@@ -405,7 +466,9 @@ class Physics(mujoco.Physics):
             yaw = _yaw(*q[a + 3:a + 7])
             values += (x, y, yaw)
             values += self._sensed_getters[k](sensed)     # wheel speeds, target offsets
-            values += self._nearest_offsets(x, y, cos(yaw), sin(yaw), k_nearest)
+            c, s = cos(yaw), sin(yaw)
+            values += self._nearest_offsets(x, y, c, s, k_nearest)
+            values += self._free_distances(x, y, c, s)
             if extra is not None:
                 values += extra[k]
         values.append(self._d.time)
@@ -442,6 +505,40 @@ class Physics(mujoco.Physics):
             out += (dx * c + dy * s, dy * c - dx * s)      # R(yaw)^T (dx, dy)
         return out
 
+    def _free_distances(self, x, y, c, s):
+        """[ahead, behind]: how far the footprint circle at (x, y) can move along the heading
+        (cos, sin) = (c, s), forward and backward, before it touches a static box; capped at
+        FREE_DISTANCE_RANGE, 0 where it touches already.
+
+        Exact for the circle: the ray of its centre against each box grown by the radius (a
+        rounded box: two grown rectangles and four corner circles).
+        """
+        if self._ahead_cells is None:
+            self._ahead_cells = self._cells_within(FREE_DISTANCE_RANGE + self.footprint_radius)
+        fx = (x - self._cell_origin[0]) * _CELL_INV
+        fy = (y - self._cell_origin[1]) * _CELL_INV
+        nx, ny = self._cell_count
+        boxes = (self._ahead_cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
+                 else self._box_tuples or [])
+        r = self.footprint_radius
+        return [_ray_to_rounded_boxes(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE),
+                _ray_to_rounded_boxes(x, y, -c, -s, boxes, r, FREE_DISTANCE_RANGE)]
+
+    def _cells_within(self, reach):
+        """cells[ix][iy]: the boxes within `reach` of some point of that cell."""
+        nx, ny = self._cell_count
+        out = []
+        for i in range(nx):
+            column = []
+            for j in range(ny):
+                lx = self._cell_origin[0] + i * _CELL
+                ly = self._cell_origin[1] + j * _CELL
+                column.append([b for b in self._box_tuples
+                               if max(b[0] - (lx + _CELL), lx - b[2], 0.0) ** 2
+                               + max(b[1] - (ly + _CELL), ly - b[3], 0.0) ** 2 <= reach ** 2])
+            out.append(column)
+        return out
+
     def obstacle_offsets(self, k_nearest=6):
         """(n, K, 2) nearest points of the K nearest static geoms, courier frame, nearest first.
 
@@ -469,12 +566,13 @@ class Physics(mujoco.Physics):
         return np.einsum("mij,pmj->pmi", r, delta)                        # R (clamp - local)
 
     def clearance_at(self, points):
-        """(P,) distance from a courier-sized circle at each (x, y) point to any static geom."""
+        """(P,) distance from a courier's footprint circle (`footprint_radius`, wheels
+        included) at each (x, y) point to any static geom, m."""
         off = self._box_offsets(np.asarray(points, dtype=float).reshape(-1, 2))
-        return np.sqrt(_sqnorm(off).min(axis=1)) - self.robot_radius
+        return np.sqrt(_sqnorm(off).min(axis=1)) - self.footprint_radius
 
     def clearances(self):
-        """(n,) distance from each courier's chassis circle to the nearest static geom, m."""
+        """(n,) distance from each courier's footprint circle to the nearest static geom, m."""
         return self.clearance_at(self.courier_poses()[:, :2])
 
     def wall_contacts(self):
@@ -529,10 +627,12 @@ class Physics(mujoco.Physics):
             "targets": {t: {"site": [float(v) for v in self._target_xy[i]],
                             "approach": [float(v) for v in APPROACH_POINTS[t]]}
                         for i, t in enumerate(TARGETS)},
+            "interior": [[_INTERIOR[0]] * 2, [_INTERIOR[1]] * 2],   # free floor's bounds
             "hallway_width": HALLWAY_WIDTH,
             "block_length": BLOCK_LENGTH,
             "pitch": PITCH,
             "robot_radius": self.robot_radius,
+            "footprint_radius": self.footprint_radius,
             "axle_track": self.axle_track,
             "wheel_radius": self.wheel_radius,
             "wheel_speed_limit": self.wheel_speed_limit,
@@ -599,6 +699,10 @@ class Errands(base.Task):
         | target_offset   | (n, 5, 2)| each target site in the courier frame (x fwd, y left)| m      |
         | obstacle_offset | (n, 6, 2)| nearest point of the 6 nearest static boxes (blocks, | m      |
         |                 |          | walls, obstacles), courier frame, nearest first      |        |
+        | free_distance   | (n, 2)   | how far the courier's footprint (radius              | m      |
+        |                 |          | `footprint_radius`, wheels included) can drive       |        |
+        |                 |          | straight ahead, and straight back, before it touches |        |
+        |                 |          | a static box; 0 when touching, at most 1.0           |        |
         | serviced        | (n, 5)   | 1.0 where serviced at that target (canonical order)  | -      |
         | errands_done    | (n, 4)   | 1.0 per errand done (mail_letter, retrieve_check,    | -      |
         |                 |          | get_pens, get_child)                                 |        |
@@ -649,6 +753,7 @@ class Errands(base.Task):
             ("wheel_speed", np.float64, (2,)),
             ("target_offset", np.float64, (nt, 2)),
             ("obstacle_offset", np.float64, (_K_NEAREST, 2)),
+            ("free_distance", np.float64, (2,)),
             ("serviced", np.float64, (nt,)),
             ("errands_done", np.float64, (ne,)),
             ("carrying", np.float64, (len(CARRIED),)),
@@ -719,6 +824,7 @@ class Errands(base.Task):
             ("wheel_speed", rows["wheel_speed"]),
             ("target_offset", rows["target_offset"]),
             ("obstacle_offset", rows["obstacle_offset"]),
+            ("free_distance", rows["free_distance"]),
             ("serviced", rows["serviced"]),
             ("errands_done", rows["errands_done"]),
             ("carrying", rows["carrying"]),
