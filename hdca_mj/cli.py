@@ -1,11 +1,15 @@
 """`hdca`: rollouts, training, experiments, reproduction, videos, benchmarks.
 
-Bad input is a one-line error naming the field and the valid choices, with exit code 2.
+Bad input is a one-line error naming the field and the valid choices, with exit code 2; so
+is an output that cannot be written (the message names the file). Every file a command
+reads is validated before the first run. SIGINT and SIGTERM end a command with one line and
+exit code 130 or 143, leaving no temporary file.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -17,6 +21,21 @@ import hdca_mj  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
 
 class UsageError(Exception):
     """Input the user must change; printed as one line, exit code 2."""
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main process so that every `finally` and atomic write cleans
+    up as for Ctrl-C."""
+
+
+MAX_VIDEO_SIZE = 3840  # pixels (hdca_mj.video.MAX_SIZE)
+
+
+def _suffix(path: str, suffix: str, option: str) -> Path:
+    p = Path(path)
+    if p.suffix.lower() != suffix:
+        raise UsageError(f"{option} {path!r}: the file name must end in {suffix}")
+    return p
 
 
 def _print(msg: str) -> None:
@@ -35,49 +54,67 @@ def _learned(args, domain):
 
 def cmd_run(args) -> None:
     from hdca_mj import plots, rollout, traces
-    from hdca_mj.atomic import write_json_atomic
+    from hdca_mj.atomic import atomic_paths, json_text
     from hdca_mj.experiments import start_yaw
     domain = _domain(args)
+    domain.agent(args.agent)
     learned = _learned(args, domain)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
                          "existing folder")
+    video_path = _suffix(args.video, ".mp4", "--video") if args.video else None
+    if video_path:
+        from hdca_mj import video
+        video.check_options(args.fps, args.width, args.height)
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
                            domain.param("cognition", "dt"))
-    if args.video:
-        from hdca_mj import video
-        results = video.record(domain, [args.agent], args.start, args.video, learned=learned,
-                               time_limit=args.time_limit, fps=args.fps, width=args.width,
-                               height=args.height, seed=args.seed)
-        result = results[0]
-    else:
-        result, _ = rollout.run_errands(domain, args.agent, args.start, learned=learned,
-                                        time_limit=args.time_limit, env=env)
-    result.record["seed"] = args.seed
-    out.mkdir(parents=True, exist_ok=True)
-    traces.write_trace(out / "trace.npz", result.trace)
-    plots.activation_plot(result.trace, domain, result.record, out / "trace.png")
-    write_json_atomic(out / "run.json", result.record)
+    rollout.check_domain_world(domain, env.physics.office_map())
+    paths = [out / "run.json", out / "trace.npz", out / "trace.png"]
+    suffixes = [".tmp", ".npz", ".tmp.png"]
+    if video_path:
+        paths.append(video_path)
+        suffixes.append(".tmp.mp4")
+    # The outputs are written as a set: every file to a temporary beside it, all replaced
+    # only once every one is complete.
+    with atomic_paths(paths, suffixes) as tmps:
+        if video_path:
+            from hdca_mj import video
+            results = video.record(domain, [args.agent], args.start, tmps[3], learned=learned,
+                                   time_limit=args.time_limit, fps=args.fps, width=args.width,
+                                   height=args.height, seed=args.seed)
+            result = results[0]
+        else:
+            result, _ = rollout.run_errands(domain, args.agent, args.start, learned=learned,
+                                            time_limit=args.time_limit, env=env)
+        result.record["seed"] = args.seed
+        traces.write_trace(tmps[1], result.trace)
+        plots.activation_plot(result.trace, domain, result.record, tmps[2])
+        tmps[0].write_text(json_text(result.record, paths[0]))
     r = result.record
     tasks = ", ".join(f"{t['name']} {t['time']:.1f}s" for t in r["tasks"])
+    clearance = "n/a" if r["min_clearance_m"] is None else f"{r['min_clearance_m']:.3f} m"
     _print(f"{r['agent']} from {r['start']}: {r['status']} in {r['completion_time_s']} s; "
-           f"tasks {tasks}; pen tasks {r['pen_tasks']}; "
-           f"min clearance {r['min_clearance_m']:.3f} m")
-    _print(f"wrote {out / 'run.json'}, {out / 'trace.npz'}, {out / 'trace.png'}"
-           + (f", {args.video}" if args.video else ""))
+           f"tasks {tasks}; pen tasks {r['pen_tasks']}; min clearance {clearance}"
+           + (f"; {r['failure']}" if r.get("failure") else ""))
+    _print("wrote " + ", ".join(map(str, paths)))
 
 
 def cmd_train(args) -> None:
     from hdca_mj import experiments, plots
     from hdca_mj.atomic import write_json_atomic
+    out = _suffix(args.out, ".json", "--out")
+    if out.is_dir():
+        raise UsageError(f"--out {args.out!r}: is a folder; valid choices are a .json file")
     exp = experiments.load_experiment(args.name)
     learned = experiments.train(exp, _print)
-    out = Path(args.out)
     write_json_atomic(out, learned)
+    written = [out]
     if exp.method != "hebbian":
-        plots.learning_curve(learned["training"], out.with_suffix(".png"))
-    _print(f"wrote {out}")
+        png = out.with_suffix(".training.png")
+        plots.learning_curve(learned["training"], png)
+        written.append(png)
+    _print(f"wrote {', '.join(map(str, written))}")
 
 
 def cmd_experiment(args) -> None:
@@ -95,10 +132,17 @@ def cmd_experiment(args) -> None:
 
 
 def cmd_reproduce(args) -> None:
-    from hdca_mj import experiments, plots, report
+    from hdca_mj import experiments, plots, report, rollout
     from hdca_mj.atomic import write_text_atomic
     out = Path(args.out)
     t0 = time.perf_counter()
+    if not args.no_video:
+        from hdca_mj import video
+        video.check_options(args.fps, args.width, args.height)
+        try:
+            rollout.check_start(args.video_start)
+        except ValueError as e:
+            raise UsageError(f"--video-start: {e}") from None
     results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=args.workers,
                                           resume=args.resume, progress=_print)
     for result in results:
@@ -129,6 +173,7 @@ def cmd_reproduce(args) -> None:
 
 def cmd_video(args) -> None:
     from hdca_mj import video
+    _suffix(args.out, ".mp4", "--out")
     domain = _domain(args)
     learned = _learned(args, domain)
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
@@ -180,9 +225,13 @@ def _positive_float(text: str) -> float:
 
 
 def _even_size(text: str) -> int:
-    v = _positive_int(text)
-    if v % 2 or v < 16:
-        raise argparse.ArgumentTypeError(f"{text!r}: an even number of pixels >= 16")
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v % 2 or not 64 <= v <= MAX_VIDEO_SIZE:
+        raise argparse.ArgumentTypeError(f"{text!r}: an even number of pixels, "
+                                         f"64..{MAX_VIDEO_SIZE}")
     return v
 
 
@@ -259,15 +308,21 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     from hdca_mj.agent.domain import DomainError
+    from hdca_mj.atomic import OutputError
     try:
         args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or an argparse error already printed
         return 0 if e.code is None else e.code if isinstance(e.code, int) else 2
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args.func(args)
-    except (UsageError, DomainError, ValueError) as e:
+    except (UsageError, DomainError, ValueError, OutputError) as e:
         print(f"hdca {args.command}: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # stdout closed early (`hdca params | head`): not an error of ours
@@ -283,6 +338,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"hdca {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"hdca {args.command}: terminated", file=sys.stderr)
+        return 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     return 0
 
 

@@ -12,18 +12,24 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
+import os
+import signal
 import time
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Annotated, Any, Callable, Literal, Mapping
 
 import numpy as np
+from pydantic import Field
 
 from hdca_mj import rollout
 from hdca_mj.agent.domain import Domain, DomainError, load_domain, read_toml
-from hdca_mj.agent.learning import (HebbianRouteTrainer, bi_criterion_met, bi_update,
-                                    hbi_criterion_met, learned_dict, load_learned)
+from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
+from hdca_mj.agent.learning import (bi_criterion_met, bi_update, hbi_criterion_met,
+                                    learned_dict, load_learned)
 from hdca_mj.atomic import write_json_atomic, write_text_atomic
+from hdca_mj.fingerprint import code_version, digest, world_version
 from hdca_mj.resources import data_dir
+from hdca_mj.schema import Strict, parse
 
 METHODS = ("hebbian", "bi", "hbi")
 INTERSECTIONS = tuple(f"I{r}{c}" for r in range(4) for c in range(4))
@@ -60,22 +66,62 @@ def available_experiments() -> list[str]:
     return sorted(p.stem for p in data_dir("experiments").glob("*.toml"))
 
 
-def _starts(value: Any, field: str, path: Path) -> tuple:
+class _ExperimentTable(Strict):
+    section: str = ""
+    method: Literal["hebbian", "bi", "hbi"]
+    description: str = ""
+    learner: str
+    agents: list[str] = Field(min_length=1)
+
+
+class _TrainingTable(Strict):
+    start: Any
+    route: Any = None
+    max_runs: int = Field(40, ge=1)
+
+
+class _TestingTable(Strict):
+    starts: Any = "intersections"
+    extra_starts: Any = Field(default_factory=list)
+    seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0], min_length=1)
+    time_limit: float = Field(rollout.DEFAULT_TIME_LIMIT, gt=0, allow_inf_nan=False)
+
+
+class _ExperimentFile(Strict):
+    experiment: _ExperimentTable
+    training: _TrainingTable
+    testing: _TestingTable = Field(default_factory=_TestingTable)
+    domain: dict[str, Any] = Field(default_factory=dict)
+
+
+def _start(s: Any, field: str, path: Path) -> Any:
+    """One start or route point: an intersection name or an [x, y] point in a hallway."""
+    if isinstance(s, str) and s in INTERSECTIONS:
+        return s
+    if (isinstance(s, list) and len(s) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in s)):
+        point = (float(s[0]), float(s[1]))
+        try:
+            rollout.check_start(point)
+        except ValueError:
+            raise DomainError(f"{path}: {field}: {s!r}: not in a hallway (inside a block, "
+                              "a wall or outside the office); valid choices are I00..I33 "
+                              "or an [x, y] point in a hallway") from None
+        return point
+    raise DomainError(f"{path}: {field}: {s!r}: valid choices are I00..I33 or [x, y]")
+
+
+def _starts(value: Any, field: str, path: Path, allow_empty: bool = False) -> tuple:
     if value == "intersections":
         return INTERSECTIONS
     if value == "midpoints":
         return hallway_midpoints()
     if not isinstance(value, list):
         raise DomainError(f"{path}: {field}: a list of starts, 'intersections' or 'midpoints'")
-    out = []
-    for s in value:
-        if isinstance(s, str) and s in INTERSECTIONS:
-            out.append(s)
-        elif isinstance(s, list) and len(s) == 2:
-            out.append((float(s[0]), float(s[1])))
-        else:
-            raise DomainError(f"{path}: {field}: {s!r}: valid choices are I00..I33 or [x, y]")
-    return tuple(out)
+    if not value and not allow_empty:
+        raise DomainError(f"{path}: {field}: []: at least one start is needed "
+                          "(I00..I33, [x, y], 'intersections' or 'midpoints')")
+    return tuple(_start(s, f"{field}[{i}]", path) for i, s in enumerate(value))
 
 
 def hallway_midpoints() -> tuple:
@@ -92,64 +138,88 @@ def hallway_midpoints() -> tuple:
 
 
 def load_experiment(name_or_path: str | Path) -> Experiment:
-    """Loads and validates an experiment file; errors name the field."""
+    """Loads and validates an experiment file in full (every key, every start against the
+    world, the domain with its overrides); errors name the file and the field."""
     path = experiment_path(name_or_path)
-    if not path.exists():
+    if not path.is_file():
         raise DomainError(f"experiment {str(name_or_path)!r}: valid choices are "
                           f"{', '.join(available_experiments())} or a path to a .toml file")
     raw = read_toml(path, "experiment file")
-    for key in raw:
-        if key not in ("experiment", "training", "testing", "domain"):
-            raise DomainError(f"{path}: {key}: unknown table; valid choices are experiment, "
-                              "training, testing, domain")
-    exp = raw.get("experiment", {})
-    train = raw.get("training", {})
-    test = raw.get("testing", {})
-    method = exp.get("method")
-    if method not in METHODS:
-        raise DomainError(f"{path}: experiment.method: {method!r}: valid choices are "
-                          f"{', '.join(METHODS)}")
+    spec = parse(_ExperimentFile, raw, str(path), DomainError)
+    exp, train, test = spec.experiment, spec.training, spec.testing
     overrides = raw.get("domain", {})
     domain = load_domain(overrides=overrides, overrides_source=f"{path} [domain]")
-    agents = tuple(exp.get("agents", ()))
-    for a in agents + (exp.get("learner"),):
-        domain.agent(a)  # raises with the valid choices
-    learner = domain.agent(exp["learner"])
+    try:
+        rollout.check_domain_world(domain)
+    except DomainError as e:
+        raise DomainError(f"{path}: {e}") from None
+    agents = tuple(exp.agents)
+    for a in agents + (exp.learner,):
+        try:
+            domain.agent(a)
+        except DomainError as e:
+            raise DomainError(f"{path}: experiment: {e}") from None
+    if len(set(agents)) != len(agents):
+        raise DomainError(f"{path}: experiment.agents: {list(agents)}: each agent once")
+    method = exp.method
+    learner = domain.agent(exp.learner)
     needs = {"hebbian": ("hebbian",), "bi": ("bi",), "hbi": ("hebbian", "bi")}[method]
     if tuple(sorted(learner.learning)) != tuple(sorted(needs)):
         raise DomainError(f"{path}: experiment.learner: {learner.name} learns "
                           f"{list(learner.learning)}, method {method} trains {list(needs)}")
-    route = train.get("route")
+    route = train.route
     if method == "hebbian":
         if not isinstance(route, list) or not route:
             raise DomainError(f"{path}: training.route: the Hebbian route is a list of "
                               "intersection names or [x, y] points")
         route = list(_starts(route, "training.route", path))
-    max_runs = train.get("max_runs", 40)
-    if not isinstance(max_runs, int) or isinstance(max_runs, bool) or max_runs < 1:
-        raise DomainError(f"{path}: training.max_runs: {max_runs!r}: a whole number >= 1")
-    seeds = test.get("seeds", [0])
-    if not isinstance(seeds, list) or not seeds or not all(
-            isinstance(x, int) and not isinstance(x, bool) for x in seeds):
-        raise DomainError(f"{path}: testing.seeds: {seeds!r}: a list of whole numbers")
-    seeds = tuple(seeds)
-    time_limit = test.get("time_limit", rollout.DEFAULT_TIME_LIMIT)
-    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or \
-            not time_limit > 0:
-        raise DomainError(f"{path}: testing.time_limit: {time_limit!r}: a number of seconds > 0")
-    time_limit = float(time_limit)
-    train_start = train.get("start")
-    if isinstance(train_start, list):
-        train_start = tuple(float(v) for v in train_start)
-    elif train_start not in INTERSECTIONS:
-        raise DomainError(f"{path}: training.start: {train_start!r}: I00..I33 or [x, y]")
+    elif route is not None:
+        raise DomainError(f"{path}: training.route: only the hebbian method drives a route")
+    if isinstance(train.start, list):
+        train_start = _start(train.start, "training.start", path)
+    elif train.start in INTERSECTIONS:
+        train_start = train.start
+    else:
+        raise DomainError(f"{path}: training.start: {train.start!r}: I00..I33 or [x, y]")
+    test_starts = _starts(test.starts, "testing.starts", path)
+    extra_starts = _starts(test.extra_starts, "testing.extra_starts", path, allow_empty=True)
+    seen: dict[str, str] = {}
+    for field, starts in (("testing.starts", test_starts),
+                          ("testing.extra_starts", extra_starts)):
+        for s in starts:
+            key = _run_key("", s, 0)
+            if key in seen:
+                raise DomainError(f"{path}: {field}: {_jsonable(s)!r} appears twice (also "
+                                  f"in {seen[key]}): each start once")
+            seen[key] = field
+    if len(set(test.seeds)) != len(test.seeds):
+        raise DomainError(f"{path}: testing.seeds: {list(test.seeds)}: each seed once")
     return Experiment(
-        name=path.stem, path=path, section=str(exp.get("section", "")),
-        description=str(exp.get("description", "")), method=method, learner=learner.name,
-        agents=agents, train_start=train_start, route=route, max_training_runs=max_runs,
-        test_starts=_starts(test.get("starts", "intersections"), "testing.starts", path),
-        extra_starts=_starts(test.get("extra_starts", []), "testing.extra_starts", path),
-        seeds=seeds, time_limit=time_limit, domain_overrides=overrides, domain=domain)
+        name=path.stem, path=path, section=exp.section, description=exp.description,
+        method=method, learner=learner.name, agents=agents, train_start=train_start,
+        route=route, max_training_runs=train.max_runs, test_starts=test_starts,
+        extra_starts=extra_starts, seeds=tuple(test.seeds), time_limit=float(test.time_limit),
+        domain_overrides=overrides, domain=domain)
+
+
+def training_hash(exp: Experiment) -> str:
+    """The hash of everything that determines an experiment's learned coefficients."""
+    return digest("training", exp.domain.fingerprint, world_version(), code_version(),
+                  exp.method, exp.learner, _jsonable(exp.train_start),
+                  [_jsonable(p) for p in exp.route or []], exp.max_training_runs,
+                  exp.time_limit)
+
+
+def learned_hash(learned: Mapping) -> str:
+    """The hash of the learned coefficients themselves (what a test run uses of them)."""
+    return digest({k: learned[k] for k in ("learning", "sigma", "belief", "belief_bar")})
+
+
+def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mapping) -> str:
+    """The hash of everything that determines one test run's record."""
+    uses = exp.domain.agent(agent).learning
+    return digest("run", exp.domain.fingerprint, world_version(), code_version(), agent,
+                  _jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None)
 
 
 # ----------------------------------------------------------------------------- training
@@ -182,7 +252,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["coactive_steps"] = trainer.coactive_steps
         log["stopped"] = "end of route"
         progress(f"hebbian route: {trainer.time:.1f} s, {trainer.coactive_steps} co-active steps")
-        return learned_dict(domain, coefficients, ["hebbian"], log)
+        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp))
 
     hebbian = exp.method == "hbi"
     previous_time = None
@@ -212,7 +282,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["stopped"] = f"max_runs ({exp.max_training_runs}) reached"
     log["n_runs"] = len(log["runs"])
     learning = ["hebbian", "bi"] if hebbian else ["bi"]
-    return learned_dict(domain, coefficients, learning, log)
+    return learned_dict(domain, coefficients, learning, log, training_hash(exp))
 
 
 def _route_points(exp: Experiment, env) -> list:
@@ -225,20 +295,24 @@ def _jsonable(start):
 
 
 # ------------------------------------------------------------------------------ testing
+STATUSES = ("completed", "timeout", "failed")
+
+
 def _run_key(agent: str, start: Any, seed: int) -> str:
     s = start if isinstance(start, str) else f"{start[0]:g}_{start[1]:g}"
     return f"{agent}__{s}__seed{seed}"
 
 
 def _test_job(args) -> tuple[str, dict]:
-    """One test run (in a worker process or inline): (key, run record)."""
-    domain_overrides, agent, start, seed, learned, time_limit, key = args
+    """One test run (in a worker process or inline): (key, run record). Never writes."""
+    domain_overrides, agent, start, seed, learned, time_limit, key, config_hash = args
     domain = load_domain(overrides=domain_overrides)
     env = rollout.make_env(start, 1, time_limit, start_yaw(seed),
                            domain.param("cognition", "dt"))
     result, _ = rollout.run_errands(domain, agent, start, learned=learned,
                                     time_limit=time_limit, env=env)
     result.record["seed"] = seed
+    result.record["config_hash"] = config_hash
     return key, result.record
 
 
@@ -248,27 +322,52 @@ def _train_job(path: str) -> dict:
 
 def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
     return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit,
-             _run_key(agent, start, seed))
+             _run_key(agent, start, seed), run_hash(exp, agent, start, seed, learned))
             for agent in exp.agents for start in starts for seed in exp.seeds]
+
+
+def _worker_init() -> None:
+    """Workers leave interrupts to the main process: SIGINT (Ctrl-C reaches the whole
+    process group) is ignored, SIGTERM (the pool's terminate) ends them without a trace."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def worker_count(requested: int, n_jobs: int) -> int:
+    """`requested` workers, capped at the number of jobs and of CPUs (at least 1)."""
+    return max(1, min(requested, n_jobs, os.cpu_count() or 1))
 
 
 class _Runner:
     """Runs jobs inline (workers = 1) or on one shared pool of spawned worker processes,
-    so that several experiments' training and test runs overlap. Results do not depend on
-    the schedule: every run is independent and deterministic."""
+    so that several experiments' training and test runs overlap. Workers only compute and
+    return; every file is written by the main process, from `poll`. Results do not depend
+    on the schedule: every run is independent and deterministic."""
 
     def __init__(self, workers: int):
         self.workers = workers
-        self.pool = (multiprocessing.get_context("spawn").Pool(workers) if workers > 1
-                     else None)
+        self.pool = (multiprocessing.get_context("spawn").Pool(workers, _worker_init)
+                     if workers > 1 else None)
+        self.pending: list[tuple[Any, Callable[[Any], None] | None]] = []
 
     def submit(self, fn, args, on_done: Callable[[Any], None] | None = None):
-        if self.pool is None:
-            value = fn(args)
+        """Starts fn(args); `on_done(value)` runs in the main process, in `poll`."""
+        handle = (_Inline(fn, args) if self.pool is None
+                  else self.pool.apply_async(fn, (args,)))
+        self.pending.append((handle, on_done))
+        return handle
+
+    def poll(self) -> bool:
+        """Hands every finished job's value to its `on_done` (re-raising a worker's
+        exception); True if any job finished."""
+        done = [item for item in self.pending if item[0].ready()]
+        for item in done:
+            self.pending.remove(item)
+            handle, on_done = item
+            value = handle.get()
             if on_done:
                 on_done(value)
-            return _Done(value)
-        return self.pool.apply_async(fn, (args,), callback=on_done)
+        return bool(done)
 
     def close(self) -> None:
         if self.pool is not None:
@@ -281,87 +380,120 @@ class _Runner:
             self.pool.join()
 
 
-class _Done:
-    def __init__(self, value):
-        self.value = value
+class _Inline:
+    """A job run in this process when its result is asked for (one at a time)."""
+
+    def __init__(self, fn, args):
+        self.fn, self.args = fn, args
 
     def ready(self) -> bool:
         return True
 
     def get(self):
-        return self.value
+        return self.fn(self.args)
+
+
+def _read_json(path: Path) -> Any:
+    """A saved JSON file, or None if it cannot be read or parsed (it is then rewritten)."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _reusable_run(path: Path, config_hash: str) -> dict | None:
+    rec = _read_json(path)
+    if (isinstance(rec, dict) and rec.get("config_hash") == config_hash
+            and rec.get("status") in STATUSES):
+        return rec
+    return None
 
 
 def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int = 1,
                     resume: bool = False, progress: Callable[[str], None] = lambda s: None,
                     learned_paths: Mapping[str, str | Path] | None = None) -> list[dict]:
-    """Trains and tests every named experiment, sharing one pool of `workers` processes.
+    """Trains and tests every named experiment, sharing one pool of up to `workers`
+    processes (capped at the number of runs and of CPUs).
 
     Writes, per experiment NAME: OUT/NAME.coefficients.json (the learned coefficients and
     training log), OUT/NAME.runs/*.json (each test run, as it finishes), OUT/NAME.json and
-    OUT/NAME.md. With `resume`, coefficients and runs already written are reused. Every file
-    is written atomically, so an interrupted experiment leaves no half-written file.
+    OUT/NAME.md. With `resume`, coefficients and runs already written are reused if their
+    `config_hash` matches the current settings (see `hdca_mj.fingerprint`); others are
+    discarded and run again. Every experiment file (and every given coefficients file) is
+    validated before the first run. Every file is written atomically by this process; a
+    write that fails raises `OutputError` (naming the file) after stopping the workers.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     exps = [load_experiment(n) for n in names]
     learned_paths = dict(learned_paths or {})
-    runner = _Runner(workers)
+    given = {e.name: load_learned(learned_paths[e.name], e.domain)
+             for e in exps if e.name in learned_paths}
+    n_jobs = sum(len(e.agents) * len(e.seeds) * (len(e.test_starts) + len(e.extra_starts))
+                 for e in exps)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runner = _Runner(worker_count(workers, n_jobs))
+    trainings: dict[str, Any] = {}
+    records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
+
+    def trained(learned, exp, coeff_path):
+        write_json_atomic(coeff_path, learned)
+        trainings[exp.name] = learned
+        start_tests(exp, learned)
+
+    def start_tests(exp, learned):
+        _report_training(exp, learned, progress)
+        runs_dir = out_dir / f"{exp.name}.runs"
+        runs_dir.mkdir(parents=True, exist_ok=True)
+        jobs, discarded = [], 0
+        for job in _test_jobs(exp, learned, exp.test_starts + exp.extra_starts):
+            key, config_hash = job[-2], job[-1]
+            path = runs_dir / f"{key}.json"
+            rec = _reusable_run(path, config_hash) if resume and path.exists() else None
+            if rec is not None:
+                records[exp.name][key] = rec
+            else:
+                discarded += resume and path.exists()
+                jobs.append(job)
+        progress(f"{exp.name}: {len(jobs)} test runs"
+                 + (f" ({len(records[exp.name])} reused, {discarded} discarded: made with "
+                    "other settings or unreadable)" if resume else ""))
+
+        def done(item, name=exp.name, runs_dir=runs_dir):
+            key, rec = item
+            write_json_atomic(runs_dir / f"{key}.json", rec)
+            records[name][key] = rec
+
+        for job in jobs:
+            runner.submit(_test_job, job, done)
+
     try:
-        trainings = {}
         for exp in exps:
             coeff_path = out_dir / f"{exp.name}.coefficients.json"
-            if exp.name in learned_paths:
-                trainings[exp.name] = _Done(load_learned(learned_paths[exp.name], exp.domain))
-            elif resume and coeff_path.exists():
-                progress(f"{exp.name}: training resumed from {coeff_path}")
-                trainings[exp.name] = _Done(load_learned(coeff_path, exp.domain))
-            else:
-                progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
-                trainings[exp.name] = runner.submit(
-                    _train_job, str(exp.path),
-                    lambda learned, p=coeff_path: write_json_atomic(p, learned))
-        records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
-        tests: list = []
-        waiting = list(exps)
-        while waiting:
-            for exp in list(waiting):
-                if not trainings[exp.name].ready():
+            if exp.name in given:
+                trainings[exp.name] = given[exp.name]
+                start_tests(exp, given[exp.name])
+                continue
+            if resume and coeff_path.exists():
+                saved = _read_json(coeff_path)
+                if isinstance(saved, dict) and saved.get("config_hash") == training_hash(exp):
+                    learned = load_learned(coeff_path, exp.domain)
+                    progress(f"{exp.name}: training reused from {coeff_path}")
+                    trainings[exp.name] = learned
+                    start_tests(exp, learned)
                     continue
-                waiting.remove(exp)
-                learned = trainings[exp.name].get()
-                _report_training(exp, learned, progress)
-                runs_dir = out_dir / f"{exp.name}.runs"
-                runs_dir.mkdir(parents=True, exist_ok=True)
-                jobs = []
-                for job in _test_jobs(exp, learned, exp.test_starts + exp.extra_starts):
-                    path = runs_dir / f"{job[-1]}.json"
-                    if resume and path.exists():
-                        records[exp.name][job[-1]] = json.loads(path.read_text())
-                    else:
-                        jobs.append(job)
-                progress(f"{exp.name}: {len(jobs)} test runs"
-                         f" ({len(records[exp.name])} resumed)")
-
-                def done(item, name=exp.name, runs_dir=runs_dir):
-                    key, rec = item
-                    write_json_atomic(runs_dir / f"{key}.json", rec)
-                    records[name][key] = rec
-
-                tests += [runner.submit(_test_job, job, done) for job in jobs]
-            if waiting:
+                progress(f"{exp.name}: training in {coeff_path} discarded (made with other "
+                         "settings or unreadable)")
+            progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
+            runner.submit(_train_job, str(exp.path),
+                          lambda learned, exp=exp, p=coeff_path: trained(learned, exp, p))
+        while runner.pending:
+            if not runner.poll():
                 time.sleep(0.02)
-        for t in tests:
-            t.get()  # re-raises a worker's exception
         runner.close()
     except BaseException:
         runner.terminate()
         raise
-    results = []
-    for exp in exps:
-        learned = trainings[exp.name].get()
-        results.append(_result(exp, learned, records[exp.name], out_dir))
-    return results
+    return [_result(exp, trainings[exp.name], records[exp.name], out_dir) for exp in exps]
 
 
 def _report_training(exp: Experiment, learned: Mapping, progress) -> None:

@@ -7,13 +7,16 @@ happened: the run record (a JSON-able dict) and each agent's activation trace.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from dm_control.rl.control import PhysicsError
 
 from hdca_mj import suite
 from hdca_mj.agent import HDCAAgent
-from hdca_mj.agent.domain import Domain
+from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.learning import coefficients_for, redundant_count
 
 DEFAULT_TIME_LIMIT = 150.0  # s; a run not finished by then is a timeout
@@ -51,6 +54,36 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
                                    "terminate_when_done": False})
 
 
+@functools.lru_cache(maxsize=1)
+def _world():
+    """One office (built once per process) to check starts and the domain against."""
+    return make_env("I00").physics
+
+
+def check_start(start: Any) -> Any:
+    """`start` (a name or an (x, y) point) if it is an intersection or a point in free
+    hallway space; a ValueError naming the valid choices otherwise."""
+    from hdca_mj.suite import office
+    return office.check_start(start_value(start), _world())
+
+
+def check_domain_world(domain: Domain, office_map: Mapping | None = None) -> None:
+    """The domain's navigation against the world's couriers: the wheels must reach the
+    cruise speed (speed <= wheel_speed_limit * wheel_radius). DomainError otherwise."""
+    m = office_map or _world().office_map()
+    speed = domain.param("navigation", "speed")
+    top = m["wheel_speed_limit"] * m["wheel_radius"]
+    if speed > top:
+        raise DomainError(f"navigation.speed: {speed:g} m/s: the couriers' wheels reach at "
+                          f"most {top:g} m/s ({m['wheel_speed_limit']:g} rad/s x "
+                          f"{m['wheel_radius']:g} m); valid range is 0 < speed <= {top:g}")
+
+
+def _finite(agent) -> bool:
+    state = getattr(agent, "state", None)
+    return state is None or math.isfinite(state.intentions.sum() + state.desires.sum())
+
+
 def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict:
     """Runs `agents` (one per courier, in courier order) until all finish or time runs out.
 
@@ -59,25 +92,37 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
       agents: objects with `step(observation) -> (3,) action` and a `finished` flag.
       on_step: called as on_step(env, timestep, agents) after reset and after every step.
 
-    Returns a dict with `timeout` (bool), `min_clearance_m` (n,), `wall_contacts` (n,) and
-    `errands_done` (n, 4) at the end.
+    Returns a dict with `timeout` (bool), `min_clearance_m` (n,), `wall_contacts` (n,),
+    `errands_done` (n, 4) at the end and `failure` (None, or why the run was stopped: a
+    non-finite activation, action or pose, or a MuJoCo instability).
     """
     physics = env.physics
     robot_radius = physics.office_map()["robot_radius"]
     timestep = env.reset()
     n = len(agents)
-    min_clearance = np.full(n, np.inf)
+    nearest = timestep.observation["obstacle_offset"][:, 0]
+    min_clearance = np.sqrt(np.einsum("ij,ij->i", nearest, nearest)) - robot_radius
     contacts = np.zeros(n, dtype=int)
     action = np.zeros(3 * n)
+    failure = None
     if on_step:
         on_step(env, timestep, agents)
     while True:
         obs = timestep.observation
         for k, agent in enumerate(agents):
             action[3 * k:3 * k + 3] = agent.step(obs)
+        if not (math.isfinite(action.sum() + obs["pose"].sum())
+                and all(_finite(a) for a in agents)):
+            failure = (f"non-finite activation, action or pose at t = "
+                       f"{float(obs['time'][0]):.2f} s")
+            break
         if all(a.finished for a in agents):
             break
-        timestep = env.step(action)
+        try:
+            timestep = env.step(action)
+        except PhysicsError as e:
+            failure = f"physics: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+            break
         # The nearest obstacle point is in the observation: clearance = distance - radius.
         nearest = timestep.observation["obstacle_offset"][:, 0]
         clearance = np.sqrt(np.einsum("ij,ij->i", nearest, nearest)) - robot_radius
@@ -90,23 +135,27 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
             on_step(env, timestep, agents)
         if timestep.last():
             break
-    return {"timeout": not all(a.finished for a in agents),
+    return {"timeout": failure is None and not all(a.finished for a in agents),
             "min_clearance_m": min_clearance, "wall_contacts": contacts,
-            "errands_done": timestep.observation["errands_done"].copy()}
+            "errands_done": timestep.observation["errands_done"].copy(), "failure": failure}
 
 
 def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> dict:
     """The JSON-able record of one agent's run."""
     tasks = agent.tasks_record()
     done_errands = bool(np.all(outcome["errands_done"][k] > 0.5))
-    if not agent.finished:
+    failure = outcome.get("failure")
+    if failure:
+        status = "failed"
+    elif not agent.finished:
         status = "timeout"
     elif done_errands and outcome["wall_contacts"][k] == 0:
         status = "completed"
     else:
         status = "failed"
     start = start_value(start)
-    return {
+    clearance = float(outcome["min_clearance_m"][k])
+    record = {
         "agent": agent.kind.name,
         "start": list(start) if isinstance(start, tuple) else start,
         "status": status,
@@ -117,15 +166,19 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "errands_done": bool(done_errands),
         "transitions": [t.to_dict() for t in agent.transitions],
         "deliberations": sum(t.deliberated for t in agent.transitions),
-        "min_clearance_m": round(float(outcome["min_clearance_m"][k]), 4),
+        "min_clearance_m": round(clearance, 4) if math.isfinite(clearance) else None,
         "wall_contact_steps": int(outcome["wall_contacts"][k]),
     }
+    if failure:
+        record["failure"] = failure
+    return record
 
 
 def make_agent(domain: Domain, kind_name: str, office_map: Mapping,
                learned: Mapping | None = None, courier: int = 0,
                hebbian_c1: float | None = None, coefficients=None) -> HDCAAgent:
     kind = domain.agent(kind_name)
+    check_domain_world(domain, office_map)
     if coefficients is None:
         coefficients = coefficients_for(domain, kind, learned)
     return HDCAAgent(domain, kind, office_map, coefficients, courier=courier,

@@ -39,15 +39,25 @@ _PLANE_GRID_M = 1.0
 
 
 # --------------------------------------------------------------------------------- validation
+MAX_SIZE = 3840  # pixels (4K): larger frames exceed what the offscreen buffer is meant for
+
+
 def _check_size(width: Any, height: Any) -> tuple[int, int]:
     for name, v in (("width", width), ("height", height)):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 64 or v % 2:
+        if (not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v % 2
+                or not 64 <= v <= MAX_SIZE):
             raise ValueError(f"video {name} {v!r}: valid range is an even whole number of "
-                             "pixels >= 64")
+                             f"pixels, 64..{MAX_SIZE}")
     if width < height:
         raise ValueError(f"video size {width}x{height}: width must be >= height (the panel "
                          "sits beside the map)")
     return int(width), int(height)
+
+
+def check_options(fps: Any, width: Any, height: Any) -> None:
+    """Raises ValueError (one line) for a frame size or rate `record` would refuse."""
+    _check_size(width, height)
+    _check_fps(fps)
 
 
 def _check_fps(fps: Any) -> float:

@@ -7,7 +7,7 @@ import pytest
 
 from hdca_mj import experiments
 from hdca_mj.agent.domain import DomainError
-from hdca_mj.atomic import write_json_atomic
+from hdca_mj.atomic import OutputError, write_json_atomic
 
 SMALL = """
 [experiment]
@@ -90,8 +90,10 @@ def test_interrupted_experiment_leaves_no_half_written_file(small, tmp_path, mon
 def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
     path = tmp_path / "x.json"
     write_json_atomic(path, {"a": 1})
-    with pytest.raises(TypeError):
+    with pytest.raises(OutputError, match="x.json"):
         write_json_atomic(path, {"a": object()})
+    with pytest.raises(OutputError, match="x.json"):
+        write_json_atomic(path, {"a": float("inf")})  # strict JSON: no Infinity
     assert json.loads(path.read_text()) == {"a": 1}
     assert _files(tmp_path) == ["x.json"]
 

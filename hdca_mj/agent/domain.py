@@ -135,6 +135,7 @@ class Domain:
     coefficients: Coefficients
     parameters: dict[str, dict[str, Parameter]]
     agents: dict[str, AgentKind]
+    fingerprint: str = ""             # hash of the resolved file (hdca_mj.fingerprint)
 
     def param(self, section: str, name: str) -> float:
         return self.parameters[section][name].value
@@ -182,9 +183,12 @@ def load_domain(path: str | Path | None = None, overrides: Mapping | None = None
         except DomainError as e:
             raise DomainError(f"{overrides_source}: {e}") from None
     try:
-        return _build(raw, path)
+        domain = _build(raw, path)
     except DomainError as e:
         raise DomainError(f"{path}{' + ' + overrides_source if overrides else ''}: {e}") from None
+    from hdca_mj.fingerprint import digest
+    domain.fingerprint = digest(raw)
+    return domain
 
 
 def _merge(base: Mapping, over: Mapping, field: str) -> dict:
@@ -246,12 +250,19 @@ def _activation(value: Any, field: str) -> float:
 def _build(raw: Mapping, path: Path) -> Domain:
     _check_keys(raw, _TOP_LEVEL, "")
     meta = _table(raw, "domain", "domain")
+    _check_keys(meta, ("name", "description"), "domain")
     tasks_raw = _table(raw, "tasks", "tasks")
     if not tasks_raw:
         raise _fail("tasks", "at least one task is needed")
-    desires = tuple(_table(raw, "desires", "desires").get("names", ()))
-    if not desires or not all(isinstance(d, str) for d in desires):
+    desires_raw = _table(raw, "desires", "desires")
+    _check_keys(desires_raw, ("names",), "desires")
+    desires = desires_raw.get("names", ())
+    if not isinstance(desires, list) or not desires or not all(isinstance(d, str)
+                                                               for d in desires):
         raise _fail("desires.names", "a list of desire names is needed")
+    if len(set(desires)) != len(desires):
+        raise _fail("desires.names", f"{desires!r}: each desire name once")
+    desires = tuple(desires)
     tasks = tuple(tasks_raw)
     targets, task_desire = [], []
     for name, spec in tasks_raw.items():
@@ -271,7 +282,14 @@ def _build(raw: Mapping, path: Path) -> Domain:
 
     n_t, n_d = len(tasks), len(desires)
     redundancy = np.zeros((n_t, n_t))
-    for i, pair in enumerate(raw.get("redundancy", {}).get("pairs", [])):
+    redundancy_raw = raw.get("redundancy", {})
+    if not isinstance(redundancy_raw, Mapping):
+        raise _fail("redundancy", "must be a table {pairs}")
+    _check_keys(redundancy_raw, ("pairs",), "redundancy")
+    pairs = redundancy_raw.get("pairs", [])
+    if not isinstance(pairs, list):
+        raise _fail("redundancy.pairs", f"{pairs!r}: a list of pairs of task names")
+    for i, pair in enumerate(pairs):
         field = f"redundancy.pairs[{i}]"
         if not isinstance(pair, list) or len(pair) != 2 or pair[0] == pair[1]:
             raise _fail(field, "a pair of two different task names is needed")
@@ -282,6 +300,7 @@ def _build(raw: Mapping, path: Path) -> Domain:
         redundancy[a, b] = redundancy[b, a] = 1.0
 
     initial = _table(raw, "initial", "initial")
+    _check_keys(initial, ("intentions", "desires"), "initial")
     parameters: dict[str, dict[str, Parameter]] = {"initial": {}}
 
     def initial_vector(kind: str, names: tuple[str, ...]) -> np.ndarray:
@@ -315,7 +334,11 @@ def _build(raw: Mapping, path: Path) -> Domain:
         rows = kinds[row_kind]
         cols = kinds[col_kind] if col_kind else None
         arr = np.full((len(rows), len(cols)) if cols else (len(rows),), p.value)
-        for rname, rspec in spec.get("rows", {}).items():
+        rows_raw = spec.get("rows", {})
+        if not isinstance(rows_raw, Mapping):
+            raise _fail(f"{field}.rows", f"{rows_raw!r}: a table of {row_kind} names "
+                        f"({', '.join(rows)})")
+        for rname, rspec in rows_raw.items():
             rfield = f"{field}.rows.{rname}"
             if rname not in rows:
                 raise _fail(rfield, f"unknown {row_kind}; valid choices are {', '.join(rows)}")
@@ -371,11 +394,29 @@ def _build(raw: Mapping, path: Path) -> Domain:
         raise _fail("cognition.activation_bound", "must be 10 (the paper's range [-10, 10])")
     for section, names in (("cognition", ("dt", "epsilon", "radius_of_perception",
                                           "ground_decay_time")),
-                           ("navigation", ("speed", "max_turn_rate", "waypoint_radius",
-                                           "service_request_radius"))):
+                           ("navigation", ("speed", "heading_gain", "max_turn_rate",
+                                           "waypoint_radius", "service_request_radius",
+                                           "repeller_range", "repeller_window_margin",
+                                           "replan_period"))):
         for n in names:
             if parameters[section][n].value <= 0:
-                raise _fail(f"{section}.{n}", "must be > 0")
+                raise _fail(f"{section}.{n}", f"{parameters[section][n].value:g}: must be > 0")
+    for section, n in (("deliberation", "tie_margin"), ("deliberation", "level_step"),
+                       ("deliberation", "distance_weight"), ("cognition", "ground_boost"),
+                       ("navigation", "attractor_strength"), ("navigation", "repeller_window"),
+                       ("navigation", "repeller_weight"), ("navigation", "replan_hysteresis")):
+        if parameters[section][n].value < 0:
+            raise _fail(f"{section}.{n}", f"{parameters[section][n].value:g}: must be >= 0")
+    for n in ("top_level", "precluded_level"):
+        _activation(parameters["deliberation"][n].value, f"deliberation.{n}")
+    substeps = parameters["navigation"]["heading_substeps"].value
+    if substeps != int(substeps) or not 1 <= substeps <= 1000:
+        raise _fail("navigation.heading_substeps", f"{substeps:g}: a whole number 1..1000")
+    from hdca_mj.agent import stability
+    problem = stability.check(coefficients, parameters["cognition"]["dt"].value, tasks,
+                              desires)
+    if problem:
+        raise DomainError(problem)
 
     agents = {}
     for aname, spec in _table(raw, "agents", "agents").items():

@@ -12,18 +12,23 @@ Stopping criteria: BI stops at the first run with exactly one pen task (one task
 redundant pair); HBI at the first run that has exactly one and takes no less time than the
 run before it. The Hebbian training route ends where the route ends.
 
-Learned coefficients are saved as JSON (`save_learned` / `load_learned`) together with the
-training log, and composed into an agent's coefficients by `coefficients_for`.
+Learned coefficients are saved as JSON (`learned_dict`, read back by `load_learned`, which
+validates the whole file) together with the training log and the `config_hash` of what made
+them (`hdca_mj.fingerprint`), and composed into an agent's coefficients by `coefficients_for`.
+The Hebbian training route (5.1) is `hdca_mj.agent.hebbian_route`.
 """
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Literal, Mapping
 
 import numpy as np
 
+from pydantic import Field
+
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain, DomainError
+from hdca_mj.schema import Strict, parse
 
 FORMAT = "hdca-learned-coefficients/1"
 
@@ -57,9 +62,11 @@ def bi_criterion_met(pen_tasks: int) -> bool:
     return pen_tasks == 1
 
 
-def hbi_criterion_met(pen_tasks: int, time: float, previous_time: float | None) -> bool:
-    """HBI stopping criterion: exactly one pen task and no faster than the run before."""
-    return pen_tasks == 1 and previous_time is not None and time >= previous_time
+def hbi_criterion_met(pen_tasks: int, time: float | None, previous_time: float | None) -> bool:
+    """HBI stopping criterion: exactly one pen task and no faster than the run before (a run
+    that did not finish, `time` None, never meets it)."""
+    return (pen_tasks == 1 and time is not None and previous_time is not None
+            and time >= previous_time)
 
 
 def coefficients_for(domain: Domain, kind: AgentKind,
@@ -85,82 +92,66 @@ def coefficients_for(domain: Domain, kind: AgentKind,
 
 
 def learned_dict(domain: Domain, coefficients: Coefficients, learning: list[str],
-                 log: Mapping[str, Any]) -> dict:
-    return {"format": FORMAT, "domain": domain.name, "tasks": list(domain.tasks),
-            "learning": list(learning), "sigma": coefficients.sigma.tolist(),
-            "belief": coefficients.belief.tolist(),
-            "belief_bar": coefficients.belief_bar.tolist(), "training": dict(log)}
+                 log: Mapping[str, Any], config_hash: str | None = None) -> dict:
+    out = {"format": FORMAT, "domain": domain.name, "tasks": list(domain.tasks),
+           "learning": list(learning), "sigma": coefficients.sigma.tolist(),
+           "belief": coefficients.belief.tolist(),
+           "belief_bar": coefficients.belief_bar.tolist(), "training": dict(log)}
+    if config_hash is not None:
+        out["config_hash"] = config_hash
+    return out
+
+
+class LearnedFile(Strict):
+    """The learned-coefficients file (JSON), as `learned_dict` writes it."""
+
+    format: str
+    domain: str
+    tasks: list[str]
+    learning: list[Literal["hebbian", "bi"]]
+    sigma: list[list[float]]
+    belief: list[list[float]]
+    belief_bar: list[list[float]]
+    training: dict[str, Any] = Field(default_factory=dict)
+    config_hash: str | None = None
 
 
 def load_learned(path: str | Path, domain: Domain) -> dict:
-    """Reads and checks a learned-coefficients file against the domain."""
+    """Reads and checks a learned-coefficients file against the domain (every key, the
+    matrices' shapes, signs and the stability of the cognitive step with them)."""
     try:
         with open(path) as f:
             data = json.load(f)
     except FileNotFoundError:
         raise DomainError(f"{path}: no such coefficients file") from None
-    except json.JSONDecodeError as e:
+    except IsADirectoryError:
+        raise DomainError(f"{path}: is a folder, not a coefficients file") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise DomainError(f"{path}: not valid JSON ({e})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise DomainError(f"{path}: format: expected {FORMAT!r}")
+    parse(LearnedFile, data, str(path), DomainError)
     if data.get("tasks") != list(domain.tasks):
         raise DomainError(f"{path}: tasks: {data.get('tasks')} do not match the domain's "
                           f"{list(domain.tasks)}")
-    learning = data.get("learning")
-    if not isinstance(learning, list) or any(x not in ("hebbian", "bi") for x in learning):
-        raise DomainError(f"{path}: learning: a list of hebbian, bi")
     n = len(domain.tasks)
     base = domain.coefficients
     for key in ("sigma", "belief", "belief_bar"):
-        arr = np.asarray(data.get(key), dtype=float)
+        try:
+            arr = np.asarray(data.get(key), dtype=float)
+        except ValueError:  # ragged rows
+            arr = np.zeros(0)
         if arr.shape != (n, n) or not np.all(np.isfinite(arr)):
             raise DomainError(f"{path}: {key}: a finite {n}x{n} matrix is needed")
         if key != "sigma" and np.any(np.sign(arr) * np.sign(getattr(base, key)) < 0):
             raise DomainError(f"{path}: {key}: BI learning never flips a sign (eq. 6)")
     if np.any(np.diag(np.asarray(data["sigma"])) != 0):
         raise DomainError(f"{path}: sigma: the diagonal must be 0 (self terms are not sigma)")
+    from hdca_mj.agent import stability
+    coefficients = base.copy()
+    coefficients.sigma = np.asarray(data["sigma"], dtype=float)
+    problem = stability.check(coefficients, domain.param("cognition", "dt"), domain.tasks,
+                              domain.desires)
+    if problem:
+        raise DomainError(f"{path}: sigma: {problem}")
     return data
-
-
-class HebbianRouteTrainer:
-    """Hebbian training (section 4.1): the agent drives a pre-specified route, perceiving
-    targets as ground concepts, and applies eq. 4 at every control step until the route ends.
-
-    Args:
-      domain, office_map: as for `HDCAAgent`.
-      route: (x, y) points in metres, visited in order (the planner joins them through the
-        hallways).
-      c1: eq. 4's scaling constant.
-      sigma: the starting sigma (default: the domain's); the trainer changes its own copy.
-    """
-
-    def __init__(self, domain: Domain, office_map: Mapping, route: list, c1: float,
-                 sigma: np.ndarray | None = None, courier: int = 0):
-        from hdca_mj.agent import HDCAAgent  # navigation and perception of the agent
-        kind = AgentKind("training", False, False, False, ())
-        self._agent = HDCAAgent(domain, kind, office_map, courier=courier)
-        self.sigma = (domain.coefficients.sigma if sigma is None else sigma).copy()
-        self.c1 = c1
-        self.route = [np.asarray(p, dtype=float) for p in route]
-        self._leg = 0
-        self.finished = False
-        self.time = 0.0
-        self.coactive_steps = 0
-
-    def step(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
-        a = self._agent
-        k = a.courier
-        pose = observation["pose"][k]
-        self.time = float(observation["time"][0])
-        a.perceive(observation)
-        if np.count_nonzero(a.state.ground > 0) >= 2:
-            self.coactive_steps += 1
-        hebbian_update(self.sigma, a.state.ground, self.c1)
-        position = pose[:2]
-        if np.linalg.norm(self.route[self._leg] - position) < a._waypoint_radius:
-            self._leg += 1
-            if self._leg == len(self.route):
-                self.finished = True
-                return np.zeros(3)
-        return a.drive_to(pose, observation["obstacle_offset"][k], self.route[self._leg],
-                          service=False)

@@ -136,7 +136,7 @@ def _check_control_timestep(value):
     return float(value)
 
 
-def _check_start(start, physics):
+def check_start(start, physics):
     """An (x, y) start point: an intersection name, or a point in free hallway space."""
     message = (f"start {start!r}: valid choices are I00..I33 or an (x, y) point in a hallway")
     if isinstance(start, str):
@@ -621,7 +621,7 @@ class Errands(base.Task):
                  terminate_when_done=True, random=None):
         """Checks the settings against the office in `physics` (ValueError when bad)."""
         self._n = physics.n_couriers()
-        self._start = _check_start(start, physics)
+        self._start = check_start(start, physics)
         if not _is_real(start_yaw) or not math.isfinite(start_yaw):
             raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad")
         self._start_yaw = float(start_yaw)
@@ -681,6 +681,9 @@ class Errands(base.Task):
 
     def before_step(self, action, physics):
         values = np.asarray(getattr(action, "continuous_actions", action), dtype=float).tolist()
+        if not math.isfinite(sum(values)):
+            raise ValueError(f"action {values!r}: valid range is finite wheel speeds "
+                             "(rad/s) and service requests")
         service = values[2::3]
         del values[2::3]                  # left, right wheel of courier 0, 1, ...
         physics.set_all_wheel_speeds(values)

@@ -1,0 +1,68 @@
+"""Stability of the cognitive step: forward Euler at the control step dt.
+
+The agent integrates eqs. 1-3 and 5 with one forward-Euler step per control tick
+(`hdca_mj.agent.cognition`). For a linear mode dx/dt = lambda x, one step multiplies x by
+1 + dt lambda. Where the ODE decays (Re lambda <= 0), the step must decay too, and without
+flipping sign from step to step:
+
+    |1 + dt lambda| <= 1   and   Re(1 + dt lambda) >= 0
+
+For a real lambda <= 0 both say lambda >= -1/dt (-10/s at dt = 0.1 s); between -1/dt and
+-2/dt the activations would oscillate about their equilibrium, below -2/dt diverge (the
+clip to [-10, 10] would hide it as a flip between the bounds). Growth (Re lambda > 0, such
+as the commitment term of the current mode) is the ODE's own behaviour, bounded by the
+clip, and is allowed.
+
+Checked, for the coefficients an agent runs with:
+  * every intention self term: intention_self, and intention_self + intention_commitment
+    in the task's own mode;
+  * every desire self term (desire_self);
+  * the eigenvalues of the linear part of the intention equations in every mode m,
+    A_m = diag(self_m) + diag(PF) sigma, at PF = 1 (the full coupling; PF lies in [0, 1],
+    PF = 0 leaves the self terms). Belief and ground terms are inputs (constant between
+    resets), not part of the linear part.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hdca_mj.agent.domain import Coefficients
+
+
+def _bad(lam: complex, dt: float) -> bool:
+    if lam.real > 0:
+        return False
+    m = 1 + dt * lam
+    return abs(m) > 1 + 1e-12 or m.real < -1e-12
+
+
+def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
+          desires: tuple[str, ...]) -> str | None:
+    """None if the Euler step at `dt` is stable (see the module docstring), else a one-line
+    message that names the coefficient, the element and the valid range."""
+    limit = f"valid range is >= {-1 / dt:g} /s (1 + dt*lambda >= 0 at cognition.dt = {dt:g} s)"
+    k = coefficients
+    for a, name in enumerate(tasks):
+        for field, lam in (("intention_self", k.intention_self[a]),
+                           ("intention_self + intention_commitment",
+                            k.intention_self[a] + k.commitment[a])):
+            if _bad(complex(lam), dt):
+                return (f"coefficients.{field} of {name}: {lam:g} /s makes forward Euler "
+                        f"multiply by {1 + dt * lam:g} per step (oscillates or diverges); "
+                        f"{limit}")
+    for d, name in enumerate(desires):
+        lam = k.desire_self[d]
+        if _bad(complex(lam), dt):
+            return (f"coefficients.desire_self of {name}: {lam:g} /s makes forward Euler "
+                    f"multiply by {1 + dt * lam:g} per step (oscillates or diverges); {limit}")
+    for m, mode in enumerate(tasks):
+        self_m = k.intention_self.copy()
+        self_m[m] += k.commitment[m]
+        for lam in np.linalg.eigvals(np.diag(self_m) + k.sigma):
+            if _bad(complex(lam), dt):
+                return (f"coefficients.intention_intention (with intention_self, "
+                        f"intention_commitment): in mode {mode} the linear part has the "
+                        f"eigenvalue {complex(lam):.3g} /s, for which forward Euler at "
+                        f"cognition.dt = {dt:g} s multiplies by |1 + dt*lambda| = "
+                        f"{abs(1 + dt * lam):.3g} (must be <= 1, real part >= 0)")
+    return None

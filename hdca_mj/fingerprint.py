@@ -1,0 +1,56 @@
+"""Fingerprints: a short hash of everything that determines a saved result.
+
+A saved test run or learned-coefficients file carries `config_hash`, the hash of its inputs:
+the resolved domain (file plus experiment overrides), the experiment settings that affect
+it, the world (assets/office.xml) and the code version (the package version and the source
+of every module that a run executes). `--resume` reuses a saved result only when its hash
+equals the one the current inputs give; anything else is discarded and run again.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import hdca_mj
+from hdca_mj.resources import data_dir
+
+_PACKAGE = Path(hdca_mj.__file__).resolve().parent
+# The modules a training or test run executes (reports, plots, video and the CLI do not
+# change a run's record).
+_RUN_SOURCES = ("agent", "suite", "rollout.py", "experiments.py", "atomic.py")
+
+
+def digest(*parts: Any) -> str:
+    """A 16-hex-digit SHA-256 of `parts` as canonical JSON (tuples as lists)."""
+    text = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=_default)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _default(x: Any) -> Any:
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(f"cannot fingerprint {type(x).__name__}")
+
+
+@functools.lru_cache(maxsize=None)
+def code_version() -> str:
+    """The package version and a hash of the source of the modules runs execute."""
+    h = hashlib.sha256(hdca_mj.__version__.encode())
+    for name in _RUN_SOURCES:
+        p = _PACKAGE / name
+        files = sorted(p.rglob("*.py")) if p.is_dir() else [p]
+        for f in files:
+            h.update(str(f.relative_to(_PACKAGE)).encode())
+            h.update(f.read_bytes())
+    return f"{hdca_mj.__version__}+{h.hexdigest()[:12]}"
+
+
+@functools.lru_cache(maxsize=None)
+def world_version() -> str:
+    """A hash of the world file (assets/office.xml)."""
+    return hashlib.sha256((data_dir("assets") / "office.xml").read_bytes()).hexdigest()[:16]
