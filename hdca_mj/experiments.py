@@ -26,7 +26,7 @@ from hdca_mj.agent.domain import Domain, DomainError, load_domain, read_toml
 from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
 from hdca_mj.agent.learning import (bi_criterion_met, bi_update, hbi_criterion_met,
                                     learned_dict, load_learned)
-from hdca_mj.atomic import write_json_atomic, write_text_atomic
+from hdca_mj.atomic import OutputError, write_json_atomic, write_text_atomic
 from hdca_mj.fingerprint import code_version, digest, world_version
 from hdca_mj.resources import data_dir
 from hdca_mj.schema import Strict, parse
@@ -326,11 +326,18 @@ def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
             for agent in exp.agents for start in starts for seed in exp.seeds]
 
 
+def _worker_exit(signum, frame):
+    raise SystemExit(128 + signum)
+
+
 def _worker_init() -> None:
     """Workers leave interrupts to the main process: SIGINT (Ctrl-C reaches the whole
-    process group) is ignored, SIGTERM (the pool's terminate) ends them without a trace."""
+    process group) is ignored; SIGTERM (the pool's terminate, or a signal to the group)
+    ends them quietly by SystemExit, which also releases the pool's task-queue lock that an
+    idle worker holds (a worker killed outright would leave it held, and the pool's
+    terminate would then wait for it forever)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, _worker_exit)
 
 
 def worker_count(requested: int, n_jobs: int) -> int:
@@ -346,8 +353,15 @@ class _Runner:
 
     def __init__(self, workers: int):
         self.workers = workers
-        self.pool = (multiprocessing.get_context("spawn").Pool(workers, _worker_init)
-                     if workers > 1 else None)
+        self.pool = None
+        if workers > 1:
+            # Started with SIGINT ignored, which a new interpreter keeps: a Ctrl-C while a
+            # worker is still starting up (before `_worker_init`) leaves no traceback.
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                self.pool = multiprocessing.get_context("spawn").Pool(workers, _worker_init)
+            finally:
+                signal.signal(signal.SIGINT, previous)
         self.pending: list[tuple[Any, Callable[[Any], None] | None]] = []
 
     def submit(self, fn, args, on_done: Callable[[Any], None] | None = None):
@@ -409,6 +423,23 @@ def _reusable_run(path: Path, config_hash: str) -> dict | None:
     return None
 
 
+# Bytes a test run's record takes at least: in NAME.json (always rewritten) and in its own
+# file under NAME.runs/ (unless reused). Measured: about 1.9 kB and 1.6 kB.
+_RECORD_BYTES = 1800
+_RUN_FILE_BYTES = 1500
+
+
+def _check_space(out_dir: Path, n_jobs: int, resume: bool) -> None:
+    """Fails before the first run if the output folder's file system cannot hold even the
+    run records (a lower bound: a full disk met later still ends with one line)."""
+    st = os.statvfs(out_dir)
+    free = st.f_bavail * st.f_frsize
+    need = n_jobs * (_RECORD_BYTES + (0 if resume else _RUN_FILE_BYTES))
+    if free < need:
+        raise OutputError(out_dir, f"not enough space: {n_jobs} runs need at least "
+                          f"{need // 1024} KiB, {free // 1024} KiB free")
+
+
 def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int = 1,
                     resume: bool = False, progress: Callable[[str], None] = lambda s: None,
                     learned_paths: Mapping[str, str | Path] | None = None) -> list[dict]:
@@ -430,7 +461,11 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
              for e in exps if e.name in learned_paths}
     n_jobs = sum(len(e.agents) * len(e.seeds) * (len(e.test_starts) + len(e.extra_starts))
                  for e in exps)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(out_dir, e.strerror or str(e)) from None
+    _check_space(out_dir, n_jobs, resume)
     runner = _Runner(worker_count(workers, n_jobs))
     trainings: dict[str, Any] = {}
     records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}

@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 import hdca_mj  # noqa: F401  (MUJOCO_GL default before mujoco is imported)
-from hdca_mj.atomic import atomic_path
+from hdca_mj.atomic import OutputError, atomic_path
 
 COURIER_RGB = ((217, 26, 26), (26, 64, 230), (26, 179, 38))   # courier0 red, 1 blue, 2 green
 _BG = (246, 246, 244)
@@ -508,17 +508,27 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
     recorder = None
     t0 = time.perf_counter()
     with atomic_path(path, suffix=".tmp.mp4") as tmp:
-        with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264",
-                                 crf=23, ffmpeg_args=["-preset", "veryfast"]) as writer:
-            recorder = _Recorder(writer, width, height, fps, domain, time_limit)
-            try:
-                results = rollout.run_together(domain, agent_kinds, start, learned=learned,
-                                               time_limit=time_limit, on_step=recorder,
-                                               start_yaw=start_yaw(seed))
-                recorder.finish()
-            finally:
-                recorder.close()
-            c0 = time.perf_counter()
+        try:
+            with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264",
+                                     crf=23, ffmpeg_args=["-preset", "veryfast"]) as writer:
+                recorder = _Recorder(writer, width, height, fps, domain, time_limit)
+                try:
+                    results = rollout.run_together(domain, agent_kinds, start,
+                                                   learned=learned, time_limit=time_limit,
+                                                   on_step=recorder, start_yaw=start_yaw(seed))
+                    recorder.finish()
+                finally:
+                    recorder.close()
+                c0 = time.perf_counter()
+        except (RuntimeError, BrokenPipeError) as e:
+            # Ctrl-C reaches ffmpeg too, so the writer's close fails while an interrupt is
+            # under way: the interrupt is what happened. Otherwise ffmpeg failed to write.
+            if isinstance(e.__context__, BaseException) and not isinstance(e.__context__,
+                                                                             Exception):
+                raise e.__context__ from None
+            detail = str(e).split(": ", 1)[-1].strip().splitlines()
+            raise OutputError(path, f"ffmpeg failed ({detail[-1] if detail else type(e).__name__})"
+                              ) from None
         recorder.t_encode += time.perf_counter() - c0          # ffmpeg's flush at close
     stats = {"frames": recorder.frames, "total_s": time.perf_counter() - t0,
              "render_s": recorder.t_render, "panel_s": recorder.t_panel,

@@ -1,0 +1,392 @@
+"""Bad input and faults, as a table: one row per failure mode.
+
+A row is the input (the `hdca` arguments and the files to write first, as edits of the
+shipped domain file or of a tiny experiment), the expected exit code, the words the one-line
+message must contain, and the files that must not exist afterwards. A new failure mode is
+one more `Case(...)` line. Most rows fail during validation, before any run; rows that need
+a run use a tiny experiment (one start, one seed, a few seconds of simulated time).
+
+Modes: "inline" runs `cli.main` in this process; "process" runs the installed script (for
+the worker pool and hangs, with a timeout); "sigint"/"sigterm" start the script, wait for a
+line of its output, then send the signal.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hdca_mj import cli, experiments
+from hdca_mj.agent.domain import default_domain_path
+
+DOMAIN = default_domain_path().read_text()
+
+TINY = """
+[experiment]
+section = "5.2"
+method = "bi"
+description = "one start, one seed, a few seconds: for fault tests"
+learner = "ABI"
+agents = ["ABI", "ANBI"]
+
+[training]
+start = [0.0, 4.0]
+max_runs = 1
+
+[testing]
+starts = ["I12"]
+seeds = [0]
+time_limit = 3.0
+"""
+TINY_HEBBIAN = """
+[experiment]
+method = "hebbian"
+learner = "AH"
+agents = ["AH", "ANH"]
+
+[training]
+start = [0.0, 4.0]
+route = [[0.0, 6.0]]
+
+[testing]
+starts = [[0.0, 4.0]]
+time_limit = 3.0
+"""
+# A longer experiment, for signals to arrive while workers run.
+SLOW = TINY.replace('starts = ["I12"]', 'starts = "intersections"').replace(
+    "time_limit = 3.0", "time_limit = 40.0")
+
+
+def edit(base: str, *pairs: tuple[str, str]) -> str:
+    """`base` with each (old, new) replaced; old must occur exactly once."""
+    for old, new in pairs:
+        assert base.count(old) == 1, old
+        base = base.replace(old, new)
+    return base
+
+
+def dom(*pairs) -> dict:
+    """Files: d.toml = the domain file with edits."""
+    return {"d.toml": edit(DOMAIN, *pairs)}
+
+
+def exp(*pairs, base=TINY) -> dict:
+    """Files: e.toml = the tiny experiment with edits."""
+    return {"e.toml": edit(base, *pairs)}
+
+
+RUN_D = ["run", "--agent", "AR", "--start", "I12", "--domain", "d.toml", "--out", "o",
+         "--time-limit", "2"]
+EXP_E = ["experiment", "e.toml", "--out", "o"]
+SPEED = 'speed = { value = 1.0,'
+
+
+@dataclasses.dataclass
+class Case:
+    id: str
+    argv: list
+    files: dict = dataclasses.field(default_factory=dict)
+    code: int = 2
+    words: tuple = ()
+    absent: tuple = ("o",)
+    mode: str = "inline"
+    before: list | None = None    # a command run first (must exit 0), then `after` written
+    after: dict = dataclasses.field(default_factory=dict)
+    wait_for: str = "line"        # signal modes: the first output line, or a "temp" file
+    group: bool = True            # signal modes: to the process group (as Ctrl-C), or the pid
+
+
+CASES = [
+    # ---- typos: unknown keys name the key and the valid ones
+    Case("redundancy typo", RUN_D, dom(("pairs = [[", "pair = [[")),
+         words=("d.toml", "redundancy.pair", "valid choices are pairs")),
+    Case("experiment seed typo", EXP_E, exp(("seeds = [0]", "seed = [5]")),
+         words=("e.toml", "testing.seed", "seeds", "time_limit")),
+    Case("experiment max_rnus", EXP_E, exp(("max_runs = 1", "max_rnus = 1")),
+         words=("training.max_rnus", "max_runs")),
+    Case("unknown table", EXP_E, exp(("[testing]", "[tests]")),
+         words=("tests", "experiment, training, testing, domain")),
+    Case("domain extra key", RUN_D, dom(('[domain]\n', '[domain]\ntitle = "x"\n')),
+         words=("domain.title", "name, description")),
+    Case("desires extra key", RUN_D, dom(("[desires]\n", "[desires]\ncolour = 1\n")),
+         words=("desires.colour", "names")),
+    Case("initial.beliefs", RUN_D, dom(("[initial.desires]", "[initial.beliefs]\nx = 1\n"
+                                        "[initial.desires]")),
+         words=("initial.beliefs", "intentions, desires")),
+    Case("rows not a table", RUN_D, dom(("rows = { getPens = 0.15 }", "rows = 5")),
+         words=("coefficients.belief_bar_desire.rows", "5")),
+    Case("redundancy.pairs a number", RUN_D,
+         dom(('pairs = [["GetPensFromSC", "GetPensFromAO"]]', "pairs = 5")),
+         words=("redundancy.pairs", "5")),
+    # ---- nonsense values, before any run
+    Case("repeller_range 0", RUN_D, dom(("repeller_range = { value = 0.6,",
+                                         "repeller_range = { value = 0,")),
+         words=("navigation.repeller_range", "> 0")),
+    Case("heading_substeps 0", RUN_D, dom(("heading_substeps = { value = 4,",
+                                           "heading_substeps = { value = 0,")),
+         words=("navigation.heading_substeps", "whole number")),
+    Case("heading_substeps 2.5", RUN_D, dom(("heading_substeps = { value = 4,",
+                                             "heading_substeps = { value = 2.5,")),
+         words=("navigation.heading_substeps", "2.5")),
+    Case("tie_margin -2", RUN_D, dom(("tie_margin = { value = 2.0,",
+                                      "tie_margin = { value = -2,")),
+         words=("deliberation.tie_margin", ">= 0")),
+    Case("unreachable speed", RUN_D, dom((SPEED, 'speed = { value = 100.0,')),
+         words=("navigation.speed", "wheels", "m/s")),
+    Case("unreachable speed, experiment", EXP_E,
+         exp(("time_limit = 3.0", "time_limit = 3.0\n[domain.navigation]\nspeed = 100.0")),
+         words=("e.toml", "navigation.speed", "wheels")),
+    # ---- stability of the Euler step
+    Case("desire_self -30", RUN_D, dom(("[coefficients.desire_self]\nvalue = -0.5",
+                                      "[coefficients.desire_self]\nvalue = -30")),
+         words=("coefficients.desire_self", "forward Euler", "-10")),
+    Case("intention_self -25", RUN_D, dom(("[coefficients.intention_self]\nvalue = -0.02",
+                                         "[coefficients.intention_self]\nvalue = -25")),
+         words=("coefficients.intention_self", "forward Euler")),
+    # ---- experiment files: empty, duplicated, outside the hallways
+    Case("testing.starts empty", EXP_E, exp(('starts = ["I12"]', "starts = []")),
+         words=("testing.starts", "at least one start")),
+    Case("agents empty", EXP_E, exp(('agents = ["ABI", "ANBI"]', "agents = []")),
+         words=("experiment.agents", "at least 1")),
+    Case("duplicate starts", EXP_E, exp(('starts = ["I12"]', 'starts = ["I12", "I12"]')),
+         words=("testing.starts", "twice")),
+    Case("duplicate seeds", EXP_E, exp(("seeds = [0]", "seeds = [0, 0]")),
+         words=("testing.seeds", "each seed once")),
+    Case("negative seed", EXP_E, exp(("seeds = [0]", "seeds = [-1]")),
+         words=("testing.seeds[0]", "-1", "greater than or equal to 0")),
+    Case("test start in a block", EXP_E, exp(('starts = ["I12"]', "starts = [[3.0, 3.0]]")),
+         words=("testing.starts[0]", "not in a hallway")),
+    Case("route point in a block", EXP_E,
+         exp(("route = [[0.0, 6.0]]", "route = [[3.0, 9.0]]"), base=TINY_HEBBIAN),
+         words=("training.route[0]", "not in a hallway")),
+    Case("training start in a block", EXP_E, exp(("start = [0.0, 4.0]", "start = [3.0, 3.0]")),
+         words=("training.start", "not in a hallway")),
+    Case("max_runs 0", EXP_E, exp(("max_runs = 1", "max_runs = 0")),
+         words=("training.max_runs", "greater than or equal to 1")),
+    Case("time_limit inf", EXP_E, exp(("time_limit = 3.0", "time_limit = inf")),
+         words=("testing.time_limit", "finite")),
+    # ---- command-line options
+    Case("train --out png", ["train", "e.toml", "--out", "al.png"], exp(),
+         words=("--out", "al.png", ".json"), absent=("al.png", "al.json")),
+    Case("video too large", ["run", "--agent", "AR", "--out", "o", "--video", "v.mp4",
+                             "--width", "20000", "--height", "20000"],
+         words=("--width", "20000", "3840"), absent=("o", "v.mp4")),
+    Case("video not mp4", ["run", "--agent", "AR", "--out", "o", "--video", "v.avi"],
+         words=("--video", ".mp4"), absent=("o", "v.avi")),
+    Case("width below height", ["reproduce", "--out", "o", "--width", "320",
+                                "--height", "480"], words=("320x480", "width")),
+    Case("video start in a wall", ["reproduce", "--out", "o", "--video-start", "3,3"],
+         words=("--video-start", "hallway")),
+    Case("coefficients with an unknown key", ["run", "--agent", "AR", "--out", "o",
+                                              "--coefficients", "c.json"],
+         {"c.json": '{"format": "hdca-learned-coefficients/1", "tasks": [], "colour": 1}'},
+         words=("c.json", "colour", "valid choices are format")),
+    # ---- runs that end in a fault, still one line
+    Case("HBI training run times out", ["train", "e.toml", "--out", "c.json"],
+         exp(('method = "bi"', 'method = "hbi"'), ('learner = "ABI"', 'learner = "AL"'),
+             ('agents = ["ABI", "ANBI"]', 'agents = ["AL"]'), ("max_runs = 1", "max_runs = 2"),
+             ("time_limit = 3.0", "time_limit = 1.0")),
+         code=0, words=("wrote", "c.json"), absent=()),
+    Case("a run file in the way (folder), 2 workers", EXP_E + ["--workers", "2"],
+         {**exp(), "o/e.runs/ABI__I12__seed0.json/x": ""}, mode="process",
+         words=("cannot write", "ABI__I12__seed0.json"), absent=("o/e.json",)),
+    Case("a coefficients file in the way (folder)", EXP_E,
+         {**exp(), "o/e.coefficients.json/x": ""},
+         words=("cannot write", "e.coefficients.json"), absent=("o/e.json", "o/e.runs")),
+    # ---- resume: only matching runs are reused
+    Case("resume after a changed time limit", EXP_E + ["--resume"], exp(), code=0,
+         before=EXP_E, after=exp(("time_limit = 3.0", "time_limit = 2.0")),
+         words=("training in", "discarded", "0 reused, 2 discarded"), absent=()),
+    Case("resume with unchanged settings", EXP_E + ["--resume"], exp(), code=0,
+         before=EXP_E, words=("training reused", "0 test runs (2 reused, 0 discarded"),
+         absent=()),
+    Case("resumed run file without status", EXP_E + ["--resume"], exp(), code=0,
+         before=EXP_E, after={"o/e.runs/ABI__I12__seed0.json": '{"agent": "ABI"}'},
+         words=("1 test runs (1 reused, 1 discarded",), absent=()),
+    # ---- signals: one line, 130/143, no temp files, no worker tracebacks
+    Case("SIGINT with 2 workers", EXP_E + ["--workers", "2"], exp(base=SLOW), code=130,
+         mode="sigint", words=("interrupted",), absent=("o/e.json",)),
+    Case("SIGTERM with 2 workers", EXP_E + ["--workers", "2"], exp(base=SLOW), code=143,
+         mode="sigterm", words=("terminated",), absent=("o/e.json",)),
+    Case("SIGTERM to the main process only", EXP_E + ["--workers", "2"], exp(base=SLOW),
+         code=143, mode="sigterm", words=("terminated",), absent=("o/e.json",), group=False),
+    Case("SIGTERM while writing a video", ["video", "--agents", "AR", "--out", "v.mp4",
+                                           "--time-limit", "60"], code=143, mode="sigterm",
+         words=("terminated",), absent=("v.mp4",), wait_for="temp"),
+    Case("SIGINT while writing a video", ["video", "--agents", "AR", "--out", "v.mp4",
+                                          "--time-limit", "60"], code=130, mode="sigint",
+         words=("interrupted",), absent=("v.mp4",), wait_for="temp"),
+]
+
+
+def _script() -> str:
+    return str(Path(sys.executable).with_name("hdca"))
+
+
+def _temp_files(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob(".*"))
+
+
+def _signal_run(case: Case, cwd: Path) -> tuple[int, str, str]:
+    proc = subprocess.Popen([_script(), *case.argv], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        if case.wait_for == "temp":                 # e.g. the video's .tmp.mp4
+            deadline = time.monotonic() + 30
+            while not _temp_files(cwd) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(0.5)
+        else:
+            proc.stdout.readline()                  # the command is under way
+            time.sleep(2.0)                         # ... and its workers too
+        sig = signal.SIGINT if case.mode == "sigint" else signal.SIGTERM
+        if case.group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_bad_input(case: Case, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+
+    def write(files):
+        for name, text in files.items():
+            p = tmp_path / name
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(text)
+
+    write(case.files)
+    if case.before:
+        assert cli.main(case.before) == 0
+        capsys.readouterr()
+        write(case.after)
+    if case.mode == "inline":
+        code = cli.main(case.argv)
+        out, err = capsys.readouterr()
+    elif case.mode == "process":
+        proc = subprocess.run([_script(), *case.argv], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=60)
+        code, out, err = proc.returncode, proc.stdout, proc.stderr
+    else:
+        code, out, err = _signal_run(case, tmp_path)
+    assert code == case.code, (out, err)
+    assert "Traceback" not in err, err
+    if case.code != 0:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1, err
+        message = lines[0]
+    else:
+        message = out
+    for w in case.words:
+        assert w in message, (w, message)
+    for name in case.absent:
+        assert not (tmp_path / name).exists(), name
+    assert _temp_files(tmp_path) == []
+
+
+# ---------------------------------------------------------------------- the Python API
+def _nan_action():
+    from hdca_mj import suite
+    env = suite.load("office", "errands", task_kwargs={"start": "I12"})
+    env.reset()
+    env.step(np.array([math.nan, 1.0, 0.0]))
+
+
+API_CASES = [
+    ("NaN controls through the suite", _nan_action, ValueError, ("action", "finite")),
+]
+
+
+@pytest.mark.parametrize("fn, error, words", [c[1:] for c in API_CASES],
+                         ids=[c[0] for c in API_CASES])
+def test_bad_api_input(fn, error, words):
+    with pytest.raises(error) as e:
+        fn()
+    message = str(e.value)
+    assert "\n" not in message
+    for w in words:
+        assert w in message, (w, message)
+
+
+def test_workers_are_capped_at_runs_and_cpus():
+    assert experiments.worker_count(1000, 6) <= min(6, os.cpu_count() or 1)
+    assert experiments.worker_count(1000, 6) >= 1
+    assert experiments.worker_count(2, 1) == 1
+
+
+def test_non_finite_run_ends_failed_with_the_reason():
+    """A non-finite activation ends the run as `failed`, the reason in its record, and
+    the record is strict JSON."""
+    import json
+
+    from hdca_mj import rollout
+    from hdca_mj.agent.domain import load_domain
+    domain = load_domain()
+    env = rollout.make_env("I12", 1, 5.0, control_timestep=domain.param("cognition", "dt"))
+    agent = rollout.make_agent(domain, "AR", env.physics.office_map())
+    real = agent.step
+
+    def poisoned(obs):
+        action = real(obs)
+        if agent.time > 1.0:
+            agent.state.desires[0] = math.nan
+        return action
+
+    agent.step = poisoned
+    outcome = rollout.rollout(env, [agent])
+    rec = rollout.run_record(agent, "I12", outcome)
+    assert rec["status"] == "failed"
+    assert "non-finite" in rec["failure"]
+    json.dumps(rec, allow_nan=False)
+
+
+def test_too_small_file_system_fails_before_any_run(tmp_path, monkeypatch, capsys):
+    import collections
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "e.toml").write_text(TINY)
+    fake = collections.namedtuple("statvfs", "f_bavail f_frsize")(1, 4096)
+    monkeypatch.setattr(experiments.os, "statvfs", lambda p: fake)
+    assert cli.main(EXP_E) == 2
+    err = capsys.readouterr().err
+    assert "not enough space" in err and "4 KiB free" in err
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == []
+
+
+def test_tiny_tmpfs_ends_with_one_line(tmp_path):
+    """A full disk (a tiny tmpfs) ends `hdca experiment` with one line naming the file and
+    exit 2, workers stopped, within seconds (root only; skipped elsewhere)."""
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=24k", "tmpfs",
+                                            str(mnt)], capture_output=True).returncode:
+        pytest.skip("needs root to mount a tmpfs")
+    try:
+        (tmp_path / "e.toml").write_text(TINY.replace('starts = ["I12"]',
+                                                      'starts = ["I12", "I21", "I30"]'))
+        t0 = time.perf_counter()
+        proc = subprocess.run([_script(), "experiment", str(tmp_path / "e.toml"), "--out",
+                               str(mnt / "o"), "--workers", "2"], capture_output=True,
+                              text=True, timeout=60)
+        elapsed = time.perf_counter() - t0
+        assert proc.returncode == 2, proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+        assert "cannot write" in lines[0] and "No space left on device" in lines[0]
+        assert str(mnt) in lines[0] and "/." not in lines[0]   # the real file, not a temp
+        assert elapsed < 30
+        assert _temp_files(mnt) == []
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
