@@ -327,6 +327,7 @@ def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
 
 
 def _worker_exit(signum, frame):
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: not again inside exit handlers
     raise SystemExit(128 + signum)
 
 
