@@ -40,11 +40,9 @@ def test_vectorised_step_equals_reference(domain, seed):
     state = random_state(domain, rng)
     mode = int(rng.integers(-1, len(domain.tasks)))
     expected = cognition.reference_step(state, k, 0.05, 1e-6, mode)
-    fast = state.copy()
-    cognition.step(fast, k, 0.05, 1e-6, mode)
     cached = state.copy()
     CognitiveSystem(k, 0.05, 1e-6).step(cached, mode)
-    for got in (fast, cached):
+    for got in (cached,):
         np.testing.assert_allclose(got.intentions, expected.intentions, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(got.desires, expected.desires, rtol=1e-12, atol=1e-12)
         assert np.all(np.abs(got.intentions) <= 10) and np.all(np.abs(got.desires) <= 10)
@@ -64,9 +62,19 @@ def test_cached_belief_terms_follow_a_reset(domain):
         np.testing.assert_allclose(state.intentions, expected.intentions, atol=1e-12)
 
 
-def test_persistence_factor_eq3():
-    pf = cognition.persistence_factor(np.array([10.0, -5.0, 5.0, 0.0]), 1e-9)
-    np.testing.assert_allclose(pf, [0.5, 0.75, 0.75, 1.0])
+def test_persistence_factor_eq3(domain):
+    """Eq. 3 through the step: with sigma alone, dI_a/dt = PF(I_a) sum_b sigma_ab I_b."""
+    k = domain.coefficients.copy()
+    for name in ("intention_self", "commitment", "desire", "belief", "belief_bar", "ground"):
+        getattr(k, name)[...] = 0.0
+    n = len(domain.tasks)
+    k.sigma = -(1.0 - np.eye(n))
+    i = np.array([10.0, -5.0, 5.0, 0.0, 0.0])[:n]
+    state = CognitiveState(i.copy(), np.zeros(len(domain.desires)), np.full(n, -10.0),
+                           np.full(n, 10.0), np.zeros(n))
+    CognitiveSystem(k, 0.01, 1e-9).step(state)
+    pf = np.array([0.5, 0.75, 0.75, 1.0, 1.0])[:n]       # 1 - |I_a| / 20
+    np.testing.assert_allclose(state.intentions, i + 0.01 * pf * (k.sigma @ i))
 
 
 def test_belief_factor_eq5(domain):
@@ -125,12 +133,14 @@ def test_bi_learned_inhibition_acts_only_after_the_partner_is_done(domain):
         learning.bi_update(k, 2.0)
     state = CognitiveState.initial(domain)
     plain = state.copy()
-    cognition.step(state, k, 0.05, 1e-6)
-    cognition.step(plain, domain.coefficients, 0.05, 1e-6)
+    learned = CognitiveSystem(k, 0.05, 1e-6)
+    untrained = CognitiveSystem(domain.coefficients, 0.05, 1e-6)
+    learned.step(state)
+    untrained.step(plain)
     np.testing.assert_allclose(state.intentions, plain.intentions)
     sc, ao = domain.tasks.index("GetPensFromSC"), domain.tasks.index("GetPensFromAO")
     state.set_done(ao)
     plain.set_done(ao)
-    cognition.step(state, k, 0.05, 1e-6)
-    cognition.step(plain, domain.coefficients, 0.05, 1e-6)
+    learned.step(state)
+    untrained.step(plain)
     assert state.intentions[sc] < plain.intentions[sc] - 0.1

@@ -21,8 +21,11 @@ in the mode of task m (the hybrid automaton's current mode; [a = m] is 1 in a's 
 Integration is one forward-Euler step per control tick, then a clip to [-10, 10] (with the
 leak terms s_a, s_d this keeps the linear system bounded).
 
-`step` is the vectorised form used by agents; `reference_step` follows the equations term by
-term in plain Python and exists to test `step` against.
+The equations are written twice, and only twice: `CognitiveSystem.step` is the vectorised
+form the agents run (belief terms cached between resets), and `reference_step` follows the
+equations term by term in plain Python, the slow path the tests check the fast one against.
+Whether forward Euler at the control step is stable for given coefficients is checked on
+load (`hdca_mj.agent.stability`).
 """
 from __future__ import annotations
 
@@ -80,12 +83,6 @@ def element_names(domain: Domain) -> list[str]:
             + [f"G.{g}" for g in domain.targets])
 
 
-def persistence_factor(intentions: np.ndarray, eps: float) -> np.ndarray:
-    """Eq. 3: PF(I_a) = 1 - |I_a| / (sum_i |I_i| + eps), for every a. Shape (T,)."""
-    magnitude = np.abs(intentions)
-    return 1.0 - magnitude / (magnitude.sum() + eps)
-
-
 def belief_factor(coefficients: Coefficients, beliefs_bar: np.ndarray) -> np.ndarray:
     """Eq. 5's bracket r_ab C_ab + (1 - r_ab), with C_ab = (B_bbar - 10) / -20. Shape (T, T)."""
     c = (beliefs_bar - 10.0) / -20.0
@@ -99,22 +96,6 @@ def self_coefficients(coefficients: Coefficients, mode: int | None) -> np.ndarra
     if mode is not None and mode >= 0:
         out[mode] += coefficients.commitment[mode]
     return out
-
-
-def derivatives(state: CognitiveState, coefficients: Coefficients, eps: float,
-                mode: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """dI/dt (T,) and dD/dt (D,) of the linear, state-dependent system (eqs. 1-3, 5)."""
-    k = coefficients
-    i, d = state.intentions, state.desires
-    bracket = belief_factor(k, state.beliefs_bar)
-    di = (self_coefficients(k, mode) * i
-          + persistence_factor(i, eps) * (k.sigma @ i)
-          + (k.desire * k.trigger) @ d
-          + (k.belief * bracket) @ state.beliefs
-          + (k.belief_bar * bracket) @ state.beliefs_bar
-          + k.ground * state.ground)
-    dd = k.desire_self * d + k.belief_bar_desire @ state.beliefs_bar
-    return di, dd
 
 
 def update_ground(ground: np.ndarray, target_distances: np.ndarray, dt: float,
@@ -131,18 +112,10 @@ def update_ground(ground: np.ndarray, target_distances: np.ndarray, dt: float,
     ground[target_distances <= radius_of_perception] = boost
 
 
-def step(state: CognitiveState, coefficients: Coefficients, dt: float, eps: float,
-         mode: int | None = None) -> None:
-    """One forward-Euler step of the cognitive ODEs in `mode`, in place, then the clip."""
-    di, dd = derivatives(state, coefficients, eps, mode)
-    state.intentions += dt * di
-    state.desires += dt * dd
-    np.clip(state.intentions, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=state.intentions)
-    np.clip(state.desires, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=state.desires)
-
-
 class CognitiveSystem:
-    """`step` with the belief terms cached: beliefs change only at mode-transition resets, so
+    """The agents' cognitive step (eqs. 1-3, 5): one forward-Euler step in the current mode,
+    then the clip to [-10, 10]. The belief terms are cached: beliefs change only at
+    mode-transition resets, so
     their contributions (eq. 5) are constant between transitions and are recomputed only
     when the beliefs change. sigma is read at every step (Hebbian learning changes it during
     a run); the other coefficients are read once, at construction.
@@ -171,7 +144,7 @@ class CognitiveSystem:
         return self._drive_i, self._drive_d
 
     def step(self, state: CognitiveState, mode: int | None = None) -> None:
-        """One forward-Euler step in `mode`, in place, then the clip; equals `step`."""
+        """One forward-Euler step in `mode`, in place, then the clip; equals `reference_step`."""
         drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
         magnitude = np.abs(i)
@@ -188,7 +161,8 @@ class CognitiveSystem:
 
 def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
                    eps: float, mode: int | None = None) -> CognitiveState:
-    """`step`, written term by term from the paper's equations (slow; for tests)."""
+    """`CognitiveSystem.step`, written term by term from the paper's equations (slow; the
+    tests check the fast path against it). Returns the new state."""
     k = coefficients
     n_t, n_d = len(state.intentions), len(state.desires)
     I, D = list(state.intentions), list(state.desires)
