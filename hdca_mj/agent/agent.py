@@ -3,10 +3,11 @@
 Plain NumPy; it knows nothing of MuJoCo. Each control tick (`step`):
 
   1. perception: target proximity -> ground concepts; the world's service reports;
-  2. guards of the hybrid automaton (completion resets, then mode selection, deliberating
-     where the paper does);
+  2. the hybrid automaton's discrete guards (`automaton.completed_guard`, its resets, then
+     `automaton.discrete_guard`: start, interruption, completion), mode selection
+     (`automaton.next_mode`), deliberating where the paper does;
   3. one step of the cognitive ODEs;
-  4. guards again (a change of the highest intention, a dropped intention);
+  4. the continuous guards (`automaton.continuous_guard`: dropped, overtaken);
   5. navigation in the current mode: route to the task's target, heading dynamics, wheels;
      a service request when within the service request radius of the target.
 
@@ -20,8 +21,8 @@ from typing import Mapping
 
 import numpy as np
 
-from hdca_mj.agent import cognition, deliberation, learning, navigation
-from hdca_mj.agent.automaton import (FINISHED, Transition, completion_reset, mode_name)
+from hdca_mj.agent import automaton, cognition, deliberation, learning, navigation
+from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode_name
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
 
@@ -139,28 +140,24 @@ class HDCAAgent:
         serviced = observation["serviced"][k]
         if self._target_rows is not None:
             serviced = serviced[self._target_rows]
-        newly = ()
-        if int(np.count_nonzero(serviced > 0.5)) != len(self.completed):
-            newly = np.flatnonzero((serviced > 0.5) & ~self.done)
+        newly = automaton.completed_guard(serviced, self.state.beliefs, len(self.completed))
+        if len(newly):
             for task in newly:
                 completion_reset(self.state, task)
                 self.completed.append((self.domain.tasks[task], self.time))
             self._remaining = np.flatnonzero(~self.done)
-        if self.mode is None:
-            self._select("start")
-        elif len(newly) or self._interrupted:
-            cause = self._interrupted or "completed"
-            self._interrupted = None
-            self._select(cause, force_deliberation=cause != "completed")
+        cause = automaton.discrete_guard(self.mode, newly, self._interrupted)
+        if cause is not None:
+            if cause != "start":
+                self._interrupted = None
+            self._select(cause, force_deliberation=cause not in ("start", "completed"))
 
         if not self.finished:
             self.cognition.step(self.state, self.mode)
-            intentions = self.state.intentions
-            current = intentions[self.mode]
-            if current <= 0.0:
-                self._select("dropped")
-            elif intentions[self._remaining].max() > current:
-                self._select("overtaken")
+            cause = automaton.continuous_guard(self.state.intentions, self.mode,
+                                               self._remaining)
+            if cause is not None:
+                self._select(cause)
 
         self._record()
         if self.finished:
@@ -194,7 +191,7 @@ class HDCAAgent:
                 distances, kind.distance_bias, kind.minimal_effort, self.deliberation,
                 self.domain.initial_intentions)
             options = deliberation.candidates(state.intentions, remaining)
-        new = int(options[np.argmax(state.intentions[options])]) if len(options) else FINISHED
+        new = automaton.next_mode(state.intentions, options)
         if new != self.mode or plan is not None:
             tasks = self.domain.tasks
             self.transitions.append(Transition(

@@ -11,10 +11,15 @@ while the cognitive ODEs evolve. Transitions are instantaneous; their guards are
 
 After a guard fires the next mode is the remaining task with the highest positive intention
 (deliberation may first rewrite intentions); with none, the agent is FINISHED.
+
+The guards and the choice of the next mode are the functions below; `HDCAAgent.step` calls
+them each tick (discrete guards before the cognitive step, continuous ones after it).
 """
 from __future__ import annotations
 
 import dataclasses
+
+import numpy as np
 
 from hdca_mj.agent.cognition import CognitiveState
 
@@ -41,6 +46,50 @@ class Transition:
             out["sequence"] = self.sequence
             out["precluded"] = self.precluded
         return out
+
+
+def completed_guard(serviced: np.ndarray, beliefs: np.ndarray, n_completed: int
+                    ) -> np.ndarray:
+    """The *completed* guard: the tasks the world reports serviced (serviced > 0.5) that
+    the agent does not yet believe done (beliefs "task done" not positive). `n_completed`
+    (tasks already reset) makes the usual case, nothing new, a single count."""
+    if int(np.count_nonzero(serviced > 0.5)) == n_completed:
+        return _NONE
+    return np.flatnonzero((serviced > 0.5) & ~(beliefs > 0))
+
+
+_NONE = np.zeros(0, dtype=int)
+
+
+def discrete_guard(mode: int | None, newly_completed: np.ndarray,
+                   interrupted: str | None) -> str | None:
+    """The cause of a transition before the cognitive step, or None: `start` (no mode
+    yet), an interruption (its cause), or `completed`."""
+    if mode is None:
+        return "start"
+    if interrupted:
+        return interrupted
+    if len(newly_completed):
+        return "completed"
+    return None
+
+
+def continuous_guard(intentions: np.ndarray, mode: int, remaining: np.ndarray) -> str | None:
+    """The cause of a transition after the cognitive step, or None: *dropped* (the current
+    intention is no longer positive) or *overtaken* (a remaining task's intention rose
+    above the current one). `remaining`: indices of the tasks not done."""
+    current = intentions[mode]
+    if current <= 0.0:
+        return "dropped"
+    if intentions[remaining].max() > current:
+        return "overtaken"
+    return None
+
+
+def next_mode(intentions: np.ndarray, options: np.ndarray) -> int:
+    """The remaining task with the highest positive intention (`options`: the candidates,
+    not done and positive), or FINISHED if there is none."""
+    return int(options[np.argmax(intentions[options])]) if len(options) else FINISHED
 
 
 def completion_reset(state: CognitiveState, task: int) -> None:
