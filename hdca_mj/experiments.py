@@ -543,6 +543,20 @@ def _report_training(exp: Experiment, learned: Mapping, progress) -> None:
 
 
 # ---------------------------------------------------------------------------- summaries
+def mean_ci95(values: list[float]) -> list[float] | None:
+    """The 95% confidence interval of the mean (Student's t, scipy.stats), rounded to ms;
+    None for fewer than two values. Equal values give a zero-width interval."""
+    if len(values) < 2:
+        return None
+    from scipy import stats
+    x = np.asarray(values, dtype=float)
+    sem = stats.sem(x)
+    if sem == 0:
+        return [round(float(x[0]), 3)] * 2
+    lo, hi = stats.t.interval(0.95, len(x) - 1, loc=float(x.mean()), scale=sem)
+    return [round(float(lo), 3), round(float(hi), 3)]
+
+
 def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
     """Per agent: runs, mean completion time, pen-task counts, AO-not-SC, statuses."""
     out = {}
@@ -555,6 +569,7 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
             "completed": sum(r["status"] == "completed" for r in rs),
             "timeouts": sum(r["status"] == "timeout" for r in rs),
             "mean_completion_s": round(float(np.mean(times)), 3) if times else None,
+            "mean_completion_ci95_s": mean_ci95(times),
             "exactly_one_pen": sum(r["pen_tasks"] == 1 for r in rs),
             "both_pens": sum(r["pen_tasks"] == 2 for r in rs),
             "ao_not_sc": sum(("GetPensFromAO" in s and "GetPensFromSC" not in s) for s in seqs),

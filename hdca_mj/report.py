@@ -38,11 +38,14 @@ def experiment_markdown(result: dict) -> str:
                        f"{'met' if r['criterion_met'] else ''} |")
         out.append("")
     out += ["## Summary per agent", "",
-            "| agent | runs | completed | mean completion (s) | exactly one pen | both pens "
-            "| AO and not SC |", "|---|---|---|---|---|---|---|"]
+            "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
+            "| exactly one pen | both pens | AO and not SC |",
+            "|---|---|---|---|---|---|---|---|"]
     for agent, s in result["summary"].items():
+        ci = s.get("mean_completion_ci95_s")
+        ci = f"{ci[0]}-{ci[1]}" if ci else "-"
         out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
-                   f"{s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} |")
+                   f"{ci} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} |")
     out += ["", "## Claims", "", claims_table(result["claims"]), "", "## Runs", "",
             "| agent | start | seed | status | time (s) | sequence | pen tasks |",
             "|---|---|---|---|---|---|---|"]

@@ -124,3 +124,12 @@ def test_paper_experiment_files_load():
     assert hbi.test_starts == experiments.INTERSECTIONS
     assert hbi.train_start not in hbi.test_starts
     assert len(hbi.extra_starts) == 24
+
+
+def test_mean_ci95_is_students_t_interval():
+    # mean 68.7, sample sd sqrt(1.18), n = 4: half-width t(0.975, 3) = 3.1824 times sd / 2
+    lo, hi = experiments.mean_ci95([68.2, 69.1, 67.5, 70.0])
+    half = 3.182446 * 1.18 ** 0.5 / 2
+    assert lo == pytest.approx(68.7 - half, abs=2e-3) and hi == pytest.approx(68.7 + half, abs=2e-3)
+    assert experiments.mean_ci95([1.0]) is None
+    assert experiments.mean_ci95([2.0, 2.0]) == [2.0, 2.0]
