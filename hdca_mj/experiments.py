@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
+import multiprocessing.pool
 import os
 import signal
 import time
@@ -327,16 +328,22 @@ def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
 
 
 def _worker_exit(signum, frame):
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: not again inside exit handlers
-    raise SystemExit(128 + signum)
+    """SIGTERM in a worker: SystemExit while in the pool's worker loop (unwinding releases
+    the task-queue lock an idle worker holds); an immediate exit once the loop has ended
+    (the interpreter's exit handlers are running: an exception there would print)."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    while frame is not None:
+        if frame.f_code is multiprocessing.pool.worker.__code__:
+            raise SystemExit(128 + signum)
+        frame = frame.f_back
+    os._exit(128 + signum)
 
 
 def _worker_init() -> None:
     """Workers leave interrupts to the main process: SIGINT (Ctrl-C reaches the whole
     process group) is ignored; SIGTERM (the pool's terminate, or a signal to the group)
-    ends them quietly by SystemExit, which also releases the pool's task-queue lock that an
-    idle worker holds (a worker killed outright would leave it held, and the pool's
-    terminate would then wait for it forever)."""
+    ends them quietly (`_worker_exit`). A worker killed outright while idle would leave the
+    pool's task-queue lock held, and the pool's terminate would then wait for it forever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _worker_exit)
 
