@@ -9,9 +9,13 @@
        courier drift by ~0.1 rad when it starts) -->
   <option timestep="0.005" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
+  <!-- the free camera (the viewer's, the pixels wrapper's and Shimmy's default) looks at the
+       office centre from a distance of 1.5 extents: the whole office is in view -->
+  <statistic center="9 7 0" extent="16"/>
+
   <visual>
     <quality shadowsize="0" offsamples="0"/>
-    <global offwidth="1280" offheight="960"/>
+    <global offwidth="1280" offheight="960" azimuth="90" elevation="-55"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.05 0.05 0.05"/>
     <map znear="0.01" zfar="200"/>
   </visual>
@@ -119,7 +123,10 @@
          and the rear caster; the front bumper (5 mm up) only stops it tipping forward -->
     <body name="courier0" childclass="courier" pos="0.0 18.0 0.06">
       <freejoint name="courier0_root"/>
-      <camera name="courier0_track" mode="trackcom" pos="-0.7 0 1.6" xyaxes="0 -1 0 0.915 0 0.4" fovy="70"/>
+      <!-- fixed in the body: both turn with the courier (track: behind and above; ego: on the
+           mast, looking ahead and 15 degrees down) -->
+      <camera name="courier0_track" mode="fixed" pos="-1.6 0 1.4" xyaxes="0 -1 0 0.5 0 0.866" fovy="70"/>
+      <camera name="courier0_ego" mode="fixed" pos="0.02 0 0.62" xyaxes="0 -1 0 0.259 0 0.966" fovy="80"/>
       <geom name="courier0_chassis" class="chassis" pos="0 0 0.05" material="courier0"/>
       <geom name="courier0_battery" class="ballast" pos="-0.07 0 0.015"/>
       <geom name="courier0_caster" class="caster" pos="-0.13 0 -0.035"/>
@@ -143,7 +150,10 @@
          and the rear caster; the front bumper (5 mm up) only stops it tipping forward -->
     <body name="courier1" childclass="courier" pos="0.0 17.5 0.06">
       <freejoint name="courier1_root"/>
-      <camera name="courier1_track" mode="trackcom" pos="-0.7 0 1.6" xyaxes="0 -1 0 0.915 0 0.4" fovy="70"/>
+      <!-- fixed in the body: both turn with the courier (track: behind and above; ego: on the
+           mast, looking ahead and 15 degrees down) -->
+      <camera name="courier1_track" mode="fixed" pos="-1.6 0 1.4" xyaxes="0 -1 0 0.5 0 0.866" fovy="70"/>
+      <camera name="courier1_ego" mode="fixed" pos="0.02 0 0.62" xyaxes="0 -1 0 0.259 0 0.966" fovy="80"/>
       <geom name="courier1_chassis" class="chassis" pos="0 0 0.05" material="courier1"/>
       <geom name="courier1_battery" class="ballast" pos="-0.07 0 0.015"/>
       <geom name="courier1_caster" class="caster" pos="-0.13 0 -0.035"/>
@@ -168,7 +178,10 @@
          and the rear caster; the front bumper (5 mm up) only stops it tipping forward -->
     <body name="courier2" childclass="courier" pos="0.0 17.0 0.06">
       <freejoint name="courier2_root"/>
-      <camera name="courier2_track" mode="trackcom" pos="-0.7 0 1.6" xyaxes="0 -1 0 0.915 0 0.4" fovy="70"/>
+      <!-- fixed in the body: both turn with the courier (track: behind and above; ego: on the
+           mast, looking ahead and 15 degrees down) -->
+      <camera name="courier2_track" mode="fixed" pos="-1.6 0 1.4" xyaxes="0 -1 0 0.5 0 0.866" fovy="70"/>
+      <camera name="courier2_ego" mode="fixed" pos="0.02 0 0.62" xyaxes="0 -1 0 0.259 0 0.966" fovy="80"/>
       <geom name="courier2_chassis" class="chassis" pos="0 0 0.05" material="courier2"/>
       <geom name="courier2_battery" class="ballast" pos="-0.07 0 0.015"/>
       <geom name="courier2_caster" class="caster" pos="-0.13 0 -0.035"/>

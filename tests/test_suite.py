@@ -61,8 +61,10 @@ def test_model_has_at_least_2_cameras(domain, task):
 @pytest.mark.parametrize("domain,task", TASKS)
 @pytest.mark.parametrize("n_robots", [1, 3])
 def test_task_conforms_to_spec(domain, task, n_robots):
-    # Note: dm-control's suite_test wants benchmarking actions in [-1, 1]; this suite's actions
-    # are physical (wheel rad/s, service flag), so the bounds are checked against the spec.
+    # dm-control's suite_test wants benchmarking actions in [-1, 1]; this task's default actions
+    # are physical (wheel rad/s, service flag), so it is not tagged "benchmarking" and its
+    # normalized_actions option is checked in test_normalized_actions_*.
+    assert (domain, task) not in suite.BENCHMARKING
     env = suite.load(domain, task, task_kwargs={"n_robots": n_robots})
     observation_spec = env.observation_spec()
     action_spec = env.action_spec()
@@ -87,7 +89,7 @@ def test_task_conforms_to_spec(domain, task, n_robots):
 @pytest.mark.parametrize("domain,task", TASKS)
 def test_observation_layout(domain, task):
     n = 3
-    env = suite.load(domain, task, task_kwargs={"n_robots": n, "start": "I00"})
+    env = suite.load(domain, task, task_kwargs={"n_robots": n, "start": "I00", "start_yaw": 0.0})
     shapes = {k: v.shape for k, v in env.observation_spec().items()}
     assert list(shapes) == ["pose", "wheel_speed", "target_offset", "obstacle_offset",
                             "serviced", "errands_done", "carrying", "time"]
@@ -101,7 +103,7 @@ def test_observation_layout(domain, task):
         obs = env.step(np.tile([10.0, 10.0, 0.0], n)).observation
     assert np.all(obs["pose"][:, 0] > 0.3)          # all three drove east, side by side
     np.testing.assert_allclose(obs["pose"], obs["pose"][[0, 0, 0]], atol=1e-9)
-    assert obs["time"][0] == pytest.approx(1.0)
+    assert obs["time"][0] == 20 * env.control_timestep()
 
 
 @pytest.mark.parametrize("domain,task", TASKS)
@@ -164,7 +166,7 @@ def test_termination_when_all_errands_done():
 
 
 def test_time_limit_ends_with_discount_1():
-    env = suite.load("office", "errands", task_kwargs={"time_limit": 0.5})
+    env = suite.load("office", "errands", task_kwargs={"time_limit": 1.0})
     env.reset()
     steps = [env.step(np.zeros(3)) for _ in range(10)]
     assert steps[-1].last() and steps[-1].discount == 1.0
@@ -209,8 +211,8 @@ def test_bad_values_raise(kwargs, field):
 def test_bad_start_message():
     with pytest.raises(ValueError) as info:
         suite.load("office", "errands", task_kwargs={"start": "I44"})
-    assert str(info.value) == ("start 'I44': valid choices are I00..I33 or an (x, y) point "
-                               "in a hallway")
+    assert str(info.value) == ("start 'I44': valid choices are I00..I33, 'random' or an (x, y) "
+                               "point in a hallway")
 
 
 def test_good_values():
@@ -272,7 +274,8 @@ def test_observation_matches_the_physics_now(n_robots):
                  "carrying": task._carrying}
         for key, value in state.items():
             np.testing.assert_array_equal(obs[key], value, key)
-        assert obs["time"][0] == physics.time() == pytest.approx(0.05 * step)
+        assert obs["time"][0] == pytest.approx(physics.time(), abs=1e-9)
+        assert obs["time"][0] == round(step * env.control_timestep(), 9)
         action = policy(time_step)
         action[2::3] = 1.0 if step in (1, 20) else 0.0
         time_step = env.step(action)
@@ -288,3 +291,131 @@ def test_unknown_domain_and_task():
         suite.load("kitchen", "errands")
     with pytest.raises(ValueError, match="errands"):
         suite.load("office", "dance")
+
+
+# -- dm-control's remaining suite checks, the random start, actions, time, cameras -------------
+ERRAND_STATE = ("serviced", "errands_done", "carrying")
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_initial_state_is_randomized(domain, task):
+    for kwargs in ({}, {"start": "random"}):
+        env = suite.load(domain, task, task_kwargs=dict(kwargs, random=42))
+        obs1, obs2 = env.reset().observation, env.reset().observation
+        assert obs1["pose"][0, 2] != obs2["pose"][0, 2]              # heading
+        if kwargs:
+            assert not np.allclose(obs1["pose"][0, :2], obs2["pose"][0, :2])
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_random_starts_are_deterministic_per_seed_and_free(domain, task):
+    kwargs = {"start": "random", "n_robots": 2}
+    t1 = list(make_trajectory(domain, task, 7, kwargs, num_episodes=3, max_steps_per_episode=3))
+    t2 = list(make_trajectory(domain, task, 7, kwargs, num_episodes=3, max_steps_per_episode=3))
+    t3 = list(make_trajectory(domain, task, 8, kwargs, num_episodes=3, max_steps_per_episode=3))
+    for s1, s2 in zip(t1, t2):
+        assert s1.step_type == s2.step_type and s1.reward == s2.reward
+        for key in s1.observation:
+            np.testing.assert_array_equal(s1.observation[key], s2.observation[key], key)
+    firsts = [s.observation["pose"] for s in t1 if s.first()]
+    assert len(firsts) == 3 and not np.allclose(firsts[0], firsts[1])
+    assert not np.allclose(firsts[0], [s.observation["pose"] for s in t3 if s.first()][0])
+    env = suite.load(domain, task, task_kwargs={"start": "random", "random": 3})
+    for _ in range(50):
+        env.reset()
+        assert env.physics.clearances()[0] >= 0.1 - 1e-9
+        np.testing.assert_allclose(env.physics.courier_poses()[0, :2], env.task.start_point)
+
+
+@pytest.mark.parametrize("domain,task", TASKS)
+def test_observations_dont_contain_constant_elements(domain, task):
+    """dm-control's check, except the errand state (see the `Errands` docstring)."""
+    trajectory = make_trajectory(domain, task, 0, {"n_robots": 2}, num_episodes=2,
+                                 max_steps_per_episode=100)
+    observations = {}
+    for time_step in trajectory:
+        for name, array in time_step.observation.items():
+            observations.setdefault(name, []).append(array)
+    for name, arrays in observations.items():
+        constant = np.all(np.array(arrays) == arrays[0], axis=0)
+        if name in ERRAND_STATE:
+            assert np.all(constant), name     # no random action asks for service at a target?
+        else:
+            assert not np.any(constant), name
+
+
+def test_normalized_actions_conform_to_the_benchmarking_range():
+    env = suite.load("office", "errands", task_kwargs={"normalized_actions": True,
+                                                       "n_robots": 2})
+    spec = env.action_spec()
+    np.testing.assert_array_equal(spec.minimum, -np.ones(6))
+    np.testing.assert_array_equal(spec.maximum, np.ones(6))
+    assert spec.name.split(",")[:3] == ["courier0_v", "courier0_omega", "courier0_service"]
+    for time_step in step_environment(env, uniform_random_policy(spec, 0)):
+        if not time_step.first():
+            assert 0.0 <= time_step.reward <= 1.0
+
+
+def test_normalized_actions_are_speed_and_turn_rate():
+    """(v_n, omega_n) = (0.5, 0.25) and the wheel speeds it stands for drive the same way."""
+    physical = suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+    normal = suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0,
+                                                          "normalized_actions": True})
+    physical.reset(), normal.reset()
+    half = 0.5 * physical.physics.wheel_speed_limit
+    for _ in range(10):
+        a = physical.step([half * 0.25, half * 0.75, 0.0]).observation
+        b = normal.step([0.5, 0.25, -1.0]).observation
+    np.testing.assert_allclose(a["pose"], b["pose"], atol=1e-12)
+    assert b["pose"][0, 2] > 0.3                      # turned left
+    # Out-of-range values are clipped to the bounds.
+    normal.reset(), physical.reset()
+    np.testing.assert_allclose(normal.step([5.0, 0.0, 0.0]).observation["pose"],
+                               physical.step([15.0, 15.0, 0.0]).observation["pose"], atol=1e-12)
+
+
+@pytest.mark.parametrize("action", [np.zeros(2), np.zeros(6), np.zeros((1, 3)), [],
+                                    [0.0, np.nan, 0.0], [np.inf, 0.0, 0.0], ["a", 0, 0], None])
+def test_bad_actions_raise_one_line_naming_the_expected_shape(action):
+    env = suite.load("office", "errands")
+    env.reset()
+    with pytest.raises(ValueError) as info:
+        env.step(action)
+    message = str(info.value)
+    assert "\n" not in message and "expected" in message and "(3,)" in message
+
+
+def test_time_does_not_drift():
+    env = suite.load("office", "errands", task_kwargs={"control_timestep": 0.005,
+                                                       "time_limit": 40.0})
+    env.reset()
+    for _ in range(6640):
+        obs = env.step(np.zeros(3)).observation
+    assert obs["time"][0] == 33.2
+    assert env.physics.data.time != 33.2            # what MuJoCo's own clock says
+
+
+def test_cameras_are_named_and_turn_with_their_courier():
+    env = suite.load("office", "errands", task_kwargs={"n_robots": 3})
+    model = env.physics.model
+    names = {model.id2name(i, "camera") for i in range(model.ncam)}
+    assert names == {"top"} | {f"courier{k}_{c}" for k in range(3) for c in ("track", "ego")}
+    doc = suite.office.Errands.__doc__
+    assert all(n.replace("0", "{k}").replace("1", "{k}").replace("2", "{k}") in doc
+               for n in names)
+    for yaw in (0.0, 2.0, -2.5):
+        env.physics.place_courier(1, 6.0, 12.0, yaw)
+        for cam in ("courier1_track", "courier1_ego"):
+            look = -env.physics.named.data.cam_xmat[cam].reshape(3, 3)[:, 2]
+            assert np.arctan2(look[1], look[0]) == pytest.approx(yaw, abs=1e-6), cam
+            assert look[2] < 0                       # looking ahead and down
+
+
+def test_free_camera_frames_the_office():
+    """Rendered from the free camera, the office (not the black background) fills the frame."""
+    env = suite.load("office", "errands")
+    env.reset()
+    image = env.physics.render(240, 320, camera_id=-1)
+    background = np.all(image < 10, axis=-1)
+    assert background.mean() < 0.4        # was 0.9 before the <statistic>: a far, small office
+    assert image[~background].mean() > 80

@@ -34,7 +34,7 @@ class HDCAAgent:
       office_map: the world's map (`Physics.office_map()`): intersections, targets with
         their approach points, pitch, robot geometry.
       coefficients: the cognitive coefficients to use (default: the domain's; learned ones
-        come from `hdca_mj.learning`).
+        come from `hdca_mj.agent.learning`).
       courier: which courier of the observation this agent drives.
       hebbian_c1: if given, Hebbian learning (eq. 4) runs at every tick with this c1,
         changing `self.coefficients.sigma` (HBI training runs).

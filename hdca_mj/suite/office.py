@@ -78,8 +78,13 @@ _CELL_INV = 1.0 / _CELL
 # The courier centre within this distance of a target site can be serviced there (> the 1.0 m
 # from an approach point to its site).
 _DEFAULT_SERVICE_RADIUS = 1.2
+# The control step: the HDCA domain's cognitive step `cognition.dt` (tasks/office_errands.toml),
+# so that an agent's cognition runs at world time (tests/test_policy.py checks they agree).
+DEFAULT_CONTROL_TIMESTEP = 0.1
+# A random start (start="random") keeps at least this clearance from every static box, m.
+_RANDOM_START_CLEARANCE = 0.1
 _TASK_KWARGS = ("start", "n_robots", "start_yaw", "control_timestep", "service_radius",
-                "terminate_when_done")
+                "terminate_when_done", "normalized_actions")
 
 
 def _courier_prefix(name, k):
@@ -138,7 +143,10 @@ def _check_control_timestep(value):
 
 def _check_start(start, physics):
     """An (x, y) start point: an intersection name, or a point in free hallway space."""
-    message = (f"start {start!r}: valid choices are I00..I33 or an (x, y) point in a hallway")
+    message = (f"start {start!r}: valid choices are I00..I33, 'random' or an (x, y) point in "
+               "a hallway")
+    if isinstance(start, str) and start == "random":
+        return None
     if isinstance(start, str):
         if start not in INTERSECTIONS:
             raise ValueError(message)
@@ -157,21 +165,27 @@ def _check_start(start, physics):
 
 
 # ---------------------------------------------------------------------------------------------
-@SUITE.add("benchmarking")
+# Not tagged "benchmarking": by default the actions are physical (wheel speeds in rad/s), not
+# dm-control's [-1, 1] benchmarking convention; `normalized_actions=True` gives that one.
+@SUITE.add()
 def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
             **task_kwargs):
     """The errands task: couriers start at `start` and serve the 5 office targets.
 
-    Task kwargs: start ('I00'..'I33' or an (x, y) hallway point, default 'I00'), n_robots
-    (1..3, default 1), start_yaw (rad, default 0.0), control_timestep (s, default 0.05, a whole
-    multiple of 0.005), service_radius (m, default 1.2), terminate_when_done (default True).
+    Task kwargs: start ('I00'..'I33', 'random' or an (x, y) hallway point, default 'I00'),
+    n_robots (1..3, default 1), start_yaw (rad; default None: drawn from `random` each
+    episode), control_timestep (s, default 0.1 = the HDCA domain's cognition.dt, a whole
+    multiple of 0.005), service_radius (m, default 1.2), terminate_when_done (default True),
+    normalized_actions (default False: wheel speeds; True: (v, omega, service) in [-1, 1]).
+    `random`: a seed or `np.random.RandomState` for the random start heading and point.
     """
     unknown = sorted(set(task_kwargs) - set(_TASK_KWARGS))
     if unknown:
         raise ValueError(f"task kwarg {unknown[0]!r}: valid choices are "
                          f"{', '.join(_TASK_KWARGS + ('time_limit', 'random'))}")
     time_limit = _check_positive("time_limit", time_limit)
-    control_timestep = _check_control_timestep(task_kwargs.pop("control_timestep", 0.05))
+    control_timestep = _check_control_timestep(
+        task_kwargs.pop("control_timestep", DEFAULT_CONTROL_TIMESTEP))
     n_robots = _check_n_robots(task_kwargs.pop("n_robots", 1))
     physics = Physics.from_xml_string(*get_model_and_assets(n_robots))
     task = Errands(physics=physics, random=random, **task_kwargs)
@@ -408,8 +422,14 @@ class Physics(mujoco.Physics):
             values += self._nearest_offsets(x, y, cos(yaw), sin(yaw), k_nearest)
             if extra is not None:
                 values += extra[k]
-        values.append(self._d.time)
+        values.append(self.step_time())
         return values
+
+    def step_time(self):
+        """Simulated time from the number of physics steps taken (MuJoCo's `time` adds the
+        timestep at every step, so it drifts: 33.19999999999853 for 33.2)."""
+        dt = self._m.opt.timestep
+        return round(round(self._d.time / dt) * dt, 9)
 
     def _nearest_offsets(self, x, y, c, s, k_nearest):
         """Flat [x0, y0, x1, y1, ...]: offsets from the point (x, y) to the nearest points of
@@ -545,6 +565,9 @@ class Errands(base.Task):
     """n couriers (1..3) running errands in the office. No courier interacts with another.
 
     Every courier starts at `start` with heading `start_yaw`, at rest, carrying one letter.
+    With `start="random"` every episode draws one free hallway point (at least 0.1 m of
+    clearance from every block, wall and obstacle) from the task's `random`; with
+    `start_yaw=None` (the default) every episode draws the heading, uniform in [-pi, pi).
     Each of the 5 targets holds an errand; a courier is *serviced* at a target when its
     service channel is > 0.5 while its centre is within `service_radius` (default 1.2 m) of the
     target site (checked at the start of the control step, on the pose the agent observed). Each
@@ -574,7 +597,8 @@ class Errands(base.Task):
     ## Action space
 
     `BoundedArray` shape (3n,), float64, named "courier0_left,courier0_right,courier0_service,
-    ...". For courier k, entries 3k..3k+2:
+    ..." (or "courier0_v,courier0_omega,courier0_service,..." with `normalized_actions`). For
+    courier k, entries 3k..3k+2:
 
         | idx  | action                     | min | max | unit  |
         |------|----------------------------|-----|-----|-------|
@@ -586,6 +610,15 @@ class Errands(base.Task):
     w_R = (v + omega B/2)/R. Positive wheel speeds drive forward. The agent's top command,
     1.0 m/s turning at 4.0 rad/s, needs 26.7 rad/s on the outer wheel: within the limit, and
     tracked within 5% (tests/test_drive.py).
+
+    With `normalized_actions=True` every entry is in [-1, 1] (dm-control's benchmarking
+    convention): 3k is the forward speed v / v_max, 3k+1 the turn rate omega / omega_max, 3k+2
+    a service request where > 0. v_max = R w_max / 2 = 0.9 m/s and omega_max = R w_max / B =
+    6 rad/s (w_max = 30 rad/s), so every action of the box is within the wheel limits:
+    w_L = w_max (v_n - omega_n) / 2, w_R = w_max (v_n + omega_n) / 2.
+
+    Values outside the bounds are clipped to them; an action of another shape, or with a value
+    that is not a finite number, is a ValueError naming the expected shape.
 
     ## Observation space
 
@@ -603,7 +636,20 @@ class Errands(base.Task):
         | errands_done    | (n, 4)   | 1.0 per errand done (mail_letter, retrieve_check,    | -      |
         |                 |          | get_pens, get_child)                                 |        |
         | carrying        | (n, 4)   | counts of letter, check, pens, child                 | -      |
-        | time            | (1,)     | simulated time since the episode start               | s      |
+        | time            | (1,)     | simulated time since the episode start, from the     | s      |
+        |                 |          | physics step count (no float drift: 33.2, not        |        |
+        |                 |          | 33.19999999999853)                                   |        |
+
+    ## Cameras
+
+        | name            | kind                                                              |
+        |-----------------|-------------------------------------------------------------------|
+        | top             | fixed, orthographic, straight down: the whole office (videos,     |
+        |                 | Gymnasium's rgb_array)                                            |
+        | courier{k}_track| behind and above courier k, turning with it (looks where it drives)|
+        | courier{k}_ego  | courier k's own view: on its mast, looking ahead                  |
+        | free (id -1)    | MuJoCo's free camera, framed by the model's <statistic>: the      |
+        |                 | office from the south, 55 degrees down (the viewer's start view)     |
 
     ## Reward
 
@@ -614,30 +660,50 @@ class Errands(base.Task):
     Discount 0.0 (episode ends) when every courier has done all 4 errands, only if
     `terminate_when_done`; otherwise (and always) the episode ends at the time limit with
     discount 1.0.
+
+    ## dm-control's suite checks (tests/test_suite.py runs them)
+
+    Every check of dm_control/suite/suite_test.py holds, with two stated exceptions:
+    the action bounds are [-1, 1] only with `normalized_actions=True` (so the task is not
+    tagged "benchmarking"); and `serviced`, `errands_done` and `carrying` are constant under
+    random actions (they change only when a courier asks for service at a target), so the
+    constant-elements check skips them.
     """
 
-    def __init__(self, physics, start="I00", start_yaw=0.0,
+    def __init__(self, physics, start="I00", start_yaw=None,
                  service_radius=_DEFAULT_SERVICE_RADIUS,
-                 terminate_when_done=True, random=None):
+                 terminate_when_done=True, normalized_actions=False, random=None):
         """Checks the settings against the office in `physics` (ValueError when bad)."""
         self._n = physics.n_couriers()
-        self._start = _check_start(start, physics)
-        if not _is_real(start_yaw) or not math.isfinite(start_yaw):
-            raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad")
-        self._start_yaw = float(start_yaw)
+        self._start = _check_start(start, physics)        # None: drawn every episode
+        if start_yaw is not None and (not _is_real(start_yaw) or not math.isfinite(start_yaw)):
+            raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad, "
+                             "or None (random)")
+        self._start_yaw = None if start_yaw is None else float(start_yaw)
         self._service_radius = _check_positive("service_radius", service_radius)
-        if not isinstance(terminate_when_done, (bool, np.bool_)):
-            raise ValueError(f"terminate_when_done {terminate_when_done!r}: "
-                             "valid choices are True, False")
+        for name, flag in (("terminate_when_done", terminate_when_done),
+                           ("normalized_actions", normalized_actions)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ValueError(f"{name} {flag!r}: valid choices are True, False")
         self._terminate_when_done = bool(terminate_when_done)
+        self._normalized = bool(normalized_actions)
+        self._wheel_limit = physics.wheel_speed_limit
         self._target_xy = physics.target_positions()
         n = self._n
-        self._action_min = np.tile([-physics.wheel_speed_limit, -physics.wheel_speed_limit, 0.0],
-                                   n)
-        self._action_max = np.tile([physics.wheel_speed_limit, physics.wheel_speed_limit, 1.0],
-                                   n)
-        self._action_names = ",".join(f"courier{k}_{a}" for k in range(n)
-                                      for a in ("left", "right", "service"))
+        if self._normalized:
+            self._action_min = np.tile([-1.0, -1.0, -1.0], n)
+            self._action_max = np.tile([1.0, 1.0, 1.0], n)
+            channels = ("v", "omega", "service")
+        else:
+            w = physics.wheel_speed_limit
+            self._action_min = np.tile([-w, -w, 0.0], n)
+            self._action_max = np.tile([w, w, 1.0], n)
+            channels = ("left", "right", "service")
+        self._action_names = ",".join(f"courier{k}_{a}" for k in range(n) for a in channels)
+        self._action_shape = (3 * n,)
+        self._lo, self._hi = self._action_min.tolist(), self._action_max.tolist()
+        self.start_point = self._start          # this episode's start (x, y)
+        self.start_heading = self._start_yaw    # this episode's start heading
         # Errand state: one array (copied into each observation) and views into it.
         nt, ne = len(TARGETS), len(ERRANDS)
         self._state = np.zeros((n, nt + ne + len(CARRIED)))
@@ -668,24 +734,62 @@ class Errands(base.Task):
         return self._n
 
     def action_spec(self, physics):
-        return specs.BoundedArray(shape=(3 * self._n,), dtype=np.float64,
+        return specs.BoundedArray(shape=self._action_shape, dtype=np.float64,
                                   minimum=self._action_min, maximum=self._action_max,
                                   name=self._action_names)
 
+    def _random_start(self, physics):
+        """A free hallway point, uniform over the office interior (rejection sampling)."""
+        lo, hi = _INTERIOR
+        while True:
+            x, y = self.random.uniform(lo, hi, size=2)
+            if physics.clearance_at([[x, y]])[0] >= _RANDOM_START_CLEARANCE:
+                return float(x), float(y)
+
     def initialize_episode(self, physics):
-        x, y = self._start
+        x, y = self._start if self._start is not None else self._random_start(physics)
+        yaw = (self._start_yaw if self._start_yaw is not None
+               else float(self.random.uniform(-math.pi, math.pi)))
+        self.start_point, self.start_heading = (x, y), yaw
         for k in range(self._n):
-            physics.place_courier(k, x, y, self._start_yaw, forward=False)
+            physics.place_courier(k, x, y, yaw, forward=False)
         self._reset_errands()
         super().initialize_episode(physics)
 
+    def _bad_action(self, action):
+        return ValueError(f"action {action!r}: expected shape {self._action_shape} of finite "
+                          f"numbers ({self._action_names})".replace("\n", " "))
+
     def before_step(self, action, physics):
-        values = np.asarray(getattr(action, "continuous_actions", action), dtype=float).tolist()
+        action = getattr(action, "continuous_actions", action)
+        try:
+            array = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise self._bad_action(action) from None
+        if array.shape != self._action_shape:
+            raise ValueError(f"action shape {array.shape}: expected {self._action_shape} "
+                             f"({self._action_names})")
+        values = array.tolist()
+        if not math.isfinite(sum(values)):
+            raise self._bad_action(values)
+        lo, hi = self._lo, self._hi
+        values = [l if v < l else (h if v > h else v) for v, l, h in zip(values, lo, hi)]
         service = values[2::3]
-        del values[2::3]                  # left, right wheel of courier 0, 1, ...
+        del values[2::3]                  # left, right wheel (or v, omega) of courier 0, 1, ...
+        if self._normalized:
+            half = 0.5 * self._wheel_limit
+            wheels = []
+            for v, w in zip(values[0::2], values[1::2]):
+                wheels += (half * (v - w), half * (v + w))
+            values = wheels
+            request = max(service) > 0.0
+            threshold = 0.0
+        else:
+            request = max(service) > 0.5
+            threshold = 0.5
         physics.set_all_wheel_speeds(values)
-        if max(service) > 0.5:
-            self._service(physics, np.array(service) > 0.5)
+        if request:
+            self._service(physics, np.array(service) > threshold)
 
     def _service(self, physics, request):
         xy = physics.courier_poses()[:, :2]
