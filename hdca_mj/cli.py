@@ -33,18 +33,25 @@ def _learned(args, domain):
     return load_learned(args.coefficients, domain) if args.coefficients else None
 
 
+def _learned_per_agent(args, domain, kinds):
+    """Per agent its learned coefficients: --coefficients, or trained first (one line)."""
+    from hdca_mj.experiments import learned_per_agent
+    return learned_per_agent(domain, kinds, _learned(args, domain), _print)
+
+
 def cmd_run(args) -> None:
     from hdca_mj import plots, rollout, traces
     from hdca_mj.atomic import write_json_atomic
     from hdca_mj.experiments import start_yaw
     domain = _domain(args)
-    learned = _learned(args, domain)
+    domain.agent(args.agent)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
                          "existing folder")
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
                            domain.param("cognition", "dt"))
+    learned = _learned_per_agent(args, domain, [args.agent])[0]
     if args.video:
         from hdca_mj import video
         results = video.record(domain, [args.agent], args.start, args.video, learned=learned,
@@ -130,12 +137,14 @@ def cmd_reproduce(args) -> None:
 def cmd_video(args) -> None:
     from hdca_mj import video
     domain = _domain(args)
-    learned = _learned(args, domain)
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
     if not 1 <= len(agents) <= 3:
         raise UsageError(f"--agents {args.agents!r}: one to three agent kinds, e.g. AR,ANR,AL")
     for a in agents:
         domain.agent(a)
+    from hdca_mj.rollout import make_env
+    make_env(args.start, len(agents))           # a bad start fails before any training
+    learned = _learned_per_agent(args, domain, agents)
     results = video.record(domain, agents, args.start, args.out, learned=learned,
                            time_limit=args.time_limit, fps=args.fps, width=args.width,
                            height=args.height, seed=args.seed)

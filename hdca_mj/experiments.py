@@ -428,3 +428,44 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
     write_json_atomic(out_dir / f"{exp.name}.json", result)
     write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
     return result
+
+
+# ------------------------------------------------------------ learned agents on demand
+def defining_experiment(kind: str) -> Experiment:
+    """The experiment whose learner is `kind` (AL: hbi, ABI: bi, AH: hebbian)."""
+    for name in available_experiments():
+        exp = load_experiment(name)
+        if exp.learner == kind:
+            return exp
+    raise DomainError(f"agent {kind}: no experiment in {data_dir('experiments')} trains it; "
+                      "pass a coefficients file")
+
+
+def learned_per_agent(domain: Domain, kinds: list[str], learned: Mapping | None,
+                      progress: Callable[[str], None] = print) -> list[Mapping | None]:
+    """The learned coefficients each of `kinds` runs with (None for kinds that learn nothing).
+
+    A kind that learns and is given no coefficients (`learned` None) is trained first by the
+    experiment that defines it, with one line through `progress` saying so; every such kind
+    is trained once.
+    """
+    trained: dict[str, Mapping] = {}
+    out = []
+    for kind in kinds:
+        if not domain.agent(kind).learning:
+            out.append(None)
+        elif learned is not None:
+            out.append(learned)
+        else:
+            if kind not in trained:
+                exp = defining_experiment(kind)
+                if tuple(exp.domain.tasks) != tuple(domain.tasks):
+                    raise DomainError(f"agent {kind}: experiment {exp.name} trains it on the "
+                                      "default domain, whose tasks differ; pass a "
+                                      "coefficients file")
+                progress(f"{kind} needs learned coefficients and none were given: training "
+                         f"them first with experiment {exp.name} (paper section {exp.section}; "
+                         "--coefficients FILE skips this)")
+                trained[kind] = train(exp)
+            out.append(trained[kind])
+    return out

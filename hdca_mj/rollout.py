@@ -39,16 +39,36 @@ def start_value(start: Any) -> Any:
     return start
 
 
+def check_control_step(env, domain: Domain) -> None:
+    """A one-line ValueError unless the environment's control step is the domain's
+    cognition.dt (an agent integrates its cognition over one control step per tick)."""
+    dt = float(domain.param("cognition", "dt"))
+    step = float(env.control_timestep())
+    if abs(step - dt) > 1e-9:
+        raise ValueError(f"control_timestep {step:g} s of the environment differs from the "
+                         f"domain's cognition.dt {dt:g} s: load the suite with "
+                         f"control_timestep={dt:g}")
+
+
 def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIMIT,
-             start_yaw: float = 0.0, control_timestep: float = 0.05):
+             start_yaw: float = 0.0, control_timestep: float | None = None,
+             domain: Domain | None = None):
     """The office errands environment for agent rollouts (the agent decides when it is done).
 
-    `control_timestep` must equal the agent's cognitive step (domain `cognition.dt`)."""
-    return suite.load("office", "errands",
+    `control_timestep` must equal the agent's cognitive step (domain `cognition.dt`); by
+    default it is the domain's (with `domain`) or the suite's (the same 0.1 s). With `domain`,
+    another control step is a ValueError."""
+    if control_timestep is None:
+        control_timestep = (domain.param("cognition", "dt") if domain is not None
+                            else suite.office.DEFAULT_CONTROL_TIMESTEP)
+    env = suite.load("office", "errands",
                       task_kwargs={"start": start_value(start), "n_robots": n_robots,
                                    "time_limit": time_limit, "start_yaw": start_yaw,
                                    "control_timestep": control_timestep,
                                    "terminate_when_done": False})
+    if domain is not None:
+        check_control_step(env, domain)
+    return env
 
 
 def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict:
@@ -63,6 +83,9 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     `errands_done` (n, 4) at the end.
     """
     physics = env.physics
+    for agent in agents:
+        if isinstance(getattr(agent, "domain", None), Domain):
+            check_control_step(env, agent.domain)
     robot_radius = physics.office_map()["robot_radius"]
     timestep = env.reset()
     n = len(agents)
@@ -148,11 +171,16 @@ def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | N
 def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
                  learned: Mapping | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
                  on_step: Callable | None = None, start_yaw: float = 0.0) -> list[RunResult]:
-    """Several agents as couriers of one scene from the same start (they do not interact)."""
+    """Several agents as couriers of one scene from the same start (they do not interact).
+
+    `learned`: one learned-coefficients dict for every agent, or a list of them (or None),
+    one per agent."""
     env = make_env(start, len(kind_names), time_limit, start_yaw=start_yaw,
                    control_timestep=domain.param("cognition", "dt"))
     office_map = env.physics.office_map()
-    agents = [make_agent(domain, name, office_map, learned, courier=k)
+    per_agent = (list(learned) if isinstance(learned, (list, tuple))
+                 else [learned] * len(kind_names))
+    agents = [make_agent(domain, name, office_map, per_agent[k], courier=k)
               for k, name in enumerate(kind_names)]
     outcome = rollout(env, agents, on_step)
     return [RunResult(run_record(a, start, outcome, k), a.trace())

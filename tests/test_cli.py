@@ -160,11 +160,23 @@ def test_bad_start_leaves_existing_folder_empty(tmp_path, capsys):
     assert_nothing_written(out)
 
 
-def test_learned_agent_needs_coefficients(tmp_path, capsys):
-    out = tmp_path / "out"
-    code, _, err = run_cli(["run", "--agent", "AL", "--start", "I12", "--out", out], capsys)
-    assert_usage_error(code, err, "AL", "coefficients file")
-    assert_nothing_written(out)
+def test_learned_agent_without_coefficients_is_trained_first(tmp_path, capsys):
+    """`hdca video --agents AR,ANR,AL --start I12` as written: AL is trained by hbi first."""
+    out = tmp_path / "errands.mp4"
+    code, stdout, err = run_cli(["video", "--agents", "AR,ANR,AL", "--start", "I12",
+                                 "--time-limit", "2", "--width", "160", "--height", "120",
+                                 "--out", out], capsys)
+    assert code == 0, err
+    lines = [line for line in stdout.splitlines() if "learned coefficients" in line]
+    assert len(lines) == 1 and "AL" in lines[0] and "hbi" in lines[0]
+    assert out.is_file()
+    # With a coefficients file nothing is trained.
+    coef = tmp_path / "al.json"
+    assert run_cli(["train", "hbi", "--out", coef], capsys)[0] == 0
+    code, stdout, err = run_cli(["run", "--agent", "AL", "--start", "I12", "--time-limit", "2",
+                                 "--coefficients", coef, "--out", tmp_path / "run"], capsys)
+    assert code == 0, err
+    assert "learned coefficients" not in stdout
 
 
 @pytest.mark.parametrize("content, words", [

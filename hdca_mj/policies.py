@@ -1,0 +1,146 @@
+"""HDCA agents as a dm_env policy: a `TimeStep -> action` callable for your own loop.
+
+```python
+import hdca_mj
+env = hdca_mj.suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+policy = hdca_mj.policy(None, ["AR"], env)
+ts = env.reset()
+while True:
+    action = policy(ts)          # also on the last step: the last completion is seen
+    if ts.last():
+        break
+    ts = env.step(action)
+print(policy.records()[0]["sequence"])
+```
+
+The policy drives one courier per agent kind, in courier order. On a `FIRST` time step it
+resets its agents (a new episode, the viewer's restart); on a `LAST` one it lets every agent
+see the final observation (the service that ended the episode) and returns a zero action.
+It works with `dm_control.viewer.launch(env, policy=policy)` and any loop that calls it on
+every time step. The environment's control step must be the domain's `cognition.dt`: the
+agent integrates its cognition over one control step per call.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from hdca_mj import rollout
+from hdca_mj.agent.domain import Domain, load_domain
+from hdca_mj.agent.learning import load_learned
+
+
+class HDCAPolicy:
+    """HDCA agents driving the couriers of an office errands environment.
+
+    Attributes:
+      agents: the `HDCAAgent`s, courier order (their `trace()`, `transitions`, `completed`).
+      domain: the domain they run.
+    """
+
+    def __init__(self, domain: Domain | str | Path | None, kinds: str | Sequence[str], env,
+                 coefficients: Mapping | str | Path | None = None,
+                 progress: Callable[[str], None] = print):
+        self.domain = domain if isinstance(domain, Domain) else load_domain(domain)
+        kinds = [kinds] if isinstance(kinds, str) else list(kinds)
+        physics = getattr(env, "physics", None)
+        if physics is None or not hasattr(physics, "office_map"):
+            raise ValueError(f"env {type(env).__name__}: expected an office errands "
+                             "environment (hdca_mj.suite.load('office', 'errands', ...))")
+        n = physics.n_couriers()
+        if len(kinds) != n:
+            raise ValueError(f"kinds {kinds}: the environment has {n} courier(s); give one "
+                             "agent kind per courier")
+        rollout.check_control_step(env, self.domain)
+        learned = (load_learned(coefficients, self.domain)
+                   if isinstance(coefficients, (str, Path)) else coefficients)
+        from hdca_mj.experiments import learned_per_agent
+        per_agent = learned_per_agent(self.domain, kinds, learned, progress)
+        office_map = physics.office_map()
+        self.agents = [rollout.make_agent(self.domain, kind, office_map, per_agent[k], courier=k)
+                       for k, kind in enumerate(kinds)]
+        spec = env.action_spec()
+        self._normalized = spec.name.split(",")[0].endswith("_v")
+        self._wheel_limit = physics.wheel_speed_limit
+        self._action = np.zeros(spec.shape)
+        self.start: Any = None
+
+    def reset(self) -> None:
+        """A new episode: every agent back to its initial state (the viewer calls this)."""
+        for agent in self.agents:
+            agent.reset()
+
+    def __call__(self, timestep) -> np.ndarray:
+        if timestep.first():
+            self.reset()
+            self.start = tuple(float(v) for v in timestep.observation["pose"][0, :2])
+        obs = timestep.observation
+        action = self._action
+        for k, agent in enumerate(self.agents):
+            action[3 * k:3 * k + 3] = agent.step(obs)
+        if timestep.last():
+            return np.zeros_like(action)
+        if self._normalized:     # wheel speeds -> (v, omega) / their maxima; service > 0
+            out = action.copy()
+            left, right = action[0::3], action[1::3]
+            out[0::3] = (left + right) / self._wheel_limit
+            out[1::3] = (right - left) / self._wheel_limit
+            out[2::3] = np.where(action[2::3] > 0.5, 1.0, -1.0)
+            return out
+        return action.copy()
+
+    @property
+    def finished(self) -> bool:
+        """Every agent is finished (no remaining task has a positive intention)."""
+        return all(a.finished for a in self.agents)
+
+    def records(self) -> list[dict]:
+        """Per agent: kind, completion time, tasks done with their times, transitions."""
+        out = []
+        for a in self.agents:
+            tasks = a.tasks_record()
+            out.append({"agent": a.kind.name, "finished": a.finished,
+                        "completion_time_s": a.finish_time, "tasks": tasks,
+                        "sequence": [t["name"] for t in tasks],
+                        "transitions": [t.to_dict() for t in a.transitions]})
+        return out
+
+    def traces(self) -> list[dict]:
+        """Per agent, its activation trace (`HDCAAgent.trace()`)."""
+        return [a.trace() for a in self.agents]
+
+    def status(self) -> list[str]:
+        """One line per agent: kind, current mode, tasks done (the viewer's status text)."""
+        tasks = self.domain.tasks
+        lines = []
+        for a in self.agents:
+            mode = ("start" if a.mode is None else "finished" if a.finished
+                    else tasks[a.mode])
+            done = ", ".join(f"{n} {t:.1f}s" for n, t in a.completed) or "-"
+            lines.append(f"{a.kind.name}: {mode}; done {done}")
+        return lines
+
+
+def policy(domain: Domain | str | Path | None, kinds: str | Sequence[str], env,
+           coefficients: Mapping | str | Path | None = None,
+           progress: Callable[[str], None] = print) -> HDCAPolicy:
+    """HDCA agents of `kinds` (one per courier of `env`) as a `TimeStep -> action` callable.
+
+    Args:
+      domain: a `Domain`, a domain file, or None for tasks/office_errands.toml.
+      kinds: an agent kind ("AR") or one per courier (["AR", "ANR", "AL"]).
+      env: an office errands environment (`hdca_mj.suite.load("office", "errands", ...)`),
+        physical or normalised actions; its control step must be the domain's cognition.dt.
+      coefficients: learned coefficients (a file written by `hdca train` or
+        `hdca_mj.experiments.train`, or its dict) for kinds that learn (AL, AH, ABI). Without
+        them such a kind is trained first by the experiment that defines it (AL: hbi, about
+        15 s), with one line through `progress` saying so.
+
+    Raises:
+      ValueError (one line): a control step other than the domain's, a courier count other
+        than len(kinds), an environment that is not the office's.
+      DomainError: an unknown kind, or coefficients that do not fit the domain.
+    """
+    return HDCAPolicy(domain, kinds, env, coefficients, progress)
