@@ -85,8 +85,8 @@ class HDCAPolicy:
         if self._normalized:     # wheel speeds -> (v, omega) / their maxima; service > 0
             out = action.copy()
             left, right = action[0::3], action[1::3]
-            out[0::3] = (left + right) / self._wheel_limit
-            out[1::3] = (right - left) / self._wheel_limit
+            out[0::3] = (left + right) / (2.0 * self._wheel_limit)
+            out[1::3] = (right - left) / (2.0 * self._wheel_limit)
             out[2::3] = np.where(action[2::3] > 0.5, 1.0, -1.0)
             return out
         return action.copy()

@@ -362,16 +362,16 @@ def test_normalized_actions_are_speed_and_turn_rate():
     normal = suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0,
                                                           "normalized_actions": True})
     physical.reset(), normal.reset()
-    half = 0.5 * physical.physics.wheel_speed_limit
+    w_max = physical.physics.wheel_speed_limit
     for _ in range(10):
-        a = physical.step([half * 0.25, half * 0.75, 0.0]).observation
+        a = physical.step([w_max * 0.25, w_max * 0.75, 0.0]).observation
         b = normal.step([0.5, 0.25, -1.0]).observation
     np.testing.assert_allclose(a["pose"], b["pose"], atol=1e-12)
     assert b["pose"][0, 2] > 0.3                      # turned left
     # Out-of-range values are clipped to the bounds.
     normal.reset(), physical.reset()
     np.testing.assert_allclose(normal.step([5.0, 0.0, 0.0]).observation["pose"],
-                               physical.step([15.0, 15.0, 0.0]).observation["pose"], atol=1e-12)
+                               physical.step([30.0, 30.0, 0.0]).observation["pose"], atol=1e-12)
 
 
 @pytest.mark.parametrize("action", [np.zeros(2), np.zeros(6), np.zeros((1, 3)), [],

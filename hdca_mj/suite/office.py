@@ -613,9 +613,10 @@ class Errands(base.Task):
 
     With `normalized_actions=True` every entry is in [-1, 1] (dm-control's benchmarking
     convention): 3k is the forward speed v / v_max, 3k+1 the turn rate omega / omega_max, 3k+2
-    a service request where > 0. v_max = R w_max / 2 = 0.9 m/s and omega_max = R w_max / B =
-    6 rad/s (w_max = 30 rad/s), so every action of the box is within the wheel limits:
-    w_L = w_max (v_n - omega_n) / 2, w_R = w_max (v_n + omega_n) / 2.
+    a service request where > 0. v_max = R w_max = 1.8 m/s and omega_max = 2 R w_max / B =
+    12 rad/s (w_max = 30 rad/s): w_L = w_max (v_n - omega_n), w_R = w_max (v_n + omega_n), so
+    every pair of wheel speeds within the limits is an action of the box; where |v_n| +
+    |omega_n| > 1 the motors clamp the outer wheel at w_max (MuJoCo's ctrlrange).
 
     Values outside the bounds are clipped to them; an action of another shape, or with a value
     that is not a finite number, is a ValueError naming the expected shape.
@@ -777,10 +778,10 @@ class Errands(base.Task):
         service = values[2::3]
         del values[2::3]                  # left, right wheel (or v, omega) of courier 0, 1, ...
         if self._normalized:
-            half = 0.5 * self._wheel_limit
+            w_max = self._wheel_limit
             wheels = []
             for v, w in zip(values[0::2], values[1::2]):
-                wheels += (half * (v - w), half * (v + w))
+                wheels += (w_max * (v - w), w_max * (v + w))
             values = wheels
             request = max(service) > 0.0
             threshold = 0.0
