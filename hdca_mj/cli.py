@@ -88,12 +88,10 @@ def cmd_train(args) -> None:
 
 
 def cmd_experiment(args) -> None:
-    from hdca_mj import experiments, plots
+    from hdca_mj import experiments
     out = Path(args.out)
     result = experiments.run_experiment(args.name, out, workers=args.workers,
                                         resume=args.resume, progress=_print)
-    if result["method"] != "hebbian":
-        plots.learning_curve(result["training"], out / f"{result['experiment']}.training.png")
     for c in result["claims"]:
         mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
         _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} (paper {c['paper']})")
@@ -102,16 +100,12 @@ def cmd_experiment(args) -> None:
 
 
 def cmd_reproduce(args) -> None:
-    from hdca_mj import experiments, plots, report
+    from hdca_mj import experiments, report
     from hdca_mj.atomic import write_text_atomic
     out = Path(args.out)
     t0 = time.perf_counter()
     results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=args.workers,
                                           resume=args.resume, progress=_print)
-    for result in results:
-        if result["method"] != "hebbian":
-            plots.learning_curve(result["training"],
-                                 out / f"{result['experiment']}.training.png")
     extras = {}
     if not args.no_video:
         from hdca_mj import video

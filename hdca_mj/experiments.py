@@ -230,25 +230,58 @@ def _run_key(agent: str, start: Any, seed: int) -> str:
     return f"{agent}__{s}__seed{seed}"
 
 
-def _test_job(args) -> tuple[str, dict]:
-    """One test run (in a worker process or inline): (key, run record)."""
-    domain_overrides, agent, start, seed, learned, time_limit, key = args
+def _test_job(args) -> tuple[str, dict, dict]:
+    """One test run (in a worker process or inline): (key, run record, path).
+
+    The path (for the trajectory maps, `path_summary`) holds the whole activation trace
+    too when `with_trace`."""
+    domain_overrides, agent, start, seed, learned, time_limit, with_trace, key = args
     domain = load_domain(overrides=domain_overrides)
     env = rollout.make_env(start, 1, time_limit, start_yaw(seed),
                            domain.param("cognition", "dt"))
     result, _ = rollout.run_errands(domain, agent, start, learned=learned,
                                     time_limit=time_limit, env=env)
     result.record["seed"] = seed
-    return key, result.record
+    path = path_summary(result.record, result.trace)
+    if with_trace:
+        path["trace"] = {k: np.asarray(v).tolist() for k, v in result.trace.items()}
+    return key, result.record, path
+
+
+PATH_EVERY = 2   # control steps between the points of a stored path (0.2 s, 0.2 m at 1 m/s)
+
+
+def path_summary(record: Mapping, trace: Mapping) -> dict:
+    """Where a run went: its positions every PATH_EVERY control steps (and the last one),
+    where it was serviced (task, x, y at each completion) and where it deliberated (x, y)."""
+    t = np.asarray(trace["time"], dtype=float)
+    xy = np.asarray(trace["position"], dtype=float).reshape(len(t), 2)
+
+    def at(time):
+        i = int(np.clip(np.searchsorted(t, time - 1e-9), 0, max(len(t) - 1, 0)))
+        return [round(float(v), 3) for v in xy[i]] if len(t) else [None, None]
+
+    keep = list(range(0, len(t), PATH_EVERY)) + ([len(t) - 1] if len(t) else [])
+    return {"xy": np.round(xy[sorted(set(keep))], 3).tolist(),
+            "served": [[task["name"], *at(task["time"])] for task in record["tasks"]],
+            "deliberated": [at(tr["time"]) for tr in record["transitions"]
+                            if tr.get("deliberated")]}
 
 
 def _train_job(path: str) -> dict:
     return train(load_experiment(path))
 
 
+def trace_start(exp: Experiment):
+    """The start whose activation traces the report shows: I12 (the paper's section-1
+    example) where it is a test start, else the first test start."""
+    return "I12" if "I12" in exp.test_starts else exp.test_starts[0]
+
+
 def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
+    first_seed = exp.seeds[0]
     return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit,
-             _run_key(agent, start, seed))
+             start == trace_start(exp) and seed == first_seed, _run_key(agent, start, seed))
             for agent in exp.agents for start in starts for seed in exp.seeds]
 
 
@@ -322,6 +355,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
                     _train_job, str(exp.path),
                     lambda learned, p=coeff_path: write_json_atomic(p, learned))
         records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
+        paths: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
         tests: list = []
         waiting = list(exps)
         while waiting:
@@ -338,15 +372,20 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
                     path = runs_dir / f"{job[-1]}.json"
                     if resume and path.exists():
                         records[exp.name][job[-1]] = json.loads(path.read_text())
+                        trail = runs_dir / f"{job[-1]}.path.json"
+                        if trail.exists():
+                            paths[exp.name][job[-1]] = json.loads(trail.read_text())
                     else:
                         jobs.append(job)
                 progress(f"{exp.name}: {len(jobs)} test runs"
                          f" ({len(records[exp.name])} resumed)")
 
                 def done(item, name=exp.name, runs_dir=runs_dir):
-                    key, rec = item
+                    key, rec, path = item
+                    write_json_atomic(runs_dir / f"{key}.path.json", path)
                     write_json_atomic(runs_dir / f"{key}.json", rec)
                     records[name][key] = rec
+                    paths[name][key] = path
 
                 tests += [runner.submit(_test_job, job, done) for job in jobs]
             if waiting:
@@ -360,7 +399,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     results = []
     for exp in exps:
         learned = trainings[exp.name].get()
-        results.append(_result(exp, learned, records[exp.name], out_dir))
+        results.append(_result(exp, learned, records[exp.name], out_dir, paths[exp.name]))
     return results
 
 
@@ -404,8 +443,43 @@ def run_experiment(name_or_path: str | Path, out_dir: str | Path, workers: int =
     return run_experiments([name_or_path], out_dir, workers, resume, progress, paths)[0]
 
 
+def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
+              out_dir: Path) -> dict:
+    """The experiment's PNGs (trajectory map, learning curve, activation traces of one start);
+    returns {caption: file name} for the reports."""
+    from hdca_mj import plots
+    pictures = {}
+    runs = [(r["agent"], r, paths.get(_run_key(r["agent"], _start_key(r["start"]),
+                                                r.get("seed", 0))))
+            for r in result["runs"]]
+    name = f"{exp.name}.map.png"
+    plots.trajectory_map(runs, list(exp.agents), out_dir / name,
+                         title=f"{exp.name} (paper section {exp.section}): every test run, "
+                               "one panel per agent")
+    pictures["trajectory map"] = name
+    if exp.method != "hebbian":
+        name = f"{exp.name}.training.png"
+        plots.learning_curve(result["training"], out_dir / name)
+        pictures["learning curve"] = name
+    start = trace_start(exp)
+    for agent in exp.agents:
+        key = _run_key(agent, start, exp.seeds[0])
+        path = paths.get(key)
+        if path and "trace" in path:
+            record = next(r for r in result["runs"] if _run_key(
+                r["agent"], _start_key(r["start"]), r.get("seed", 0)) == key)
+            name = f"{exp.name}.trace.{agent}.png"
+            plots.activation_plot(path["trace"], exp.domain, record, out_dir / name)
+            pictures[f"activations of {agent} from {_jsonable(start)}"] = name
+    return pictures
+
+
+def _start_key(start):
+    return tuple(start) if isinstance(start, list) else start
+
+
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
-            out_dir: Path) -> dict:
+            out_dir: Path, paths: Mapping[str, dict] | None = None) -> dict:
     from hdca_mj import claims, report
     order = lambda starts: [by_key[_run_key(a, s, seed)] for a in exp.agents
                             for s in starts for seed in exp.seeds]
@@ -425,7 +499,9 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
         result["extra_summary"] = summarise(extra, exp.agents)
         result["extra_runs"] = extra
     result["claims"] = claims.check(result)
+    pictures = _pictures(exp, result, paths or {}, out_dir)
     write_json_atomic(out_dir / f"{exp.name}.json", result)
+    result["pictures"] = pictures
     write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
     return result
 

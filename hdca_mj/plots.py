@@ -162,3 +162,112 @@ def learning_curve(training_log: Mapping, path) -> None:
     fig.suptitle(f"learning curve ({method}): {len(runs)} training runs", fontsize=13)
     fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.07, hspace=0.08)
     _save(fig, path)
+
+
+# Agent colours: the video's courier colours for AR, ANR, AL (its courier order), then others.
+AGENT_COLORS = {"AR": "#d91a1a", "ANR": "#1a40e6", "AL": "#1ab326", "AH": "#8e44ad",
+                "ANH": "#e67e22", "ABI": "#8b5a2b", "ANBI": "#16a5a5"}
+_TARGET_SHORT = {"mail_room": "mail room (ML)", "payroll": "payroll (RC)",
+                 "supply_cabinet": "supply cabinet (SC)", "admin_office": "admin office (AO)",
+                 "child_pickup": "child pickup (GC)"}
+# Where each target's label goes (m): on an office block near it, off the hallways.
+_LABEL_AT = {"mail_room": (14.6, 3.0), "payroll": (3.0, 15.0), "supply_cabinet": (3.0, 3.5),
+             "admin_office": (3.0, 8.3), "child_pickup": (15.0, 15.0)}
+_TASK_TARGET = {"MailLetter": "mail_room", "RetrieveCheck": "payroll",
+                "GetPensFromSC": "supply_cabinet", "GetPensFromAO": "admin_office",
+                "GetChild": "child_pickup"}
+
+
+def _office_map():
+    import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco)
+    from hdca_mj import suite
+    return suite.load("office", "errands", task_kwargs={"start_yaw": 0.0}).physics.office_map()
+
+
+def _draw_office(ax, office_map, served_counts=None, n_runs=None):
+    from matplotlib.patches import Rectangle
+    for box in office_map["obstacles"]:
+        (cx, cy), (hx, hy) = box["center"], box["half_size"]
+        name = box["name"]
+        color = ("#c8b48f" if name.startswith("block") else
+                 "#59606e" if name.startswith("wall") else "black")
+        ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color=color, lw=0, zorder=1))
+    for target, t in office_map["targets"].items():
+        sx, sy = t["site"]
+        ax.add_patch(Rectangle((sx - 0.3, sy - 0.3), 0.6, 0.6, facecolor="gold",
+                               edgecolor="black", lw=1.0, zorder=5))
+        ax_, ay = t["approach"]
+        label = _TARGET_SHORT.get(target, target)
+        if served_counts is not None:
+            label += f"\nserved {served_counts.get(target, 0)}/{n_runs}"
+        # Labels on a block near the target (off the hallways the paths use).
+        lx, ly = _LABEL_AT.get(target, (sx, sy))
+        ax.annotate(label, (sx, sy), xytext=(lx, ly), fontsize=8, ha="center", va="center",
+                    zorder=7, fontweight="bold",
+                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.4", alpha=0.9),
+                    arrowprops=dict(arrowstyle="-", color="0.3", lw=0.8))
+    ax.set_xlim(-1.6, 19.6)
+    ax.set_ylim(-1.6, 19.6)
+    ax.set_aspect("equal")
+    ax.set_facecolor("#efede8")
+    ax.set_xticks(range(0, 19, 6))
+    ax.set_yticks(range(0, 19, 6))
+    ax.tick_params(labelsize=7)
+
+
+def trajectory_map(runs, agents, path, title: str = "", office_map=None) -> None:
+    """The office from above, one panel per agent: every run's path in the agent's colour
+    from its start (hollow circle), where it was serviced (filled dots; per target the number
+    of runs served there) and where it deliberated (black x). A PNG of 6 x 6.6 inches per
+    panel at dpi 100.
+
+    Args:
+      runs: (agent, run record, path summary or None) triples (`experiments.path_summary`);
+        runs without a path are counted in the panel title but not drawn.
+      agents: the panel order.
+    """
+    plt = _plt()
+    office_map = office_map or _office_map()
+    n = max(1, len(agents))
+    fig, axes = plt.subplots(1, n, figsize=(6.0 * n, 6.6), dpi=DPI, squeeze=False)
+    for ax, agent in zip(axes[0], agents):
+        mine = [(rec, p) for a, rec, p in runs if a == agent]
+        counts: dict[str, int] = {}
+        for rec, _ in mine:
+            for task in set(rec["sequence"]):
+                target = _TASK_TARGET.get(task)
+                if target:
+                    counts[target] = counts.get(target, 0) + 1
+        _draw_office(ax, office_map, counts, len(mine))
+        color = AGENT_COLORS.get(agent, "tab:gray")
+        drawn = 0
+        for rec, p in mine:
+            if not p or not p.get("xy"):
+                continue
+            xy = np.asarray(p["xy"], dtype=float)
+            ax.plot(xy[:, 0], xy[:, 1], "-", color=color, lw=1.4, alpha=0.45, zorder=3)
+            ax.plot(xy[0, 0], xy[0, 1], "o", mfc="white", mec=color, ms=5, mew=1.2, zorder=4)
+            served = [s for s in p.get("served", []) if s[1] is not None]
+            if served:
+                s = np.array([[v[1], v[2]] for v in served], dtype=float)
+                ax.plot(s[:, 0], s[:, 1], "o", color=color, mec="black", mew=0.6, ms=6,
+                        zorder=6)
+            delib = [d for d in p.get("deliberated", []) if d[0] is not None]
+            if delib:
+                d = np.asarray(delib, dtype=float)
+                ax.plot(d[:, 0], d[:, 1], "x", color="black", ms=6, mew=1.4, zorder=6)
+            drawn += 1
+        runs_word = "run" if len(mine) == 1 else "runs"
+        ax.set_title(f"{agent}: {len(mine)} {runs_word} ({drawn} drawn)", fontsize=11, color=color,
+                     fontweight="bold")
+    from matplotlib.lines import Line2D
+    handles = [Line2D([], [], color="0.3", lw=1.5, label="path"),
+               Line2D([], [], ls="", marker="o", mfc="white", mec="0.3", label="start"),
+               Line2D([], [], ls="", marker="o", color="0.5", mec="black", label="serviced"),
+               Line2D([], [], ls="", marker="x", color="black", mew=1.4, label="deliberated"),
+               Line2D([], [], ls="", marker="s", mfc="gold", mec="black", label="target")]
+    fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=9, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=12)
+    fig.subplots_adjust(left=0.04, right=0.99, top=0.9, bottom=0.1, wspace=0.12)
+    _save(fig, path)

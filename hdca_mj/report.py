@@ -43,13 +43,26 @@ def experiment_markdown(result: dict) -> str:
     for agent, s in result["summary"].items():
         out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
                    f"{s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} |")
-    out += ["", "## Claims", "", claims_table(result["claims"]), "", "## Runs", "",
+    out += ["", "## Claims", "", claims_table(result["claims"]), ""]
+    out += pictures_markdown(result)
+    out += ["## Runs", "",
             "| agent | start | seed | status | time (s) | sequence | pen tasks |",
             "|---|---|---|---|---|---|---|"]
     for r in result["runs"] + result.get("extra_runs", []):
         out.append(f"| {r['agent']} | {r['start']} | {r.get('seed', 0)} | {r['status']} | "
                    f"{r['completion_time_s']} | {_seq(r)} | {r['pen_tasks']} |")
     return "\n".join(out) + "\n"
+
+
+def pictures_markdown(result: dict, heading: str = "## Pictures") -> list[str]:
+    """Inline images (links relative to the report's folder) of an experiment's PNGs."""
+    pictures = result.get("pictures") or {}
+    if not pictures:
+        return []
+    out = [heading, ""]
+    for caption, name in pictures.items():
+        out += [f"![{caption}]({name})", "", f"*{caption}* (`{name}`)", ""]
+    return out
 
 
 def reproduce_markdown(results: list[dict], extras: dict) -> str:
@@ -61,8 +74,9 @@ def reproduce_markdown(results: list[dict], extras: dict) -> str:
            "targets.", ""]
     for r in results:
         out += [f"## {r['section']} `{r['experiment']}`", "", r["description"], "",
-                claims_table(r["claims"]), "",
-                f"Details: `{r['experiment']}.md`, `{r['experiment']}.json`.", ""]
+                claims_table(r["claims"]), ""]
+        out += pictures_markdown(r, f"### Pictures of `{r['experiment']}`")
+        out += [f"Details: `{r['experiment']}.md`, `{r['experiment']}.json`.", ""]
     if extras:
         out += ["## Files", ""] + [f"- {k}: `{v}`" for k, v in extras.items()] + [""]
     return "\n".join(out)
