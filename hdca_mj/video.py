@@ -1,7 +1,7 @@
 """Videos of couriers running errands: the top-down office beside an activation panel.
 
 `record` runs 1-3 agents as couriers of one scene (`rollout.run_together`) and streams an MP4:
-the `top` camera on the left, and on the right, in the manner of the paper's Figure 3, per
+the `top` camera on the left (each courier leaving a trail in its colour), and on the right, in the manner of the paper's Figure 3, per
 courier (in its colour, with its agent name) its intention and desire activations as horizontal
 bars (-10..10 around a zero line), its current mode and the errands it has completed with
 their times; the simulated time under the map.
@@ -281,7 +281,7 @@ _TARGET_LABELS = {"mail_room": "mail room", "payroll": "payroll",
 
 
 class _MapOverlay:
-    """Target labels and courier rings/tags drawn over the rendered top view (NumPy only).
+    """Courier trails, target labels and courier rings/tags over the top view (NumPy only).
 
     World (x, y) to pixels comes from the fixed orthographic camera (its pose and extent),
     so no office geometry is assumed. Without an orthographic camera nothing is drawn.
@@ -305,6 +305,13 @@ class _MapOverlay:
         width = max(1.0, 1.3 * scale)
         self.rings = [np.clip(1.0 - np.abs(d - (r0 + k * dr)) / width, 0, 1)[..., None]
                       .astype(np.float32) for k in range(3)]
+        # Trails: per courier the flat pixel indices it has passed over, drawn in its colour,
+        # each courier's line shifted by TRAIL_OFFSET px (diagonally) so that a shared path
+        # shows as parallel lines and a parting as lines that separate.
+        self.trail_w = max(2, int(round(2 * scale)))
+        self.trail_offset = self.trail_w + max(1, int(round(scale)))
+        self.trail_idx = [np.zeros(0, dtype=np.intp) for _ in range(3)]
+        self.trail_last = [None, None, None]
 
     def to_px(self, xy) -> np.ndarray:
         p = np.c_[np.asarray(xy, dtype=float).reshape(-1, 2), np.zeros(len(np.reshape(xy, (-1, 2))))]
@@ -331,15 +338,37 @@ class _MapOverlay:
             y = min(max(y, 1), self.side - h - 1)
             self.jobs.append((label, x, y, w, h, int(u), int(v)))
 
+    def _extend_trail(self, k: int, u: float, v: float, n: int) -> None:
+        shift = (k - (n - 1) / 2.0) * self.trail_offset
+        u, v = u + shift, v + shift
+        last = self.trail_last[k]
+        self.trail_last[k] = (u, v)
+        if last is None:
+            return
+        steps = int(np.ceil(max(abs(u - last[0]), abs(v - last[1])))) + 1
+        s = np.linspace(0.0, 1.0, steps)
+        us = np.rint(last[0] + s * (u - last[0])).astype(np.intp)
+        vs = np.rint(last[1] + s * (v - last[1])).astype(np.intp)
+        w = self.trail_w
+        us = (us[:, None, None] + np.arange(w)[None, :, None]).ravel()
+        vs = (vs[:, None, None] + np.arange(w)[None, None, :]).ravel()
+        ok = (us >= 0) & (us < self.side) & (vs >= 0) & (vs < self.side)
+        self.trail_idx[k] = np.concatenate([self.trail_idx[k], vs[ok] * self.side + us[ok]])
+
     def draw(self, img: np.ndarray, poses, names) -> None:
         if not self.ok:
             return
+        uv = self.to_px(poses[:, :2])
+        flat = img.reshape(-1, 3)
+        for k, (u, v) in enumerate(uv):
+            self._extend_trail(k, u, v, len(uv))
+        for k in range(len(uv)):
+            flat[self.trail_idx[k]] = COURIER_RGB[k]
         for label, x, y, w, h, u, v in self.jobs:
             img[y:y + h, x - 1:x + w + 1] = (255, 255, 240)
             self.text.draw(img, x, y, label, self.fs, (60, 40, 10), bold=True)
             r = max(2, int(round(3 * self.s)))
             img[max(v - r, 0):v + r + 1, max(u - r, 0):u + r + 1] = (255, 215, 0)
-        uv = self.to_px(poses[:, :2])
         R = self.ring_r
         for k, (u, v) in enumerate(uv):
             col = np.asarray(COURIER_RGB[k], dtype=np.float32)
