@@ -149,6 +149,24 @@ def cmd_video(args) -> None:
     _print(f"wrote {args.out}")
 
 
+def cmd_view(args) -> None:
+    from hdca_mj import view
+    from hdca_mj.experiments import start_yaw
+    from hdca_mj.rollout import make_env
+    domain = _domain(args)
+    agents = [a.strip() for a in args.agents.split(",") if a.strip()]
+    if not 1 <= len(agents) <= 3:
+        raise UsageError(f"--agents {args.agents!r}: one to three agent kinds, e.g. AR,ANR,AL")
+    for a in agents:
+        domain.agent(a)
+    make_env(args.start, len(agents))           # a bad start fails before any training
+    view.check_display()
+    learned = _learned_per_agent(args, domain, agents)
+    view.launch(domain, agents, args.start, learned, time_limit=args.time_limit,
+                start_yaw=start_yaw(args.seed), width=args.width, height=args.height,
+                progress=_print)
+
+
 def cmd_bench(args) -> None:
     from hdca_mj import bench
     bench.run(Path(args.out), quick=args.quick, progress=_print)
@@ -250,6 +268,14 @@ def parser() -> argparse.ArgumentParser:
     common(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_video)
+
+    sp = sub.add_parser("view", help="interactive viewer with the agents (needs a display)")
+    sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
+    sp.add_argument("--start", default="I12")
+    common(sp)
+    sp.add_argument("--width", type=_even_size, default=1024)
+    sp.add_argument("--height", type=_even_size, default=768)
+    sp.set_defaults(func=cmd_view)
 
     sp = sub.add_parser("bench", help="speed figures as ratios measured in one run")
     sp.add_argument("--out", required=True, help="folder for bench.json")

@@ -1,0 +1,82 @@
+"""`hdca view`: dm-control's interactive viewer with HDCA agents driving the couriers.
+
+The viewer (`dm_control.viewer`) needs a window: MUJOCO_GL=glfw (MuJoCo's default, which
+`hdca_mj` keeps wherever there is a display) and a display (a desktop, or `xvfb-run`). Its
+status panel (F2) is joined by the agents' status (top left): per courier the agent kind, its
+current task and the tasks done with their times. Space pauses, Backspace restarts (the
+agents reset), F1 shows the viewer's keys. The simulation starts running.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from typing import Callable, Mapping, Sequence
+
+import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco is imported)
+
+
+def check_display() -> None:
+    """A one-line ValueError where the viewer cannot open a window."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        raise ValueError("no display (DISPLAY is not set): run hdca view on a desktop or "
+                         "under xvfb-run; headless, use hdca video")
+    gl = os.environ.get("MUJOCO_GL", "glfw").lower()
+    if gl != "glfw":
+        raise ValueError(f"MUJOCO_GL={gl}: the viewer opens a window and needs MUJOCO_GL=glfw "
+                         "(or unset, with a display); headless, use hdca video")
+
+
+def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None] | None = None,
+           time_limit: float = 150.0, start_yaw: float = 0.0, width: int = 1024,
+           height: int = 768, progress: Callable[[str], None] = print) -> None:
+    """Opens the viewer on the office with `kinds` (1-3) as couriers from `start`; returns
+    when the window is closed. `learned`: per agent its learned coefficients (or None)."""
+    check_display()
+    from dm_control.viewer import application, views
+
+    from hdca_mj import policies, suite
+
+    kinds = list(kinds)
+    env = suite.load("office", "errands", task_kwargs={
+        "start": start, "n_robots": len(kinds), "start_yaw": start_yaw,
+        "time_limit": time_limit, "terminate_when_done": False,
+        "control_timestep": domain.param("cognition", "dt")})
+    per_agent = list(learned) if learned is not None else [None] * len(kinds)
+    first = next((c for c in per_agent if c is not None), None)
+    policy = policies.HDCAPolicy(domain, kinds, env, first, progress)
+    # Agents whose coefficients differ from the first learned set get their own.
+    from hdca_mj import rollout
+    office_map = env.physics.office_map()
+    for k, (kind, coefficients) in enumerate(zip(kinds, per_agent)):
+        if coefficients is not None and coefficients is not first:
+            policy.agents[k] = rollout.make_agent(domain, kind, office_map, coefficients,
+                                                  courier=k)
+    announced = []
+
+    def run(timestep):
+        action = policy(timestep)
+        if not announced:
+            announced.append(True)
+            progress(f"viewer: policy running ({', '.join(kinds)} from {start}); "
+                     + " | ".join(policy.status()))
+        return action
+
+    run.reset = policy.reset
+
+    class _AgentStatus(views.ColumnTextModel):
+        def get_columns(self):
+            return [(line.split(":", 1)[0], line.split(":", 1)[1].strip())
+                    for line in policy.status()]
+
+    class _Application(application.Application):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            # The agents' status beside the viewer's own; the simulation starts unpaused.
+            self._viewer_layout.add(views.ColumnTextView(_AgentStatus()),
+                                    views.PanelLocation.TOP_LEFT)
+            self._pause_subject.toggle()
+
+    app = _Application(title=f"hdca view: {', '.join(kinds)} from {start}", width=width,
+                       height=height)
+    app.launch(environment_loader=env, policy=run)
