@@ -25,6 +25,10 @@ def check_display() -> None:
     if gl != "glfw":
         raise ValueError(f"MUJOCO_GL={gl}: the viewer opens a window and needs MUJOCO_GL=glfw "
                          "(or unset, with a display); headless, use hdca video")
+    platform = os.environ.get("PYOPENGL_PLATFORM", "").lower()
+    if platform in ("egl", "osmesa"):
+        raise ValueError(f"PYOPENGL_PLATFORM={platform}: the viewer's window needs PyOpenGL's "
+                         "default platform; unset PYOPENGL_PLATFORM")
 
 
 def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None] | None = None,

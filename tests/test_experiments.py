@@ -51,10 +51,15 @@ def test_parallel_results_equal_serial(small, tmp_path):
         (tmp_path / "parallel" / "small.json").read_text()
 
 
+def _records(runs_dir):
+    """The run records (each run also has its path, NAME.path.json, for the maps)."""
+    return sorted(p for p in runs_dir.glob("*.json") if not p.name.endswith(".path.json"))
+
+
 def test_resume_skips_runs_already_written(small, tmp_path):
     out = tmp_path / "out"
     first = experiments.run_experiment(small, out, workers=1)
-    runs = sorted((out / "small.runs").glob("*.json"))
+    runs = _records(out / "small.runs")
     kept, removed = runs[0], runs[1]
     removed.unlink()
     os.utime(kept, (1, 1))
@@ -81,7 +86,8 @@ def test_interrupted_experiment_leaves_no_half_written_file(small, tmp_path, mon
         experiments.run_experiment(small, out, workers=1)
     assert not (out / "small.json").exists() and not (out / "small.md").exists()
     assert not [f for f in _files(out) if f.endswith(".tmp") or f.startswith(".")]
-    assert len(list((out / "small.runs").glob("*.json"))) == 3
+    assert len(_records(out / "small.runs")) == 3
+    assert len(list((out / "small.runs").glob("*.path.json"))) == 3
     monkeypatch.setattr(experiments, "_test_job", real)
     resumed = experiments.run_experiment(small, out, workers=1, resume=True)
     assert resumed == experiments.run_experiment(small, tmp_path / "fresh", workers=1)

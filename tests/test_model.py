@@ -42,7 +42,7 @@ def test_couriers_removed(n):
     names = [model.id2name(i, "body") for i in range(model.nbody)]
     assert [b for b in names if b.startswith("courier") and "_" not in b] == [
         f"courier{k}" for k in range(n)]
-    assert model.ncam == 1 + n
+    assert model.ncam == 1 + 2 * n        # top, and per courier its track and ego cameras
     assert mj.mj_name2id(model.ptr, mj.mjtObj.mjOBJ_CAMERA, "top") >= 0
 
 
@@ -50,8 +50,8 @@ def test_menagerie_section_order_and_options():
     import xml.etree.ElementTree as ET
     root = ET.fromstring(office.get_model_and_assets(3)[0])
     order = [c.tag for c in root]
-    assert order == ["compiler", "option", "visual", "default", "asset", "worldbody", "contact",
-                     "actuator", "sensor"]
+    assert order == ["compiler", "option", "statistic", "visual", "default", "asset",
+                     "worldbody", "contact", "actuator", "sensor"]
     option = root.find("option")
     assert option.get("timestep") == "0.005" and option.get("integrator") == "implicitfast"
 

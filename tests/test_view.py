@@ -23,7 +23,10 @@ def hdca_script() -> str:
                     "install xvfb): the interactive viewer needs a display")
 def test_viewer_opens_under_xvfb_with_the_policy_running(tmp_path):
     shot = tmp_path / "viewer.png"
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    # This process renders with EGL (MUJOCO_GL, and PYOPENGL_PLATFORM set by dm-control): the
+    # viewer gets the defaults of a desktop session.
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MUJOCO_GL", "DISPLAY", "PYOPENGL_PLATFORM")}
     proc = subprocess.run(
         [XVFB_RUN, "-a", "-s", "-screen 0 800x600x24", sys.executable,
          str(HERE / "view_screenshot.py"), str(shot), hdca_script(),
@@ -56,6 +59,15 @@ def test_view_with_a_headless_gl_backend_is_a_one_line_error(monkeypatch, capsys
     code = cli.main(["view", "--agents", "AR", "--start", "I12"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "\n" not in err and "MUJOCO_GL=egl" in err
+
+
+def test_view_with_an_egl_pyopengl_platform_is_a_one_line_error(monkeypatch, capsys):
+    monkeypatch.setenv("DISPLAY", ":99")
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")
+    code = cli.main(["view", "--agents", "AR", "--start", "I12"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "PYOPENGL_PLATFORM=egl" in err
 
 
 def test_gl_default_only_without_a_display():
