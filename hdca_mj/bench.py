@@ -44,7 +44,9 @@ def _replay_cost(env, initial: mujoco.MjData, controls: list[np.ndarray], n_sub:
 
 def suite_step_ratio(repeats: int = 5, steps: int = 300, n_robots: int = 1) -> dict:
     """env.step against raw mj_step for the same physics steps (pseudo-random wheels)."""
-    env = rollout.make_env("I12", n_robots, 1000.0)
+    # At 0.05 s (10 physics steps per env.step), not the suite's default 0.1 s: the stricter
+    # measure of the suite's own cost per control step, as the goal was set.
+    env = rollout.make_env("I12", n_robots, 1000.0, control_timestep=0.05)
     n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
     rng = np.random.default_rng(0)
     spec = env.action_spec()
