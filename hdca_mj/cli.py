@@ -264,7 +264,7 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("video", help="agents as couriers of one scene, with the activation panel")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default="I12")
-    sp.add_argument("--out", required=True, help="MP4 file to write")
+    sp.add_argument("--out", default="errands.mp4", help="MP4 file to write")
     common(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_video)

@@ -54,7 +54,7 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
       task_name: a task of that domain.
       task_kwargs: optional dict of keyword arguments for the task factory (for office/errands:
         start, n_robots, start_yaw, control_timestep, service_radius, terminate_when_done,
-        time_limit, random).
+        normalized_actions, time_limit, random; see `office.errands`).
       environment_kwargs: optional dict of keyword arguments for `control.Environment`.
 
     Raises:
