@@ -52,13 +52,18 @@ def _learned(args, domain):
     return load_learned(args.coefficients, domain) if args.coefficients else None
 
 
+def _learned_per_agent(args, domain, kinds):
+    """Per agent its learned coefficients: --coefficients, or trained first (one line)."""
+    from hdca_mj.experiments import learned_per_agent
+    return learned_per_agent(domain, kinds, _learned(args, domain), _print)
+
+
 def cmd_run(args) -> None:
     from hdca_mj import plots, rollout, traces
     from hdca_mj.atomic import atomic_paths, json_text
     from hdca_mj.experiments import start_yaw
     domain = _domain(args)
     domain.agent(args.agent)
-    learned = _learned(args, domain)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
@@ -70,6 +75,7 @@ def cmd_run(args) -> None:
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
                            domain.param("cognition", "dt"))
     rollout.check_domain_world(domain, env.physics.office_map())
+    learned = _learned_per_agent(args, domain, [args.agent])[0]
     paths = [out / "run.json", out / "trace.npz", out / "trace.png"]
     suffixes = [".tmp", ".npz", ".tmp.png"]
     if video_path:
@@ -118,12 +124,10 @@ def cmd_train(args) -> None:
 
 
 def cmd_experiment(args) -> None:
-    from hdca_mj import experiments, plots
+    from hdca_mj import experiments
     out = Path(args.out)
     result = experiments.run_experiment(args.name, out, workers=args.workers,
                                         resume=args.resume, progress=_print)
-    if result["method"] != "hebbian":
-        plots.learning_curve(result["training"], out / f"{result['experiment']}.training.png")
     for c in result["claims"]:
         mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
         _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} (paper {c['paper']})")
@@ -132,7 +136,7 @@ def cmd_experiment(args) -> None:
 
 
 def cmd_reproduce(args) -> None:
-    from hdca_mj import experiments, plots, report, rollout
+    from hdca_mj import experiments, report, rollout
     from hdca_mj.atomic import write_text_atomic
     out = Path(args.out)
     t0 = time.perf_counter()
@@ -145,10 +149,6 @@ def cmd_reproduce(args) -> None:
             raise UsageError(f"--video-start: {e}") from None
     results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=args.workers,
                                           resume=args.resume, progress=_print)
-    for result in results:
-        if result["method"] != "hebbian":
-            plots.learning_curve(result["training"],
-                                 out / f"{result['experiment']}.training.png")
     extras = {}
     if not args.no_video:
         from hdca_mj import video
@@ -175,12 +175,14 @@ def cmd_video(args) -> None:
     from hdca_mj import video
     _suffix(args.out, ".mp4", "--out")
     domain = _domain(args)
-    learned = _learned(args, domain)
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
     if not 1 <= len(agents) <= 3:
         raise UsageError(f"--agents {args.agents!r}: one to three agent kinds, e.g. AR,ANR,AL")
     for a in agents:
         domain.agent(a)
+    from hdca_mj.rollout import make_env
+    make_env(args.start, len(agents))           # a bad start fails before any training
+    learned = _learned_per_agent(args, domain, agents)
     results = video.record(domain, agents, args.start, args.out, learned=learned,
                            time_limit=args.time_limit, fps=args.fps, width=args.width,
                            height=args.height, seed=args.seed)
@@ -221,6 +223,22 @@ def cmd_stress(args) -> None:
     write_text_atomic(out / "stress.md", text)
     _print(text.rstrip())
     _print(f"wrote {out / 'stress.json'}, {out / 'stress.md'}")
+def cmd_view(args) -> None:
+    from hdca_mj import view
+    from hdca_mj.experiments import start_yaw
+    from hdca_mj.rollout import make_env
+    domain = _domain(args)
+    agents = [a.strip() for a in args.agents.split(",") if a.strip()]
+    if not 1 <= len(agents) <= 3:
+        raise UsageError(f"--agents {args.agents!r}: one to three agent kinds, e.g. AR,ANR,AL")
+    for a in agents:
+        domain.agent(a)
+    make_env(args.start, len(agents))           # a bad start fails before any training
+    view.check_display()
+    learned = _learned_per_agent(args, domain, agents)
+    view.launch(domain, agents, args.start, learned, time_limit=args.time_limit,
+                start_yaw=start_yaw(args.seed), width=args.width, height=args.height,
+                progress=_print)
 
 
 def cmd_bench(args) -> None:
@@ -334,7 +352,7 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("video", help="agents as couriers of one scene, with the activation panel")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default="I12")
-    sp.add_argument("--out", required=True, help="MP4 file to write")
+    sp.add_argument("--out", default="errands.mp4", help="MP4 file to write")
     common(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_video)
@@ -351,6 +369,13 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=_positive_int, default=2)
     sp.add_argument("--domain", default=None, help="domain file (default: tasks/office_errands.toml)")
     sp.set_defaults(func=cmd_stress)
+    sp = sub.add_parser("view", help="interactive viewer with the agents (needs a display)")
+    sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
+    sp.add_argument("--start", default="I12")
+    common(sp)
+    sp.add_argument("--width", type=_even_size, default=1024)
+    sp.add_argument("--height", type=_even_size, default=768)
+    sp.set_defaults(func=cmd_view)
 
     sp = sub.add_parser("bench", help="speed figures as ratios measured in one run")
     sp.add_argument("--out", required=True, help="folder for bench.json")
