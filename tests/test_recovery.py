@@ -107,3 +107,36 @@ def test_a_small_stress_run_never_pins_times_out_or_touches():
         assert s["pinned"] == 0 and s["timeouts"] == 0 and s["contact_steps"] == 0
     # The same cases give the same results (serial here; the CLI's workers only compute).
     assert stress.run_case(DOMAIN, cases[0]) == results[0]
+
+
+# ------------------------- near-equal priorities: the overtaken-by-the-wall task switch
+NEAR_EQUAL = {"MailLetter": 5.2, "RetrieveCheck": 4.9, "GetPensFromAO": 5.1,
+              "GetPensFromSC": 5.0, "GetChild": 4.8}
+
+
+def test_hbi_trained_al_with_near_equal_priorities_recovers_after_its_task_switch(tmp_path):
+    """AL completes GetPensFromAO, turns to GetPensFromSC and is overtaken by RetrieveCheck
+    next to the west wall: the U-turn there used to pin it against the wall."""
+    from hdca_mj import experiments
+    from hdca_mj.resources import data_dir
+    text = (data_dir("experiments") / "hbi.toml").read_text()
+    text = text.replace('extra_starts = "midpoints"', "extra_starts = []")
+    text += "\n[domain.initial.intentions]\n" + "".join(
+        f'{k} = {{ value = {v}, unit = "activation", why = "near-equal" }}\n'
+        for k, v in NEAR_EQUAL.items())
+    path = tmp_path / "near_equal.toml"
+    path.write_text(text)
+    exp = experiments.load_experiment(path)
+    learned = experiments.train(exp)
+    assert learned["training"]["runs"][-1]["criterion_met"]
+    braked = 0
+    for start in ("I00", "I20", "I23", "I31"):
+        env = rollout.make_env(start, 1, 150.0, 0.0, DT)
+        result, _ = rollout.run_errands(exp.domain, "AL", start, learned=learned, env=env)
+        r = result.record
+        switches = [t for t in r["transitions"]
+                    if t["cause"] == "overtaken" and t["from"] == "GetPensFromSC"]
+        assert switches, (start, r["transitions"])
+        assert r["status"] == "completed" and r["wall_contact_steps"] == 0, (start, r["reason"])
+        braked += r["braking_ticks"] > 0
+    assert braked >= 1      # the speed bound acted where the constant speed pinned couriers
