@@ -215,7 +215,9 @@ def cmd_stress(args) -> None:
     def progress(done, total):
         if done % step == 0 or done == total:
             _print(f"stress: {done}/{total} cases, {time.perf_counter() - t0:.0f} s")
-    results = stress.run_stress(cases, args.domain, min(args.workers, len(cases)), progress)
+    from hdca_mj.experiments import worker_count
+    results = stress.run_stress(cases, args.domain, worker_count(args.workers, len(cases)),
+                                progress)
     summary = stress.summarise(results)
     write_json_atomic(out / "stress.json", {"seed": args.seed, "summary": summary,
                                             "cases": results})

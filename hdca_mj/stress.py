@@ -124,8 +124,7 @@ def run_case(domain: Domain, case: Case) -> dict:
                 "time_s": r["completion_time_s"], "min_clearance_m": r["min_clearance_m"],
                 "contact_steps": r["wall_contact_steps"], "braking_ticks": r["braking_ticks"],
                 "contact_intervals_s": r["contact_intervals_s"]}
-    probe_env = rollout.make_env(case.start, 1, 10.0, case.yaw, dt)
-    office_map = probe_env.physics.office_map()
+    office_map = rollout.make_env("I00", 1, 10.0, 0.0, dt).physics.office_map()
     navigator = make_navigator(domain, office_map)
     targets = office_map["targets"]
     speed = domain.param("navigation", "speed")
