@@ -12,6 +12,12 @@ import numpy as np
 
 PENS = ("GetPensFromSC", "GetPensFromAO")
 TIME_TOLERANCE_S = 0.051  # one control step: "at the same times"
+# Thresholds (inclusive): counts as fractions of the test starts, ratios as they are.
+BI_TRAINING_RUNS = (3, 30)
+ANBI_ONE_PEN = (5 / 16, 11 / 16)
+AL_OVER_AR = (1.0, 1.03)
+ANR_OVER_AR = (1.03, 1.10)
+SAME_SEQUENCE_MIN = 14 / 16
 
 
 def _claim(cid, section, text, paper, ours, holds) -> dict:
@@ -72,7 +78,8 @@ def _bi(result: dict) -> list[dict]:
     out = [_claim("5.2-training-runs", "5.2",
                   "BI training stops after a small number of runs (3 to 30)", "7 runs",
                   f"{n_train} runs ({stopped})",
-                  3 <= n_train <= 30 and stopped == "criterion met")]
+                  BI_TRAINING_RUNS[0] <= n_train <= BI_TRAINING_RUNS[1]
+                  and stopped == "criterion met")]
     abi = agents["ABI"]
     n = sum(r["pen_tasks"] == 1 for r in abi)
     out.append(_claim("5.2-ABI", "5.2", "ABI does exactly one pen task on every test start",
@@ -81,7 +88,8 @@ def _bi(result: dict) -> list[dict]:
     m = sum(r["pen_tasks"] == 1 for r in anbi)
     out.append(_claim("5.2-ANBI", "5.2",
                       "ANBI does exactly one pen task on roughly half the starts (5 to 11 of 16)",
-                      "8/16", f"{m}/{len(anbi)}", 5 / 16 <= m / len(anbi) <= 11 / 16))
+                      "8/16", f"{m}/{len(anbi)}",
+                      ANBI_ONE_PEN[0] <= m / len(anbi) <= ANBI_ONE_PEN[1]))
     return out
 
 
@@ -126,13 +134,13 @@ def _hbi(result: dict) -> list[dict]:
         _claim("5.3-AL/AR", "5.3", "mean completion AL/AR between 1.00 and 1.03",
                "69.6/68.8 = 1.012",
                f"{f['mean_al']:.2f}/{f['mean_ar']:.2f} = {f['al_over_ar']:.3f}",
-               1.0 <= f["al_over_ar"] <= 1.03),
+               AL_OVER_AR[0] <= f["al_over_ar"] <= AL_OVER_AR[1]),
         _claim("5.3-ANR/AR", "5.3", "mean completion ANR/AR between 1.03 and 1.10",
                "73.1/68.8 = 1.063",
                f"{f['mean_anr']:.2f}/{f['mean_ar']:.2f} = {f['anr_over_ar']:.3f}",
-               1.03 <= f["anr_over_ar"] <= 1.10),
+               ANR_OVER_AR[0] <= f["anr_over_ar"] <= ANR_OVER_AR[1]),
         _claim("5.3-same-sequence", "5.3", "AL follows AR's task sequence on at least 14 of 16",
-               "15/16", f"{f['same_sequence']}/{n}", f["same_sequence"] >= 14 * n / 16),
+               "15/16", f"{f['same_sequence']}/{n}", f["same_sequence"] >= SAME_SEQUENCE_MIN * n),
         _claim("5.3-close", "5.3",
                "of those, AL finishes less than 0.71 s behind AR (reported, no threshold)",
                "12 of 15", f"{f['same_and_close']} of {f['same_sequence']}", None),
@@ -154,4 +162,55 @@ def _hbi(result: dict) -> list[dict]:
             f"both {g['anr_both']}/{m}; AL<ANR {g['al_faster_than_anr']}/{m}; AL/AR "
             f"{g['al_over_ar']:.3f}; ANR/AR {g['anr_over_ar']:.3f}; same sequence "
             f"{g['same_sequence']}/{m}", None))
+    return out
+
+
+def _figure(fid, claim, label, value, lo, hi, kind="count") -> dict:
+    return {"id": fid, "claim": claim, "label": label, "value": value, "lo": lo, "hi": hi,
+            "kind": kind}
+
+
+def figures(result: dict) -> list[dict]:
+    """The measured figure behind each numeric claim, with its threshold band [lo, hi]
+    (None where the claim has no threshold): what a sweep plots against a parameter.
+
+    The bands are the thresholds `check` applies; every experiment also gets the number
+    of its claims that hold."""
+    method = result["method"]
+    out = []
+    if method == "bi":
+        agents = _by_agent(result["runs"])
+        n = len(agents["ANBI"])
+        out += [
+            _figure("bi_training_runs", "5.2-training-runs", "BI training runs",
+                    result["training"]["n_runs"], *BI_TRAINING_RUNS),
+            _figure("abi_one_pen", "5.2-ABI", f"ABI exactly one pen (of {len(agents['ABI'])})",
+                    sum(r["pen_tasks"] == 1 for r in agents["ABI"]), len(agents["ABI"]),
+                    len(agents["ABI"])),
+            _figure("anbi_one_pen", "5.2-ANBI", f"ANBI exactly one pen (of {n})",
+                    sum(r["pen_tasks"] == 1 for r in agents["ANBI"]), ANBI_ONE_PEN[0] * n,
+                    ANBI_ONE_PEN[1] * n),
+        ]
+    elif method == "hbi":
+        f = hbi_figures(result["runs"])
+        n = f["n"]
+        out += [
+            _figure("ar_ao_not_sc", "5.3-AR", f"AR AO, never SC (of {n})", f["ar_ao_not_sc"], n, n),
+            _figure("al_one_pen", "5.3-AL", f"AL exactly one pen (of {n})", f["al_one_pen"], n, n),
+            _figure("anr_both", "5.3-ANR", f"ANR both pens (of {n})", f["anr_both"], n, n),
+            _figure("al_faster_than_anr", "5.3-AL-vs-ANR", f"AL before ANR (of {n})",
+                    f["al_faster_than_anr"], n, n),
+            _figure("al_over_ar", "5.3-AL/AR", "mean completion AL/AR",
+                    round(f["al_over_ar"], 4), *AL_OVER_AR, kind="ratio"),
+            _figure("anr_over_ar", "5.3-ANR/AR", "mean completion ANR/AR",
+                    round(f["anr_over_ar"], 4), *ANR_OVER_AR, kind="ratio"),
+            _figure("same_sequence", "5.3-same-sequence", f"AL = AR sequence (of {n})",
+                    f["same_sequence"], SAME_SEQUENCE_MIN * n, n),
+            _figure("hbi_training_runs", "5.3-training-runs", "HBI training runs",
+                    result["training"]["n_runs"], None, None),
+        ]
+    checked = [c for c in result["claims"] if c["holds"] is not None] if "claims" in result \
+        else [c for c in check(result) if c["holds"] is not None]
+    out.append(_figure("claims_holding", "", f"claims holding (of {len(checked)})",
+                       sum(c["holds"] for c in checked), len(checked), len(checked)))
     return out

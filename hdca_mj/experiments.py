@@ -406,7 +406,17 @@ def run_experiment(name_or_path: str | Path, out_dir: str | Path, workers: int =
 
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
             out_dir: Path) -> dict:
-    from hdca_mj import claims, report
+    from hdca_mj import report
+    result = experiment_result(exp, learned, by_key)
+    write_json_atomic(out_dir / f"{exp.name}.json", result)
+    write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
+    return result
+
+
+def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict]) -> dict:
+    """An experiment's result (training log, runs, summaries, claims) from its learned
+    coefficients and its test-run records by run key; writes nothing."""
+    from hdca_mj import claims
     order = lambda starts: [by_key[_run_key(a, s, seed)] for a in exp.agents
                             for s in starts for seed in exp.seeds]
     records, extra = order(exp.test_starts), order(exp.extra_starts)
@@ -425,6 +435,4 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
         result["extra_summary"] = summarise(extra, exp.agents)
         result["extra_runs"] = extra
     result["claims"] = claims.check(result)
-    write_json_atomic(out_dir / f"{exp.name}.json", result)
-    write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
     return result
