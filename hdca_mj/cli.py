@@ -151,6 +151,31 @@ def cmd_bench(args) -> None:
     bench.run(Path(args.out), quick=args.quick, progress=_print)
 
 
+def cmd_sweep(args) -> None:
+    from hdca_mj import sweep
+    sweep.run_sweep(args.file, Path(args.out), workers=args.workers, address=args.address,
+                    resume=args.resume, serial=args.serial, say=_print)
+
+
+def cmd_sensitivity(args) -> None:
+    from hdca_mj import sensitivity
+    sensitivity.run(Path(args.out), all_experiments=args.all, workers=args.workers,
+                    address=args.address, resume=args.resume, serial=args.serial, say=_print)
+
+
+def _engine_options(sp) -> None:
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--address", default=None,
+                    help="a Ray cluster to attach to ('auto', HOST:PORT; default: RAY_ADDRESS, "
+                         "else a local Ray instance)")
+    sp.add_argument("--workers", type=_positive_int, default=2,
+                    help="CPUs of the local Ray instance (ignored on a cluster)")
+    sp.add_argument("--resume", action="store_true",
+                    help="skip points already written with the same configuration")
+    sp.add_argument("--serial", action="store_true",
+                    help="run every task in this process, without Ray (same results)")
+
+
 def cmd_params(args) -> None:
     domain = _domain(args)
     _print("| parameter | value | unit | why |")
@@ -252,6 +277,17 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, help="folder for bench.json")
     sp.add_argument("--quick", action="store_true", help="fewer repetitions")
     sp.set_defaults(func=cmd_bench)
+
+    sp = sub.add_parser("sweep", help="a parameter sweep (sweep file) on Ray")
+    sp.add_argument("file", help="a sweep file (TOML), or anbi, gamma (experiments/sweeps/)")
+    _engine_options(sp)
+    sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("sensitivity", help="the atlas: every reconstructed parameter x0.8, "
+                        "x1.25 against the claims")
+    sp.add_argument("--all", action="store_true", help="5.1 and 5.2 too (default: 5.3)")
+    _engine_options(sp)
+    sp.set_defaults(func=cmd_sensitivity)
 
     sp = sub.add_parser("params", help="every reconstructed parameter as a Markdown table")
     sp.add_argument("--domain", default=None)

@@ -1,0 +1,246 @@
+"""`hdca sensitivity`: the atlas of which reconstructed parameter breaks which claim.
+
+Every reconstructed parameter (each {value, unit, why} entry of the domain file, at the value
+each experiment gives it: the experiment files' overrides are these same entries) is changed
+alone, to 0.8 and 1.25 times its value, and the experiment is run again (5.3; with `all`,
+also 5.1 and 5.2) on the sweep engine. Rules of the change:
+  * a 0/1 switch (unit "0 or 1") is flipped instead;
+  * a parameter at 0 moves by ZERO_STEP of its unit, down and up;
+  * a whole-number parameter is rounded (a change that rounds to the value itself is skipped);
+  * a value the model does not accept is skipped, with the reason: the domain file's own
+    validation (signs, ranges, gamma > 1, ...) and, for activations, the range [-10, 10].
+The experiments run without their extra starts (the hallway midpoints of 5.3, whose figures
+carry no threshold). Outputs: OUT/atlas.md, OUT/atlas.png, OUT/atlas.json, OUT/points/.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+from hdca_mj import experiments, sweep
+from hdca_mj.agent.domain import DomainError
+from hdca_mj.atomic import atomic_path, write_json_atomic, write_text_atomic
+
+FACTORS = (0.8, 1.25)
+ZERO_STEP = 0.1  # in the parameter's unit: the change of a parameter whose value is 0
+ACTIVATION_BOUND = 10.0
+
+
+def changes(name: str, unit: str, base) -> list[tuple[str, object]]:
+    """The changes of one parameter: (label, new value)."""
+    if unit == "0 or 1" and base in (0, 1):
+        return [("flipped", 1 - int(base))]
+    if base == 0:
+        return [(f"-{ZERO_STEP:g}", -ZERO_STEP), (f"+{ZERO_STEP:g}", ZERO_STEP)]
+    out = []
+    for f in FACTORS:
+        v = base * f
+        out.append((f"x{f:g}", int(round(v)) if isinstance(base, int) else round(float(v), 12)))
+    return out
+
+
+def plan(experiment_names: list[str]) -> tuple[list[sweep.Point], list[dict]]:
+    """The atlas's points (the baseline first) and the skipped changes with their reasons."""
+    exp_paths = [str(experiments.experiment_path(n).resolve()) for n in experiment_names]
+    raw = sweep._domain_raw()
+    points = [sweep.Point(0, "baseline", {}, [sweep.make_cell(p, {}) for p in exp_paths],
+                          {"parameter": None, "change": "baseline"})]
+    for c in points[0].cells:
+        c.extra_starts = False
+    skipped = []
+    for name in sweep.domain_parameter_names(raw):
+        unit = str(sweep.parameter_table(raw, name)["unit"])
+        per_exp = {p: sweep.base_value(p, name) for p in exp_paths}
+        labels: dict[str, list] = {}
+        for p, base in per_exp.items():
+            for label, v in changes(name, unit, base):
+                labels.setdefault(label, []).append((p, base, v))
+        for label, cells_spec in labels.items():
+            cells = []
+            for p, base, v in cells_spec:
+                exp = Path(p).stem
+                reason = None
+                if v == base:
+                    reason = f"rounds to its own value {base}"
+                elif unit == "activation" and abs(v) > ACTIVATION_BOUND:
+                    reason = f"{v:g} is outside the activation range [-10, 10]"
+                cell = sweep.make_cell(p, {name: v})
+                cell.extra_starts = False
+                if reason is None:
+                    try:
+                        sweep.build_experiment(cell, overrides_source=f"{name} {label}")
+                    except DomainError as e:  # the message after the file names
+                        reason = str(e).split(f"{name} {label}: ", 1)[-1]
+                if reason is not None:
+                    skipped.append({"parameter": name, "change": label, "experiment": exp,
+                                    "value": v, "reason": reason})
+                    continue
+                cells.append(cell)
+            if cells:
+                points.append(sweep.Point(len(points), f"{name} {label}",
+                                          {name: cells[0].values[name]}, cells,
+                                          {"parameter": name, "change": label}))
+    return points, skipped
+
+
+def run(out_dir: str | Path, all_experiments: bool = False, workers: int = 2,
+        address: str | None = None, resume: bool = False, serial: bool = False,
+        say: Callable[[str], None] = print, tty: bool | None = None,
+        experiment_names: list[str] | None = None, engine=None) -> dict:
+    names = experiment_names or (["hebbian", "bi", "hbi"] if all_experiments else ["hbi"])
+    points, skipped = plan(names)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    n_params = len({p.meta["parameter"] for p in points if p.meta["parameter"]} |
+                   {s["parameter"] for s in skipped})
+    say(f"sensitivity: {n_params} parameters, {len(points) - 1} changes on "
+        f"{', '.join(names)} (+ the baseline), {len(skipped)} changes skipped")
+    own = engine is None
+    if own:
+        engine = sweep.SerialEngine() if serial else sweep.RayEngine(workers, address)
+    t0 = time.perf_counter()
+    try:
+        summaries = sweep.run_points(points, out_dir, engine, resume, say, tty)
+    finally:
+        if own:
+            engine.close()
+    doc = atlas_document([experiments.experiment_path(n).stem for n in names], summaries,
+                         skipped)
+    doc["wall_s"] = round(time.perf_counter() - t0, 1)
+    write_json_atomic(out_dir / "atlas.json", doc)
+    write_text_atomic(out_dir / "atlas.md", atlas_markdown(doc))
+    atlas_plot(doc, out_dir / "atlas.png")
+    say(doc["summary"])
+    say(f"wrote {out_dir / 'atlas.md'}, {out_dir / 'atlas.png'}, {out_dir / 'atlas.json'}")
+    return doc
+
+
+def _claim_columns(summaries: list[dict], names: list[str]) -> list[tuple[str, str, str]]:
+    """(experiment, claim id, claim text) of every claim with a threshold, from the baseline."""
+    base = summaries[0]["experiments"]
+    cols = []
+    for exp in names:
+        r = base.get(exp, {})
+        for c in r.get("claims", []):
+            if c["holds"] is not None:
+                cols.append((exp, c["id"], c["claim"]))
+    return cols
+
+
+def atlas_document(names: list[str], summaries: list[dict], skipped: list[dict]) -> dict:
+    cols = _claim_columns(summaries, names)
+    rows = []
+    for s in summaries:
+        cells = {}
+        for exp, cid, _ in cols:
+            r = s["experiments"].get(exp)
+            if r is None:
+                cells[f"{exp}:{cid}"] = {"holds": None, "ours": "skipped"}
+            elif "error" in r:
+                cells[f"{exp}:{cid}"] = {"holds": False, "ours": f"error: {r['error']}"}
+            else:
+                c = next(c for c in r["claims"] if c["id"] == cid)
+                cells[f"{exp}:{cid}"] = {"holds": c["holds"], "ours": c["ours"]}
+        rows.append({"parameter": s.get("parameter"), "change": s.get("change"),
+                     "values": s["values"], "cells": cells})
+    baseline = rows[0]
+    base_held = [k for k, c in baseline["cells"].items() if c["holds"]]
+    broken: dict[str, list[str]] = {k: [] for k in base_held}
+    for row in rows[1:]:
+        for key in base_held:
+            if row["cells"][key]["holds"] is False:
+                broken[key].append(f"{row['parameter']} {row['change']}")
+    survive = [k for k in base_held if not broken[k]]
+    broken = {k: v for k, v in broken.items() if v}
+    text = (f"{len(survive)} of {len(cols)} claims hold at the baseline and under every change "
+            f"({len(base_held)} hold at the baseline; {len(rows) - 1} changes, "
+            f"{len(skipped)} skipped)")
+    failing = [k for k in baseline["cells"] if k not in base_held]
+    if failing:
+        text += f"; failing at the baseline: {', '.join(failing)}"
+    if broken:
+        text += "; broken: " + "; ".join(f"{k} by {', '.join(v)}" for k, v in broken.items())
+    return {"experiments": names, "columns": [{"key": f"{e}:{c}", "experiment": e, "id": c,
+                                               "claim": t} for e, c, t in cols],
+            "rows": rows, "skipped": skipped, "survive": survive, "broken": broken,
+            "summary": text}
+
+
+def atlas_markdown(doc: dict) -> str:
+    cols = doc["columns"]
+    lines = ["# Sensitivity atlas", "",
+             f"Each reconstructed parameter alone at x0.8 and x1.25 of its value (0/1 switches "
+             f"flipped; zero values moved by {ZERO_STEP:g}; whole numbers rounded) on "
+             f"{', '.join(doc['experiments'])}. A cell: the claim's measured figure, "
+             "**bold** where the claim fails.", "",
+             f"**{doc['summary'].split('; broken')[0]}.**", ""]
+    if doc["broken"]:
+        lines += ["Which changes break which claim:", ""]
+        for k, v in doc["broken"].items():
+            lines.append(f"- `{k}`: {', '.join(f'`{x}`' for x in v)}")
+        lines.append("")
+    lines.append("| parameter | change | value | " + " | ".join(c["key"] for c in cols) + " |")
+    lines.append("|---" * (len(cols) + 3) + "|")
+    for row in doc["rows"]:
+        vals = ", ".join(sweep._fmt(v) for v in row["values"].values()) or "-"
+        cells = []
+        for c in cols:
+            cell = row["cells"][c["key"]]
+            ours = cell["ours"].split(";")[0].split(" (")[0]
+            cells.append(f"**{ours}**" if cell["holds"] is False else ours)
+        lines.append(f"| `{row['parameter'] or 'baseline'}` | {row['change']} | {vals} | "
+                     + " | ".join(cells) + " |")
+    lines.append("")
+    if doc["skipped"]:
+        lines += ["Skipped changes (values the model does not accept):", ""]
+        for s in doc["skipped"]:
+            lines.append(f"- `{s['parameter']}` {s['change']} on {s['experiment']} "
+                         f"({sweep._fmt(s['value'])}): {s['reason']}")
+        lines.append("")
+    lines += ["Claims:", ""] + [f"- `{c['key']}`: {c['claim']}" for c in cols]
+    if "wall_s" in doc:
+        lines += ["", f"Wall time {doc['wall_s']:.0f} s."]
+    return "\n".join(lines) + "\n"
+
+
+def atlas_plot(doc: dict, path: Path) -> None:
+    """Parameter change (rows) by claim (columns): green holds, red fails, grey skipped;
+    each cell labelled with the measured figure."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.colors import ListedColormap
+    cols, rows = doc["columns"], doc["rows"]
+    grid = np.full((len(rows), len(cols)), 2)
+    for i, row in enumerate(rows):
+        for j, c in enumerate(cols):
+            h = row["cells"][c["key"]]["holds"]
+            grid[i, j] = 2 if h is None else int(bool(h))
+    fig_h = 1.6 + 0.19 * len(rows)
+    fig, ax = plt.subplots(figsize=(2.2 + 1.15 * len(cols), fig_h))
+    cmap = ListedColormap(["#e8796f", "#8fd18f", "#d9d9d9"])
+    ax.imshow(grid, cmap=cmap, vmin=0, vmax=2, aspect="auto", interpolation="nearest")
+    for i, row in enumerate(rows):
+        for j, c in enumerate(cols):
+            cell = row["cells"][c["key"]]
+            text = cell["ours"].split(";")[0].split(" (")[0].replace(" runs", "")
+            if "=" in text:
+                text = text.split("=")[-1].strip()
+            ax.text(j, i, text[:12], ha="center", va="center", fontsize=5.5)
+    ax.set_xticks(range(len(cols)))
+    ax.set_xticklabels([c["key"].split(":")[1] for c in cols], rotation=40, ha="right",
+                       fontsize=7)
+    ax.set_yticks(range(len(rows)))
+    ax.set_yticklabels([f"{r['parameter'] or 'baseline'} {r['change'] if r['parameter'] else ''}"
+                        for r in rows], fontsize=5.5)
+    ax.xaxis.tick_top()
+    ax.xaxis.set_label_position("top")
+    import textwrap
+    ax.set_title("\n".join(textwrap.wrap(doc["summary"].split("; broken")[0], 90)),
+                 fontsize=8, pad=40)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
