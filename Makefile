@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: demo test install install-dev clean
+.PHONY: demo test install install-dev install-sweep clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -13,6 +13,10 @@ $(BIN)/python:
 # A non-editable install: what a user of the package gets.
 install: $(BIN)/python
 	$(BIN)/python -m pip install --quiet .
+
+# The package with Ray, for `hdca sweep` and `hdca sensitivity` (make install-dev has it too).
+install-sweep: $(BIN)/python
+	$(BIN)/python -m pip install --quiet ".[sweep]"
 
 install-dev: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[dev]"

@@ -10,6 +10,9 @@ Figures (name, unit, goal):
   rollout_ratio     closed-loop AR errand run / raw physics of its steps     <= 2.0
   reproduce_wall_s  `hdca reproduce` without video, 2 workers                 <= 60 s
   video_fps         three-agent video, render + panel + encode, 640x480      >= 60 fps
+With `sweep` (`hdca bench --sweep`, about 2 minutes; needs the sweep extra):
+  sweep_scaling_2_workers  a fixed sweep on 1 Ray worker / the same on 2       >= 1.8
+  sweep_overhead           that sweep on 1 Ray worker / in one plain process    <= 1.1
 """
 from __future__ import annotations
 
@@ -109,7 +112,58 @@ def reproduce_wall(workers: int = 2) -> float:
         return time.perf_counter() - t0
 
 
-def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print) -> dict:
+BENCH_SWEEP = """
+[sweep]
+description = "the fixed sweep of hdca bench --sweep: 5.2 at two GetPensFromSC levels"
+experiments = ["bi"]
+[parameters]
+"initial.intentions.GetPensFromSC" = { values = [4.5, 4.8] }
+"""
+
+
+def _warm_worker(_) -> int:
+    """Imports what a sweep task imports (MuJoCo, dm-control, the agent), then waits a little
+    so that each of the instance's workers gets one."""
+    import os
+    from hdca_mj import experiments  # noqa: F401
+    time.sleep(0.5)
+    return os.getpid()
+
+
+def sweep_walls(progress: Callable[[str], None] = print) -> dict:
+    """Wall times of one fixed sweep (2 points of the 5.2 experiment, 72 runs): in this
+    process, on a local Ray instance with 1 worker, with 2 workers. Ray's start-up and each
+    worker's first imports are measured apart (they are paid once per sweep, not per run)."""
+    from hdca_mj import sweep
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench_sweep.toml"
+        path.write_text(BENCH_SWEEP)
+        quiet = lambda s: None
+        t0 = time.perf_counter()
+        sweep.run_sweep(path, Path(tmp) / "serial", serial=True, say=quiet, tty=False)
+        out["serial_s"] = time.perf_counter() - t0
+        progress(f"  plain process: {out['serial_s']:.1f} s")
+        for workers in (1, 2):
+            engine = sweep.RayEngine(workers)
+            try:
+                t0 = time.perf_counter()
+                engine.ray.get([engine.submit(_warm_worker, i) for i in range(workers)])
+                warm = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                sweep.run_sweep(path, Path(tmp) / f"ray{workers}", engine=engine, say=quiet,
+                                tty=False)
+                out[f"ray{workers}_s"] = time.perf_counter() - t0
+                out[f"ray{workers}_start_s"] = engine.start_s + warm
+            finally:
+                engine.close()
+            progress(f"  Ray, {workers} worker(s): {out[f'ray{workers}_s']:.1f} s (start-up "
+                     f"{out[f'ray{workers}_start_s']:.1f} s apart)")
+    return out
+
+
+def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
+        sweep: bool = False) -> dict:
     """Measures every figure, prints a table and writes OUT/bench.json."""
     from hdca_mj import video
     figures = []
@@ -141,6 +195,16 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print)
     else:
         progress("hdca reproduce (no video, 2 workers) ...")
         add("reproduce_wall_s", reproduce_wall(2), "s", "<= 60")
+    if sweep:
+        progress("sweep on Ray (1 and 2 workers) and in one process ...")
+        w = sweep_walls(progress)
+        add("sweep_scaling_2_workers", w["ray1_s"] / w["ray2_s"], "x", ">= 1.8",
+            f"1 worker {w['ray1_s']:.1f} s, 2 workers {w['ray2_s']:.1f} s (Ray start-up "
+            f"{w['ray1_start_s']:.1f} s, {w['ray2_start_s']:.1f} s, not counted)")
+        add("sweep_overhead", w["ray1_s"] / w["serial_s"], "x", "<= 1.1",
+            f"1 Ray worker {w['ray1_s']:.1f} s, one plain process {w['serial_s']:.1f} s")
+    else:
+        progress("sweep figures: skipped (hdca bench --sweep)")
     result = {"figures": figures}
     write_json_atomic(Path(out) / "bench.json", result)
     progress("")

@@ -148,7 +148,7 @@ def cmd_video(args) -> None:
 
 def cmd_bench(args) -> None:
     from hdca_mj import bench
-    bench.run(Path(args.out), quick=args.quick, progress=_print)
+    bench.run(Path(args.out), quick=args.quick, progress=_print, sweep=args.sweep)
 
 
 def cmd_sweep(args) -> None:
@@ -276,6 +276,8 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("bench", help="speed figures as ratios measured in one run")
     sp.add_argument("--out", required=True, help="folder for bench.json")
     sp.add_argument("--quick", action="store_true", help="fewer repetitions")
+    sp.add_argument("--sweep", action="store_true",
+                    help="also the sweep figures on Ray (about 2 minutes; the sweep extra)")
     sp.set_defaults(func=cmd_bench)
 
     sp = sub.add_parser("sweep", help="a parameter sweep (sweep file) on Ray")
