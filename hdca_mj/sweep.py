@@ -53,7 +53,7 @@ class SweepError(DomainError):
 
 # ------------------------------------------------------------------------- sweep files
 def _load_models():
-    from pydantic import BaseModel, ConfigDict, Field, field_validator
+    from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt
 
     class Relative(BaseModel):
         """A range of factors of the parameter's value: `steps` values from `from` to `to`."""
@@ -64,15 +64,8 @@ def _load_models():
 
     class Parameter(BaseModel):
         model_config = ConfigDict(extra="forbid")
-        values: list[float] | None = Field(default=None, min_length=1)
+        values: list[StrictInt | StrictFloat] | None = Field(default=None, min_length=1)
         relative: Relative | None = None
-
-        @field_validator("values", mode="before")
-        @classmethod
-        def _numbers(cls, v):
-            if isinstance(v, list) and any(isinstance(x, bool) for x in v):
-                raise ValueError("values must be numbers")
-            return v
 
     class Sweep(BaseModel):
         model_config = ConfigDict(extra="forbid")
@@ -167,7 +160,9 @@ def load_sweep(name_or_path: str | Path) -> SweepSpec:
         spec = model.model_validate(raw)
     except ValidationError as e:
         err = e.errors()[0]
-        loc = tuple(err["loc"])
+        loc = tuple(p for p in err["loc"] if p not in ("int", "float"))  # union members
+        if err["type"].startswith(("int_", "float_")):
+            err = {**err, "msg": "must be a number"}
         field = ".".join(f'"{p}"' if isinstance(p, str) and "." in p else str(p) for p in loc)
         if err["type"] == "extra_forbidden":
             valid = _valid_keys(model, loc)

@@ -140,7 +140,7 @@ def test_a_killed_worker_has_its_run_retried(files, serial, ray_engine, tmp_path
     assert _point_files(tmp_path) == _point_files(serial["out"])
 
 
-def test_resume_skips_finished_points_and_reruns_changed_ones(files, serial, tmp_path):
+def test_resume_skips_finished_points_and_reruns_changed_ones(files, serial, tmp_path, capsys):
     import shutil
     out = tmp_path / "out"
     shutil.copytree(serial["out"], out)
@@ -153,8 +153,10 @@ def test_resume_skips_finished_points_and_reruns_changed_ones(files, serial, tmp
     # A changed value: point 1's configuration changes, point 0's does not.
     changed = files / "tiny_sweep_changed.toml"
     changed.write_text(TINY_SWEEP.replace("[4.5, 5.0]", "[4.5, 4.8]"))
-    lines = []
-    doc = sweep.run_sweep(changed, out, serial=True, resume=True, say=lines.append, tty=False)
+    capsys.readouterr()
+    assert cli.main(["sweep", str(changed), "--out", str(out), "--serial", "--resume"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    doc = json.loads((out / "sweep.json").read_text())
     assert "1 of 2 points resumed, 1 to run" in lines
     assert any("point 1" in s and "configuration changed" in s for s in lines)
     after = {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("*.json")}
@@ -270,3 +272,14 @@ def test_sensitivity_plan_covers_every_parameter_and_says_what_it_skips():
     # The experiment's own value is the base: hbi's c1 is 1.5e6, not the domain's.
     c1 = [p for p in points if p.meta["parameter"] == "learning.c1"]
     assert [p.values["learning.c1"] for p in c1] == [1.2e6, 1.875e6]
+
+
+def test_progress_bar_on_a_terminal(capsys):
+    bar = sweep.Progress(10, say=print, tty=True)
+    bar.update(3)
+    bar.add_total(2)
+    bar.note("point 0 done")
+    bar.close()
+    captured = capsys.readouterr()
+    assert "point 0 done" in captured.out and "3/12" in captured.err
+    assert "run/s" in captured.err and "<" in captured.err  # rate, elapsed<left
