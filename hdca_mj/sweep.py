@@ -768,6 +768,14 @@ def sweep_markdown(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _kind(doc: dict, exp: str, fid: str) -> str:
+    for p in doc["points"]:
+        for f in p["experiments"].get(exp, {}).get("figures", []):
+            if f["id"] == fid:
+                return f["kind"]
+    return "count"
+
+
 def sweep_plots(doc: dict, out_dir: Path) -> list[str]:
     """One PNG per parameter: every figure of every experiment against the value, the
     claim's threshold band shaded; other parameters (if any) as separate lines."""
@@ -800,12 +808,20 @@ def sweep_plots(doc: dict, out_dir: Path) -> list[str]:
                 if f is None or f["value"] is None or not math.isfinite(f["value"]):
                     continue
                 key = tuple((q, p["values"][q]) for q in others)
-                series.setdefault(key, []).append((p["values"][param], f["value"], f))
+                claim = next((c for c in r["claims"] if c["id"] == f["claim"]), None)
+                holds = claim["holds"] if claim else (f["value"] == f["lo"])
+                series.setdefault(key, []).append((p["values"][param], f["value"], holds))
             for key, pts in series.items():
-                pts.sort()
+                pts.sort(key=lambda t: t[0])
                 xs, ys = [a for a, _, _ in pts], [b for _, b, _ in pts]
                 lab = ", ".join(f"{short_name(q)}={_fmt(v)}" for q, v in key) or None
-                ax.plot(xs, ys, "o-", label=lab, ms=4)
+                line, = ax.plot(xs, ys, "-", label=lab, lw=1.2)
+                for x, y, h in pts:
+                    ax.plot(x, y, "o" if h is not False else "X", ms=5 if h is not False else 7,
+                            color=line.get_color() if h is not False else "tab:red")
+            if _kind(doc, exp, fid) == "count":
+                from matplotlib.ticker import MaxNLocator
+                ax.yaxis.set_major_locator(MaxNLocator(integer=True))
             if lo is not None:
                 ax.axhspan(lo, hi if hi != lo else lo, color="tab:green", alpha=0.15)
                 ax.axhline(lo, color="tab:green", lw=1, ls="--")
@@ -820,7 +836,7 @@ def sweep_plots(doc: dict, out_dir: Path) -> list[str]:
         for ax in list(axes.flat)[len(panels):]:
             ax.axis("off")
         fig.suptitle(f"{Path(doc['sweep']).name}: figures against {param} "
-                     "(green: the claim's threshold)", fontsize=10)
+                     "(green band: the claim's threshold; red X: the claim fails)", fontsize=10)
         fig.tight_layout()
         name = f"{param}.png"
         with atomic_path(out_dir / name, suffix=".png") as tmp:
