@@ -153,9 +153,11 @@ def atlas_document(names: list[str], summaries: list[dict], skipped: list[dict])
                 broken[key].append(f"{row['parameter']} {row['change']}")
     survive = [k for k in base_held if not broken[k]]
     broken = {k: v for k, v in broken.items() if v}
+    harmless = sum(all(row["cells"][k]["holds"] is not False for k in base_held)
+                   for row in rows[1:])
     text = (f"{len(survive)} of {len(cols)} claims hold at the baseline and under every change "
-            f"({len(base_held)} hold at the baseline; {len(rows) - 1} changes, "
-            f"{len(skipped)} skipped)")
+            f"({len(base_held)} hold at the baseline); {harmless} of the {len(rows) - 1} "
+            f"changes break no claim ({len(skipped)} changes skipped)")
     failing = [k for k in baseline["cells"] if k not in base_held]
     if failing:
         text += f"; failing at the baseline: {', '.join(failing)}"
@@ -167,6 +169,10 @@ def atlas_document(names: list[str], summaries: list[dict], skipped: list[dict])
             "summary": text}
 
 
+def _headline(doc: dict) -> str:
+    return doc["summary"].split("; failing")[0].split("; broken")[0]
+
+
 def atlas_markdown(doc: dict) -> str:
     cols = doc["columns"]
     lines = ["# Sensitivity atlas", "",
@@ -174,7 +180,7 @@ def atlas_markdown(doc: dict) -> str:
              f"flipped; zero values moved by {ZERO_STEP:g}; whole numbers rounded) on "
              f"{', '.join(doc['experiments'])}. A cell: the claim's measured figure, "
              "**bold** where the claim fails.", "",
-             f"**{doc['summary'].split('; broken')[0]}.**", ""]
+             f"**{_headline(doc)}.**", ""]
     if doc["broken"]:
         lines += ["Which changes break which claim:", ""]
         for k, v in doc["broken"].items():
@@ -187,7 +193,7 @@ def atlas_markdown(doc: dict) -> str:
         cells = []
         for c in cols:
             cell = row["cells"][c["key"]]
-            ours = cell["ours"].split(";")[0].split(" (")[0]
+            ours = cell["ours"].split(";")[0].split(" (")[0].replace(" completed", "")
             cells.append(f"**{ours}**" if cell["holds"] is False else ours)
         lines.append(f"| `{row['parameter'] or 'baseline'}` | {row['change']} | {vals} | "
                      + " | ".join(cells) + " |")
@@ -200,7 +206,7 @@ def atlas_markdown(doc: dict) -> str:
         lines.append("")
     lines += ["Claims:", ""] + [f"- `{c['key']}`: {c['claim']}" for c in cols]
     if "wall_s" in doc:
-        lines += ["", f"Wall time {doc['wall_s']:.0f} s."]
+        lines += ["", f"Wall time of this invocation {doc['wall_s']:.0f} s (resumed points cost none)."]
     return "\n".join(lines) + "\n"
 
 
@@ -225,7 +231,8 @@ def atlas_plot(doc: dict, path: Path) -> None:
     for i, row in enumerate(rows):
         for j, c in enumerate(cols):
             cell = row["cells"][c["key"]]
-            text = cell["ours"].split(";")[0].split(" (")[0].replace(" runs", "")
+            text = (cell["ours"].split(";")[0].split(" (")[0].replace(" runs", "")
+                    .replace(" completed", ""))
             if "=" in text:
                 text = text.split("=")[-1].strip()
             ax.text(j, i, text[:12], ha="center", va="center", fontsize=5.5)
@@ -238,7 +245,7 @@ def atlas_plot(doc: dict, path: Path) -> None:
     ax.xaxis.tick_top()
     ax.xaxis.set_label_position("top")
     import textwrap
-    ax.set_title("\n".join(textwrap.wrap(doc["summary"].split("; broken")[0], 90)),
+    ax.set_title("\n".join(textwrap.wrap(_headline(doc), 90)),
                  fontsize=8, pad=40)
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:

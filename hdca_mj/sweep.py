@@ -821,6 +821,10 @@ def sweep_plots(doc: dict, out_dir: Path) -> list[str]:
                             color=line.get_color() if h is not False else "tab:red")
             if _kind(doc, exp, fid) == "count":
                 from matplotlib.ticker import MaxNLocator
+                ys = [y for pts in series.values() for _, y, _ in pts]
+                ys += [v for v in (lo, hi) if v is not None]
+                if ys:
+                    ax.set_ylim(min(ys) - 1, max(ys) + 1)
                 ax.yaxis.set_major_locator(MaxNLocator(integer=True))
             if lo is not None:
                 ax.axhspan(lo, hi if hi != lo else lo, color="tab:green", alpha=0.15)
