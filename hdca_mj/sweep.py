@@ -82,6 +82,7 @@ def _load_models():
 
 def _valid_keys(model, loc: tuple) -> list[str]:
     """The field names valid at `loc` (the location of an unknown key) of a pydantic model."""
+    import types
     import typing
     from pydantic import BaseModel
     tp: Any = model
@@ -94,7 +95,7 @@ def _valid_keys(model, loc: tuple) -> list[str]:
             tp = field.annotation
         elif typing.get_origin(tp) is dict:
             tp = typing.get_args(tp)[1]
-        while typing.get_origin(tp) in (typing.Union, getattr(__import__("types"), "UnionType")):
+        while typing.get_origin(tp) in (typing.Union, types.UnionType):  # X | None
             tp = next(a for a in typing.get_args(tp) if a is not type(None))
     if isinstance(tp, type) and issubclass(tp, BaseModel):
         return [f.alias or n for n, f in tp.model_fields.items()]

@@ -283,3 +283,29 @@ def test_progress_bar_on_a_terminal(capsys):
     captured = capsys.readouterr()
     assert "point 0 done" in captured.out and "3/12" in captured.err
     assert "run/s" in captured.err and "<" in captured.err  # rate, elapsed<left
+
+
+def test_a_small_atlas(files, serial, tmp_path, monkeypatch):
+    """The atlas of two parameters on the tiny experiment: rows, verdicts, summary, picture."""
+    monkeypatch.setattr(sweep, "domain_parameter_names", lambda raw=None: [
+        "initial.intentions.GetPensFromSC", "coefficients.desire_trigger"])
+    lines = []
+    doc = sensitivity.run(tmp_path, serial=True, say=lines.append, tty=False,
+                          experiment_names=[str(files / "tiny.toml")])
+    assert [(r["parameter"], r["change"]) for r in doc["rows"]] == [
+        (None, "baseline"), ("initial.intentions.GetPensFromSC", "x0.8"),
+        ("initial.intentions.GetPensFromSC", "x1.25"), ("coefficients.desire_trigger", "flipped")]
+    # The baseline is the domain's GetPensFromSC (4.5): the serial sweep's first point.
+    base = json.loads((tmp_path / "points" / "0000.json").read_text())["experiments"]["tiny"]
+    swept = json.loads((serial["out"] / "points" / "0000.json").read_text())["experiments"]["tiny"]
+    assert base["runs"] == swept["runs"]
+    held = {k for k, c in doc["rows"][0]["cells"].items() if c["holds"]}
+    for row in doc["rows"][1:]:
+        for key, cell in row["cells"].items():
+            label = f"{row['parameter']} {row['change']}"
+            assert (key in held and cell["holds"] is False) == (label in doc["broken"].get(key, []))
+    assert doc["survive"] == [k for k in held if k not in doc["broken"]]
+    md = (tmp_path / "atlas.md").read_text()
+    assert doc["summary"].split(";")[0] in md and "`initial.intentions.GetPensFromSC` | x1.25 | 5.625" in md
+    assert (tmp_path / "atlas.png").read_bytes()[:4] == b"\x89PNG"
+    assert lines[-2] == doc["summary"]
