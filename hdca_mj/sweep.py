@@ -700,8 +700,9 @@ def run_sweep(name_or_path: str | Path, out_dir: str | Path, workers: int = 2,
     if own:
         engine = SerialEngine() if serial else RayEngine(workers, address)
     if engine.name == "ray":
-        where = f"cluster at {engine.address}" if engine.address else "local Ray instance"
-        say(f"{where}: {engine.cpus} CPUs (started in {engine.start_s:.1f} s)")
+        where, how = ((f"Ray cluster at {engine.address}", "connected") if engine.address
+                      else ("local Ray instance", "started"))
+        say(f"{where}: {engine.cpus} CPUs ({how} in {engine.start_s:.1f} s)")
     say(f"{spec.path}: {len(spec.points)} points x {len(spec.experiments)} experiments")
     t0 = time.perf_counter()
     done: dict[int, dict] = {}
