@@ -140,3 +140,23 @@ def test_hbi_trained_al_with_near_equal_priorities_recovers_after_its_task_switc
         assert r["status"] == "completed" and r["wall_contact_steps"] == 0, (start, r["reason"])
         braked += r["braking_ticks"] > 0
     assert braked >= 1      # the speed bound acted where the constant speed pinned couriers
+
+
+def test_free_distance_of_a_rotated_box_in_its_own_frame():
+    """The rotated-box path gives the axis-aligned path's values for boxes turned by 90
+    degrees (the same boxes), at random poses."""
+    env = rollout.make_env("I00", 1, 10.0, 0.0, DT)
+    physics = env.physics
+    rng = np.random.default_rng(5)
+    points = [stress.free_point(rng, physics) for _ in range(60)]
+    yaws = rng.uniform(-math.pi, math.pi, size=60)
+    aligned = [physics._free_distances(x, y, math.cos(a), math.sin(a))  # pylint: disable=protected-access
+               for (x, y), a in zip(points, yaws)]
+    turn = np.array([[0.0, -1.0], [1.0, 0.0]])
+    physics._box_rot = np.tile(turn, (len(physics._box_half), 1, 1))  # pylint: disable=protected-access
+    physics._box_half = physics._box_half[:, ::-1].copy()             # pylint: disable=protected-access
+    physics._box_tuples = None                                         # pylint: disable=protected-access
+    rotated = [physics._free_distances(x, y, math.cos(a), math.sin(a))  # pylint: disable=protected-access
+               for (x, y), a in zip(points, yaws)]
+    np.testing.assert_allclose(rotated, aligned, atol=1e-9)
+    assert sum(a < 1.0 for a, _ in aligned) > 5

@@ -531,16 +531,28 @@ class Physics(mujoco.Physics):
         FREE_DISTANCE_RANGE, 0 where it touches already.
 
         Exact for the circle: the ray of its centre against each box grown by the radius (a
-        rounded box: two grown rectangles and four corner circles).
+        rounded box: two grown rectangles and four corner circles); a rotated box in its own
+        frame.
         """
+        r = self.footprint_radius
+        if self._box_tuples is None:                       # some box is rotated
+            out = [FREE_DISTANCE_RANGE, FREE_DISTANCE_RANGE]
+            for centre, rot, half in zip(self._box_center.tolist(), self._box_rot.tolist(),
+                                         self._box_half.tolist()):
+                dx, dy = x - centre[0], y - centre[1]          # R^T (p - c), R^T u
+                px, py = rot[0][0] * dx + rot[1][0] * dy, rot[0][1] * dx + rot[1][1] * dy
+                ux, uy = rot[0][0] * c + rot[1][0] * s, rot[0][1] * c + rot[1][1] * s
+                box = [(-half[0], -half[1], half[0], half[1], 0)]
+                out = [min(out[0], _ray_to_rounded_boxes(px, py, ux, uy, box, r, out[0])),
+                       min(out[1], _ray_to_rounded_boxes(px, py, -ux, -uy, box, r, out[1]))]
+            return out
         if self._ahead_cells is None:
             self._ahead_cells = self._cells_within(FREE_DISTANCE_RANGE + self.footprint_radius)
         fx = (x - self._cell_origin[0]) * _CELL_INV
         fy = (y - self._cell_origin[1]) * _CELL_INV
         nx, ny = self._cell_count
         boxes = (self._ahead_cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
-                 else self._box_tuples or [])
-        r = self.footprint_radius
+                 else self._box_tuples)
         return [_ray_to_rounded_boxes(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE),
                 _ray_to_rounded_boxes(x, y, -c, -s, boxes, r, FREE_DISTANCE_RANGE)]
 
