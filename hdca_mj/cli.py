@@ -428,8 +428,22 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+_SIGNALLED: list[int] = []
+
+
+def _on_signal(signum, frame):
+    """SIGINT and SIGTERM end the command with one line (exit 130 / 143), whatever handler
+    the command was started with (a shell starts background jobs with SIGINT ignored)."""
+    _SIGNALLED.append(signum)
+    raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+
+
+def _signal_exit(command: str) -> int:
+    if _SIGNALLED and _SIGNALLED[0] == signal.SIGINT:
+        print(f"hdca {command}: interrupted", file=sys.stderr)
+        return 130
+    print(f"hdca {command}: terminated", file=sys.stderr)
+    return 143
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -439,10 +453,13 @@ def main(argv: list[str] | None = None) -> int:
         args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or an argparse error already printed
         return 0 if e.code is None else e.code if isinstance(e.code, int) else 2
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    _SIGNALLED.clear()
     try:
         args.func(args)
     except (UsageError, DomainError, ValueError, OutputError) as e:
+        if _SIGNALLED:   # e.g. ffmpeg, in the same process group, died of the signal first
+            return _signal_exit(args.command)
         print(f"hdca {args.command}: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # stdout closed early (`hdca params | head`): not an error of ours
@@ -456,13 +473,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hdca {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"hdca {args.command}: interrupted", file=sys.stderr)
-        return 130
+        _SIGNALLED.append(signal.SIGINT)
+        return _signal_exit(args.command)
     except Terminated:
-        print(f"hdca {args.command}: terminated", file=sys.stderr)
-        return 143
+        _SIGNALLED.append(signal.SIGTERM)
+        return _signal_exit(args.command)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
 
 

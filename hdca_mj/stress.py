@@ -16,10 +16,10 @@ Every case follows from (seed, index) alone, so a stress run is the same serial 
 """
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
+import functools
 import math
-import multiprocessing
+import time
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -149,38 +149,40 @@ def run_case(domain: Domain, case: Case) -> dict:
                                     for a, b in outcome["contact_intervals"][0]]}
 
 
-_DOMAIN: Domain | None = None
+@functools.lru_cache(maxsize=4)
+def _domain(path: str | None) -> Domain:
+    return load_domain(path)
 
 
-def _init_worker(domain_path: str | None) -> None:
-    global _DOMAIN
-    import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco)
-    _DOMAIN = load_domain(domain_path)
-
-
-def _case_job(case: Case) -> dict:
-    return run_case(_DOMAIN, case)
+def _case_job(args: tuple[str | None, Case]) -> dict:
+    path, case = args
+    return run_case(_domain(path), case)
 
 
 def run_stress(cases: list[Case], domain_path: str | None = None, workers: int = 1,
                progress: Callable[[int, int], None] = lambda done, total: None) -> list[dict]:
-    """Runs every case (in `workers` spawned processes when > 1); results in case order.
-    Workers only compute; the caller writes."""
+    """Runs every case (on the experiments' worker pool when `workers` > 1: workers only
+    compute, interrupts are the main process's); results in case order. Writes nothing."""
+    from hdca_mj.experiments import _Runner
     results: list[Any] = [None] * len(cases)
-    if workers <= 1:
-        domain = load_domain(domain_path)
+    runner = _Runner(workers)
+    done = 0
+
+    def store(result, i):
+        nonlocal done
+        results[i] = result
+        done += 1
+        progress(done, len(cases))
+    try:
         for i, case in enumerate(cases):
-            results[i] = run_case(domain, case)
-            progress(i + 1, len(cases))
-        return results
-    ctx = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx,
-                                                initializer=_init_worker,
-                                                initargs=(domain_path,)) as pool:
-        futures = {pool.submit(_case_job, c): i for i, c in enumerate(cases)}
-        for done, f in enumerate(concurrent.futures.as_completed(futures), 1):
-            results[futures[f]] = f.result()
-            progress(done, len(cases))
+            runner.submit(_case_job, (domain_path, case), lambda r, i=i: store(r, i))
+        while runner.pending:
+            if not runner.poll():
+                time.sleep(0.02)
+        runner.close()
+    except BaseException:
+        runner.terminate()
+        raise
     return results
 
 

@@ -160,3 +160,8 @@ def test_free_distance_of_a_rotated_box_in_its_own_frame():
                for (x, y), a in zip(points, yaws)]
     np.testing.assert_allclose(rotated, aligned, atol=1e-9)
     assert sum(a < 1.0 for a, _ in aligned) > 5
+
+
+def test_stress_on_two_workers_equals_serial():
+    cases = stress.make_cases(4, 0, 2, DOMAIN)
+    assert stress.run_stress(cases, workers=2) == stress.run_stress(cases)
