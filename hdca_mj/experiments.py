@@ -165,9 +165,14 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     method = exp.method
     learner = domain.agent(exp.learner)
     needs = {"hebbian": ("hebbian",), "bi": ("bi",), "hbi": ("hebbian", "bi")}[method]
-    if tuple(sorted(learner.learning)) != tuple(sorted(needs)):
+    # hbi trains the rules its learner has: both (the paper's AL), or one of them (an
+    # ablation: HBI training runs and criterion with BI only or Hebbian only).
+    fits = (set(learner.learning) <= set(needs) and learner.learning if method == "hbi"
+            else tuple(sorted(learner.learning)) == tuple(sorted(needs)))
+    if not fits:
         raise DomainError(f"{path}: experiment.learner: {learner.name} learns "
-                          f"{list(learner.learning)}, method {method} trains {list(needs)}")
+                          f"{list(learner.learning)}, method {method} trains {list(needs)}"
+                          + (" (or one of them)" if method == "hbi" else ""))
     route = train.route
     if method == "hebbian":
         if not isinstance(route, list) or not route:
@@ -255,7 +260,9 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         progress(f"hebbian route: {trainer.time:.1f} s, {trainer.coactive_steps} co-active steps")
         return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp))
 
-    hebbian = exp.method == "hbi"
+    hbi = exp.method == "hbi"
+    rules = domain.agent(exp.learner).learning
+    hebbian = hbi and "hebbian" in rules
     previous_time = None
     for i in range(exp.max_training_runs):
         result, agent = rollout.run_errands(
@@ -265,7 +272,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         t = rec["completion_time_s"]
         if hebbian:
             coefficients.sigma = agent.coefficients.sigma.copy()
-        met = (hbi_criterion_met(rec["pen_tasks"], t, previous_time) if hebbian
+        met = (hbi_criterion_met(rec["pen_tasks"], t, previous_time) if hbi
                else bi_criterion_met(rec["pen_tasks"]))
         log["runs"].append({"run": i + 1, "status": rec["status"], "completion_time_s": t,
                             "pen_tasks": rec["pen_tasks"], "sequence": rec["sequence"],
@@ -277,12 +284,13 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         if met:
             log["stopped"] = "criterion met"
             break
-        bi_update(coefficients, gamma)
+        if "bi" in rules:
+            bi_update(coefficients, gamma)
         previous_time = t
     else:
         log["stopped"] = f"max_runs ({exp.max_training_runs}) reached"
     log["n_runs"] = len(log["runs"])
-    learning = ["hebbian", "bi"] if hebbian else ["bi"]
+    learning = [r for r in ("hebbian", "bi") if r in rules]
     return learned_dict(domain, coefficients, learning, log, training_hash(exp))
 
 
@@ -624,6 +632,12 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
             "both_pens": sum(r["pen_tasks"] == 2 for r in rs),
             "ao_not_sc": sum(("GetPensFromAO" in s and "GetPensFromSC" not in s) for s in seqs),
             "min_clearance_m": min((r["min_clearance_m"] for r in rs), default=None),
+            # What decided: deliberated transitions, and those whose first task the
+            # tie-break rule chose (its utility exactly equal to another candidate's).
+            "deliberated_transitions": sum(t["deliberated"] for r in rs
+                                           for t in r["transitions"]),
+            "tie_break_decided": sum(bool(t.get("tie_break_decided")) for r in rs
+                                     for t in r["transitions"]),
         }
     return out
 

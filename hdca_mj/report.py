@@ -39,13 +39,16 @@ def experiment_markdown(result: dict) -> str:
         out.append("")
     out += ["## Summary per agent", "",
             "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
-            "| exactly one pen | both pens | AO and not SC |",
-            "|---|---|---|---|---|---|---|---|"]
+            "| exactly one pen | both pens | AO and not SC | deliberated transitions "
+            "| decided by the tie-break |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for agent, s in result["summary"].items():
         ci = s.get("mean_completion_ci95_s")
         ci = f"{ci[0]}-{ci[1]}" if ci else "-"
         out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
-                   f"{ci} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} |")
+                   f"{ci} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} | "
+                   f"{s.get('deliberated_transitions', '-')} | "
+                   f"{s.get('tie_break_decided', '-')} |")
     out += ["", "## Claims", "", claims_table(result["claims"]), ""]
     out += pictures_markdown(result)
     out += ["## Runs", "",
@@ -55,6 +58,19 @@ def experiment_markdown(result: dict) -> str:
         out.append(f"| {r['agent']} | {r['start']} | {r.get('seed', 0)} | {r['status']} | "
                    f"{r['completion_time_s']} | {_seq(r)} | {r['pen_tasks']} |")
     return "\n".join(out) + "\n"
+
+
+def decided_table(result: dict) -> list[str]:
+    """Per agent: deliberated transitions and those the tie-break rule decided."""
+    summary = result.get("summary") or {}
+    if not summary or not all("tie_break_decided" in s for s in summary.values()):
+        return []
+    out = ["What decided (over every test run): transitions that deliberated, and those whose "
+           "first task the tie-break rule chose (exactly equal utilities).", "",
+           "| agent | deliberated transitions | decided by the tie-break |", "|---|---|---|"]
+    for agent, s in summary.items():
+        out.append(f"| {agent} | {s['deliberated_transitions']} | {s['tie_break_decided']} |")
+    return out + [""]
 
 
 def pictures_markdown(result: dict, heading: str = "## Pictures") -> list[str]:
@@ -78,6 +94,7 @@ def reproduce_markdown(results: list[dict], extras: dict) -> str:
     for r in results:
         out += [f"## {r['section']} `{r['experiment']}`", "", r["description"], "",
                 claims_table(r["claims"]), ""]
+        out += decided_table(r)
         out += pictures_markdown(r, f"### Pictures of `{r['experiment']}`")
         out += [f"Details: `{r['experiment']}.md`, `{r['experiment']}.json`.", ""]
     if extras:

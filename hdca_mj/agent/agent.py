@@ -16,11 +16,12 @@ its courier's row of `pose`, `target_offset`, `obstacle_offset`, `serviced` and 
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import Mapping
 
 import numpy as np
 
-from hdca_mj.agent import automaton, cognition, deliberation, learning, navigation
+from hdca_mj.agent import automaton, cognition, deliberation, learning, mechanisms, navigation
 from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode_name
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
@@ -67,8 +68,9 @@ class HDCAAgent:
                  hebbian_c1: float | None = None):
         self.domain, self.kind, self.courier = domain, kind, courier
         self.hebbian_c1 = hebbian_c1
-        self.coefficients = (coefficients if coefficients is not None
-                             else domain.coefficients).copy()
+        self.coefficients = mechanisms.apply((coefficients if coefficients is not None
+                                              else domain.coefficients).copy(),
+                                             kind.mechanisms)
         targets = list(office_map["targets"])
         missing = [t for t in domain.targets if t not in targets]
         if missing:
@@ -85,6 +87,12 @@ class HDCAAgent:
         self.deliberation = deliberation.DeliberationParams(
             **{k: domain.param("deliberation", k) for k in (
                 "tie_margin", "top_level", "level_step", "precluded_level", "distance_weight")})
+        if kind.mechanisms.tie_margin is not None:
+            self.deliberation = dataclasses.replace(self.deliberation,
+                                                    tie_margin=kind.mechanisms.tie_margin)
+        # Exactly equal utilities: by the initial intentions, or (None) by task order.
+        self._priorities = (domain.initial_intentions
+                            if kind.mechanisms.tie_break == "initial_priorities" else None)
         self._dt = domain.param("cognition", "dt")
         self._eps = domain.param("cognition", "epsilon")
         self._ground = (domain.param("cognition", "radius_of_perception"),
@@ -199,7 +207,7 @@ class HDCAAgent:
             plan = deliberation.deliberate(
                 state.intentions, remaining, self.done, self.coefficients.redundancy,
                 distances, kind.distance_bias, kind.minimal_effort, self.deliberation,
-                self.domain.initial_intentions)
+                self._priorities)
             options = deliberation.candidates(state.intentions, remaining)
         new = automaton.next_mode(state.intentions, options)
         if new != self.mode or plan is not None:
@@ -208,7 +216,9 @@ class HDCAAgent:
                 self.time, mode_name(tasks, self.mode), mode_name(tasks, new), cause,
                 plan is not None,
                 [tasks[a] for a in plan.sequence] if plan else None,
-                [tasks[a] for a in plan.precluded] if plan else None))
+                [tasks[a] for a in plan.precluded] if plan else None,
+                plan.candidates(tasks) if plan else None,
+                plan.tie_break_decided if plan else None))
         if new != self.mode:
             self.mode = new
             if new == FINISHED:

@@ -38,6 +38,8 @@ class Transition:
     deliberated: bool
     sequence: list[str] | None = None   # the deliberated task order, if any
     precluded: list[str] | None = None
+    candidates: list[dict] | None = None  # deliberated: each candidate's utility and parts
+    tie_break_decided: bool | None = None  # deliberated: the tie-break chose the first task
 
     def to_dict(self) -> dict:
         out = {"time": round(self.time, 6), "from": self.source, "to": self.target,
@@ -45,6 +47,9 @@ class Transition:
         if self.sequence is not None:
             out["sequence"] = self.sequence
             out["precluded"] = self.precluded
+        if self.candidates is not None:
+            out["candidates"] = self.candidates
+            out["tie_break_decided"] = bool(self.tie_break_decided)
         return out
 
 

@@ -129,6 +129,7 @@ class CognitiveSystem:
                               for m in [None, *range(len(coefficients.intention_self))]}
         self._self_d = coefficients.desire_self
         self._ground_k = coefficients.ground
+        self._pf = bool(coefficients.persistence)   # eq. 3 on; off: PF = 1
         self._key = b""
         self._drive_i = self._drive_d = None
 
@@ -147,8 +148,11 @@ class CognitiveSystem:
         """One forward-Euler step in `mode`, in place, then the clip; equals `reference_step`."""
         drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
-        magnitude = np.abs(i)
-        pf = 1.0 - magnitude / (magnitude.sum() + self.eps)               # eq. 3
+        if self._pf:
+            magnitude = np.abs(i)
+            pf = 1.0 - magnitude / (magnitude.sum() + self.eps)           # eq. 3
+        else:
+            pf = 1.0
         self_i = self._self_by_mode[mode if mode is not None and mode >= 0 else None]
         di = (self_i * i + pf * (self.coefficients.sigma @ i)       # eq. 2
               + self._desire_k @ d + drive_i + self._ground_k * state.ground)
@@ -173,7 +177,7 @@ def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
         rate = k.intention_self[a] * I[a]
         if a == mode:
             rate += k.commitment[a] * I[a]                               # the mode's own term
-        pf = 1.0 - abs(I[a]) / total                                     # eq. 3
+        pf = 1.0 - abs(I[a]) / total if k.persistence else 1.0           # eq. 3
         for b in range(n_t):
             if b != a:
                 rate += k.sigma[a, b] * pf * I[b]                        # eq. 2

@@ -30,11 +30,13 @@ def candidates(intentions: np.ndarray, remaining: np.ndarray) -> np.ndarray:
 
 
 def essentially_equal(intentions: np.ndarray, options: np.ndarray, margin: float) -> bool:
-    """True when at least two options lie within `margin` of the highest intention."""
+    """True when at least two options lie within `margin` of the highest intention (closer
+    than `margin`, or exactly equal: with margin 0 only exact ties)."""
     if len(options) < 2:
         return False
     values = np.sort(intentions[options])[::-1]
-    return bool(values[0] - values[1] < margin)
+    gap = values[0] - values[1]
+    return bool(gap < margin or gap == 0.0)
 
 
 @dataclasses.dataclass
@@ -42,6 +44,23 @@ class Plan:
     sequence: list[int]      # task indices, first to last
     precluded: list[int]
     utilities: dict[int, float]
+    intentions: dict[int, float] = dataclasses.field(default_factory=dict)   # before write-back
+    distance_terms: dict[int, float] = dataclasses.field(default_factory=dict)  # subtracted
+    distances: dict[int, float] = dataclasses.field(default_factory=dict)   # m (distance bias)
+    tie_break_decided: bool = False   # the first task's utility equals another candidate's
+
+    def candidates(self, tasks: tuple[str, ...]) -> list[dict]:
+        """Every candidate in sequence order: task, intention, distance term, utility (and
+        path distance where the distance bias read it); rounded to 1e-6."""
+        out = []
+        for a in self.sequence:
+            c = {"task": tasks[a], "intention": round(self.intentions[a], 6),
+                 "distance_term": round(self.distance_terms[a], 6),
+                 "utility": round(self.utilities[a], 6)}
+            if a in self.distances:
+                c["distance_m"] = round(self.distances[a], 6)
+            out.append(c)
+        return out
 
 
 def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
@@ -65,17 +84,22 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
         precluded = [int(a) for a in np.flatnonzero(remaining)
                      if np.any(redundancy[a] * done)]
     options = [int(a) for a in candidates(intentions, remaining) if a not in precluded]
-    utilities = {}
+    utilities, before, terms, metres = {}, {}, {}, {}
     for a in options:
-        u = float(intentions[a])
+        before[a] = u = float(intentions[a])
+        terms[a] = 0.0
         if distance_bias:
-            u -= p.distance_weight * float(distances[a])
+            metres[a] = float(distances[a])
+            terms[a] = p.distance_weight * metres[a]
+            u -= terms[a]
         utilities[a] = u
-    # Decreasing utility; exactly equal utilities by standing priority, then file order.
+    # Decreasing utility; exactly equal utilities by standing priority (None: none), then
+    # file order.
     prio = priorities if priorities is not None else np.zeros(len(intentions))
     sequence = sorted(options, key=lambda a: (-utilities[a], -prio[a], a))
+    tie = len(sequence) > 1 and utilities[sequence[0]] == utilities[sequence[1]]
     for rank, a in enumerate(sequence):
         intentions[a] = max(p.top_level - rank * p.level_step, 0.5 * p.level_step)
     for a in precluded:
         intentions[a] = p.precluded_level
-    return Plan(sequence, precluded, utilities)
+    return Plan(sequence, precluded, utilities, before, terms, metres, bool(tie))

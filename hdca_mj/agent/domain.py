@@ -13,6 +13,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from hdca_mj.agent.mechanisms import Mechanisms
+from hdca_mj.agent import mechanisms as _mechanisms
 from hdca_mj.resources import data_dir
 
 ACTIVATION_BOUND = 10.0
@@ -53,7 +55,7 @@ _SECTIONS = {
     "learning": ("c1", "gamma"),
 }
 _TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "agents",
-              *_SECTIONS)
+              "mechanisms", *_SECTIONS)
 
 
 class DomainError(ValueError):
@@ -69,6 +71,7 @@ class AgentKind:
     distance_bias: bool
     minimal_effort: bool
     learning: tuple[str, ...]
+    mechanisms: Mechanisms = Mechanisms()   # hdca_mj.agent.mechanisms
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +104,8 @@ class Coefficients:
       ground:           (T,)   coefficient of the task's target ground concept on I_a.
       desire_self:      (D,)   self term of dD_d/dt.
       belief_bar_desire:(D, T) coefficient of B_bbar on dD_d/dt.
+      persistence:      ()     1: eq. 3's persistence factor multiplies sigma; 0: PF = 1
+                        (the `persistence_factor` mechanism switch off).
     """
 
     intention_self: np.ndarray
@@ -114,6 +119,7 @@ class Coefficients:
     ground: np.ndarray
     desire_self: np.ndarray
     belief_bar_desire: np.ndarray
+    persistence: np.ndarray = dataclasses.field(default_factory=lambda: np.ones(()))
 
     def copy(self) -> "Coefficients":
         return Coefficients(**{f.name: getattr(self, f.name).copy()
@@ -196,6 +202,9 @@ def _merge(base: Mapping, over: Mapping, field: str) -> dict:
     for key, value in over.items():
         sub = f"{field}.{key}" if field else key
         if key not in base:
+            if _optional(field, key):     # a table a file may leave out: taken whole
+                out[key] = value
+                continue
             raise _fail(sub, f"unknown field; valid choices are {', '.join(base)}")
         old = base[key]
         if isinstance(old, Mapping) and isinstance(value, Mapping):
@@ -205,6 +214,13 @@ def _merge(base: Mapping, over: Mapping, field: str) -> dict:
         else:
             out[key] = value
     return out
+
+
+def _optional(field: str, key: str) -> bool:
+    """Keys an override may add: the `[mechanisms]` table, an agent kind's `mechanisms`, and
+    a new agent kind under `agents` (validated in full like the file's own)."""
+    return ((field == "" and key == "mechanisms") or field == "agents"
+            or (field.startswith("agents.") and field.count(".") == 1 and key == "mechanisms"))
 
 
 def _fail(field: str, problem: str) -> DomainError:
@@ -419,10 +435,14 @@ def _build(raw: Mapping, path: Path) -> Domain:
     if problem:
         raise DomainError(problem)
 
+    try:
+        default_mechanisms = _mechanisms.parse(raw.get("mechanisms", {}), "mechanisms")
+    except ValueError as e:
+        raise DomainError(str(e)) from None
     agents = {}
     for aname, spec in _table(raw, "agents", "agents").items():
         field = f"agents.{aname}"
-        keys = ("deliberation", "distance_bias", "minimal_effort", "learning")
+        keys = ("deliberation", "distance_bias", "minimal_effort", "learning", "mechanisms")
         if not isinstance(spec, Mapping):
             raise _fail(field, "must be a table")
         _check_keys(spec, keys, field)
@@ -436,8 +456,13 @@ def _build(raw: Mapping, path: Path) -> Domain:
         if (spec["distance_bias"] or spec["minimal_effort"]) and not spec["deliberation"]:
             raise _fail(field, "distance_bias and minimal_effort are deliberative rules: "
                         "they need deliberation = true")
+        try:
+            mech = _mechanisms.parse(spec.get("mechanisms", {}), f"{field}.mechanisms",
+                                     default_mechanisms)
+        except ValueError as e:
+            raise DomainError(str(e)) from None
         agents[aname] = AgentKind(aname, spec["deliberation"], spec["distance_bias"],
-                                  spec["minimal_effort"], tuple(learning))
+                                  spec["minimal_effort"], tuple(learning), mech)
     if not agents:
         raise _fail("agents", "at least one agent kind is needed")
 

@@ -1,0 +1,96 @@
+"""Mechanism switches: every mechanism that shapes an agent's behaviour, on or off in data.
+
+The paper's mechanisms are switched by an agent kind's own fields (`distance_bias`,
+`minimal_effort`: AR's deliberative rules; `learning`: which of Hebbian (eq. 4) and BI
+(eq. 6) learning the kind trains and uses) and by `persistence_factor` below (eq. 3). The
+others are ours, not the paper's, and are switched here too, so that an ablation is a file:
+
+  persistence_factor  eq. 3: the coefficient on I_b in dI_a/dt is sigma_ab PF(I_a); off:
+                      PF = 1, the coefficient is sigma_ab.
+  commitment          the extra self term c_a I_a of dI_a/dt in task a's own mode; off: none.
+  ground_intention    the ground concept -> intention link g_a G_a (a proximity bias in
+                      every agent); off: g = 0.
+  desire_drive        dD_d/dt = s_d D_d + sum_b q_db Bbar_b, the desire dynamics that make a
+                      desire fall once a task serving it is done (the getPens desire halves
+                      once either pen task is done); off: dD_d/dt = 0, every desire stays at
+                      its initial activation.
+  tie_break           how deliberation orders candidates of exactly equal utility:
+                      "initial_priorities" (the agent's initial intentions, then task order)
+                      or "task_order" (the domain file's task order alone: a neutral rule).
+  tie_margin          the margin (activation) within which candidates are essentially equal
+                      and deliberation runs at a transition; absent: the domain's
+                      `deliberation.tie_margin`. 0: deliberation only on exact ties and
+                      interruptions.
+
+A domain file's `[mechanisms]` table sets the defaults of every agent kind (all on, ties by
+initial priorities); an agent kind's `mechanisms = {...}` overrides some of them. Unknown
+keys are errors. `apply` turns the coefficient switches into the coefficients an agent runs
+with; the others are read by the agent (`HDCAAgent`) and deliberation.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Mapping
+
+import numpy as np
+
+TIE_BREAKS = ("initial_priorities", "task_order")
+SWITCHES = ("persistence_factor", "commitment", "ground_intention", "desire_drive")
+KEYS = (*SWITCHES, "tie_break", "tie_margin")
+
+
+@dataclasses.dataclass(frozen=True)
+class Mechanisms:
+    """The switches of one agent kind (see the module docstring)."""
+
+    persistence_factor: bool = True
+    commitment: bool = True
+    ground_intention: bool = True
+    desire_drive: bool = True
+    tie_break: str = "initial_priorities"
+    tie_margin: float | None = None
+
+    def off(self) -> list[str]:
+        """The names of the switches that differ from the defaults (for reports)."""
+        default = Mechanisms()
+        return [f.name for f in dataclasses.fields(self)
+                if getattr(self, f.name) != getattr(default, f.name)]
+
+
+def parse(raw: Any, field: str, base: Mechanisms = Mechanisms()) -> Mechanisms:
+    """A `[mechanisms]` table (or an agent kind's `mechanisms`) over `base`. Raises
+    ValueError('FIELD.KEY: problem') naming the field and the valid choices."""
+    if not isinstance(raw, Mapping):
+        raise ValueError(f"{field}: must be a table of {', '.join(KEYS)}")
+    values = dataclasses.asdict(base)
+    for key, value in raw.items():
+        sub = f"{field}.{key}"
+        if key not in KEYS:
+            raise ValueError(f"{sub}: unknown field; valid choices are {', '.join(KEYS)}")
+        if key in SWITCHES:
+            if not isinstance(value, bool):
+                raise ValueError(f"{sub}: must be true or false")
+        elif key == "tie_break":
+            if value not in TIE_BREAKS:
+                raise ValueError(f"{sub}: {value!r}; valid choices are {', '.join(TIE_BREAKS)}")
+        else:  # tie_margin
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not np.isfinite(value) or value < 0):
+                raise ValueError(f"{sub}: {value!r}: a number >= 0 (activation)")
+            value = float(value)
+        values[key] = value
+    return Mechanisms(**values)
+
+
+def apply(coefficients, mechanisms: Mechanisms):
+    """The coefficients with the coefficient switches applied, in place (and returned)."""
+    if not mechanisms.persistence_factor:
+        coefficients.persistence = np.zeros(())
+    if not mechanisms.commitment:
+        coefficients.commitment = np.zeros_like(coefficients.commitment)
+    if not mechanisms.ground_intention:
+        coefficients.ground = np.zeros_like(coefficients.ground)
+    if not mechanisms.desire_drive:
+        coefficients.desire_self = np.zeros_like(coefficients.desire_self)
+        coefficients.belief_bar_desire = np.zeros_like(coefficients.belief_bar_desire)
+    return coefficients
