@@ -160,7 +160,13 @@ def cmd_reproduce(args) -> None:
         video.record(domain, ["AR", "ANR", "AL"], args.video_start, path, learned=learned,
                      fps=args.fps, width=args.width, height=args.height)
         extras["three-agent video (section 1 example)"] = path.name
-    write_text_atomic(out / "report.md", report.reproduce_markdown(results, extras))
+    text = report.reproduce_markdown(results, extras)
+    previous = out / "report.md"
+    if previous.is_file():  # keep `hdca ablate`'s section of an earlier report
+        from hdca_mj.ablations import SECTION
+        kept = report.section_of(previous.read_text(), SECTION)
+        text = report.splice_section(text, SECTION, kept)
+    write_text_atomic(out / "report.md", text)
     held = [c for r in results for c in r["claims"] if c["holds"] is not None]
     for r in results:
         for c in r["claims"]:
@@ -169,6 +175,35 @@ def cmd_reproduce(args) -> None:
                    f"(paper {c['paper']})")
     _print(f"{sum(c['holds'] for c in held)}/{len(held)} claims hold; "
            f"{time.perf_counter() - t0:.1f} s; wrote {out / 'report.md'}")
+
+
+def cmd_ablate(args) -> None:
+    from hdca_mj import ablations, report
+    from hdca_mj.atomic import write_text_atomic
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
+                         "existing folder")
+    t0, c0 = time.perf_counter(), _cpu_seconds()
+    results = ablations.run(out, workers=args.workers, resume=args.resume, progress=_print)
+    wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
+    text = ablations.markdown(results, f"`hdca ablate`: {len(results)} experiments, "
+                                       f"{wall:.1f} s wall, {cpu:.1f} s CPU.")
+    write_text_atomic(out / "ablations.md", text)
+    previous = out / "report.md"
+    base = previous.read_text() if previous.is_file() else (
+        "# Reproduction of Aaron & Admoni (2010): ablations\n\n(`hdca reproduce --out "
+        f"{args.out}` adds the claims of section 5 here.)\n")
+    write_text_atomic(previous, report.splice_section(base, ablations.SECTION, text))
+    _print(ablations.table(results))
+    _print(f"{len(results)} experiments; {wall:.1f} s wall, {cpu:.1f} s CPU; wrote "
+           f"{out / 'ablations.md'}, {previous}")
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and its finished children (the worker pool)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def cmd_video(args) -> None:
@@ -348,6 +383,13 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--video-start", default="I12", help="start of the three-agent video")
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
+
+    sp = sub.add_parser("ablate", help="experiments/ablations/*.toml: what carries each "
+                        "result -> DIR/ablations.md and DIR/report.md")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--workers", type=_positive_int, default=2)
+    sp.add_argument("--resume", action="store_true", help="skip runs already written")
+    sp.set_defaults(func=cmd_ablate)
 
     sp = sub.add_parser("video", help="agents as couriers of one scene, with the activation panel")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")

@@ -42,6 +42,7 @@ class Experiment:
     path: Path
     section: str
     description: str
+    variant: str
     method: str
     learner: str
     agents: tuple[str, ...]
@@ -69,6 +70,7 @@ def available_experiments() -> list[str]:
 
 class _ExperimentTable(Strict):
     section: str = ""
+    variant: str = ""       # a short label (ablations: what is switched off)
     method: Literal["hebbian", "bi", "hbi"]
     description: str = ""
     learner: str
@@ -89,6 +91,7 @@ class _TestingTable(Strict):
 
 
 class _ExperimentFile(Strict):
+    base: str | None = None   # resolved before parsing (`_with_base`)
     experiment: _ExperimentTable
     training: _TrainingTable
     testing: _TestingTable = Field(default_factory=_TestingTable)
@@ -145,7 +148,7 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     if not path.is_file():
         raise DomainError(f"experiment {str(name_or_path)!r}: valid choices are "
                           f"{', '.join(available_experiments())} or a path to a .toml file")
-    raw = read_toml(path, "experiment file")
+    raw = _with_base(read_toml(path, "experiment file"), path)
     spec = parse(_ExperimentFile, raw, str(path), DomainError)
     exp, train, test = spec.experiment, spec.training, spec.testing
     overrides = raw.get("domain", {})
@@ -202,10 +205,43 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
         raise DomainError(f"{path}: testing.seeds: {list(test.seeds)}: each seed once")
     return Experiment(
         name=path.stem, path=path, section=exp.section, description=exp.description,
+        variant=exp.variant,
         method=method, learner=learner.name, agents=agents, train_start=train_start,
         route=route, max_training_runs=train.max_runs, test_starts=test_starts,
         extra_starts=extra_starts, seeds=tuple(test.seeds), time_limit=float(test.time_limit),
         domain_overrides=overrides, domain=domain)
+
+
+def _deep_merge(base: Mapping, over: Mapping) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping):
+            out[key] = _deep_merge(base[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _with_base(raw: dict, path: Path, depth: int = 0) -> dict:
+    """An experiment file with `base = "NAME"` (an experiment name, or a path relative to the
+    file) is that experiment's file with this file's tables merged over it (tables key by
+    key, everything else replaced); the result has no `base`."""
+    if "base" not in raw:
+        return raw
+    base = raw["base"]
+    if not isinstance(base, str):
+        raise DomainError(f"{path}: base: {base!r}: an experiment name "
+                          f"({', '.join(available_experiments())}) or a path to a .toml file")
+    if depth > 8:
+        raise DomainError(f"{path}: base: {base!r}: more than 8 levels of base (a cycle?)")
+    candidate = path.parent / base
+    base_path = candidate if candidate.suffix == ".toml" and candidate.is_file() else \
+        experiment_path(base)
+    if not base_path.is_file():
+        raise DomainError(f"{path}: base: {base!r}: valid choices are "
+                          f"{', '.join(available_experiments())} or a path to a .toml file")
+    base_raw = _with_base(read_toml(base_path, "experiment file"), base_path, depth + 1)
+    return _deep_merge(base_raw, {k: v for k, v in raw.items() if k != "base"})
 
 
 def training_hash(exp: Experiment) -> str:
@@ -694,6 +730,7 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
     records, extra = order(exp.test_starts), order(exp.extra_starts)
     result = {
         "experiment": exp.name, "section": exp.section, "description": exp.description,
+        "variant": exp.variant,
         "method": exp.method, "learner": exp.learner, "agents": list(exp.agents),
         "train_start": _jsonable(exp.train_start),
         "test_starts": [_jsonable(s) for s in exp.test_starts],

@@ -100,3 +100,23 @@ def reproduce_markdown(results: list[dict], extras: dict) -> str:
     if extras:
         out += ["## Files", ""] + [f"- {k}: `{v}`" for k, v in extras.items()] + [""]
     return "\n".join(out)
+
+
+def splice_section(text: str, name: str, section: str) -> str:
+    """`text` with the section `name` (between its begin/end markers) replaced by `section`,
+    or appended if it has none; an empty `section` removes it."""
+    begin, end = f"<!-- {name}: begin -->", f"<!-- {name}: end -->"
+    block = f"{begin}\n{section.rstrip()}\n{end}\n" if section else ""
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        tail = rest.split(end, 1)[1].lstrip("\n")
+        return head + block + tail
+    return text.rstrip("\n") + "\n\n" + block if block else text
+
+
+def section_of(text: str, name: str) -> str:
+    """The content of section `name` of `text` ('' if none)."""
+    begin, end = f"<!-- {name}: begin -->", f"<!-- {name}: end -->"
+    if begin in text and end in text:
+        return text.split(begin, 1)[1].split(end, 1)[0].strip("\n")
+    return ""

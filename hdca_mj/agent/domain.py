@@ -217,10 +217,13 @@ def _merge(base: Mapping, over: Mapping, field: str) -> dict:
 
 
 def _optional(field: str, key: str) -> bool:
-    """Keys an override may add: the `[mechanisms]` table, an agent kind's `mechanisms`, and
-    a new agent kind under `agents` (validated in full like the file's own)."""
+    """Keys an override may add: the `[mechanisms]` table or keys of it, an agent kind's
+    `mechanisms`, and a new agent kind under `agents` (all validated in full like the
+    file's own)."""
+    agent_kind = field.startswith("agents.") and field.count(".") == 1
     return ((field == "" and key == "mechanisms") or field == "agents"
-            or (field.startswith("agents.") and field.count(".") == 1 and key == "mechanisms"))
+            or (agent_kind and key == "mechanisms")
+            or field == "mechanisms" or (field.endswith(".mechanisms") and field.count(".") == 2))
 
 
 def _fail(field: str, problem: str) -> DomainError:
