@@ -1,157 +1,230 @@
-"""The claims of the paper's section 5, checked against an experiment's measured runs.
+"""Claims as data: an experiment file's `[[claims]]`, checked against its measured runs.
 
-Each check returns a dict: id, section, claim, paper (the paper's figure), ours (the measured
-figure), holds (True/False, or None where the claim is reported without a threshold).
-The thresholds are the project's acceptance targets (see README, "Claims").
+Each claim names an agent of the experiment, a predicate from the small set below, and
+optionally a threshold (`min`, `max`); without one it is reported, not checked. Checking
+returns per claim: id, section, claim, paper (the paper's figure), ours (the measured figure),
+holds (True / False, None where reported), and the numbers behind `ours` (`count`, `of`, or
+`value`). Counts are over every (start, seed) pair of the experiment's test runs (`starts =
+"extra"`: its extra starts, and such a claim is left out of an experiment without them); with more than one seed, `ours` also gives seed 0's count
+(the paper's one heading per start).
+
+Predicates counted over the agent's runs (threshold: the fraction of runs, in [0, 1]):
+  completed            the run completed its errands without touching the office or timing
+                       out (agent "*": every agent's runs)
+  pen_tasks            the run did exactly `value` tasks of redundant pairs
+  does                 the sequence contains every task of `tasks` and none of `without`
+  next_tasks           the tasks at `position`.. of the sequence are `tasks` (in that order,
+                       or in any order with `any_order = true`)
+Pairwise, against `other`'s run from the same start and seed (threshold: the fraction):
+  faster_than          completes strictly earlier than `other`
+  slower_than          completes strictly later than `other`
+  same_sequence_as     does the same task sequence as `other`
+  behind_by_less_than  of the runs with `other`'s sequence in which the agent finishes after
+                       `other`, the fraction less than `seconds` behind (runs where it is not
+                       behind are not counted)
+  same_start_as        the first tasks are `tasks`, for both agents, completed at the same
+                       times (within one control step, the domain's cognition.dt)
+Values (threshold: the value itself):
+  mean_ratio           mean completion time of the agent over that of `other`
+  training_runs        the number of training runs (agent: the experiment's learner); a
+                       threshold also needs training to have stopped on its criterion
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, Mapping
 
 import numpy as np
+from pydantic import Field
 
-PENS = ("GetPensFromSC", "GetPensFromAO")
-TIME_TOLERANCE_S = 0.051  # one control step: "at the same times"
+from hdca_mj.schema import Strict
 
-
-def _claim(cid, section, text, paper, ours, holds) -> dict:
-    return {"id": cid, "section": section, "claim": text, "paper": paper, "ours": ours,
-            "holds": None if holds is None else bool(holds)}
-
-
-def _by_agent(runs: list[dict]) -> dict[str, list[dict]]:
-    out: dict[str, list[dict]] = {}
-    for r in runs:
-        out.setdefault(r["agent"], []).append(r)
-    return out
+RUN_PREDICATES = ("completed", "pen_tasks", "does", "next_tasks")
+PAIR_PREDICATES = ("faster_than", "slower_than", "same_sequence_as", "behind_by_less_than",
+                   "same_start_as")
+VALUE_PREDICATES = ("mean_ratio", "training_runs")
+PREDICATES = RUN_PREDICATES + PAIR_PREDICATES + VALUE_PREDICATES
 
 
-def _key(r: dict) -> Any:
+class ClaimSpec(Strict):
+    """One `[[claims]]` table of an experiment file."""
+
+    id: str
+    claim: str
+    paper: str = "-"
+    section: str | None = None      # default: the experiment's
+    agent: str
+    predicate: Literal[PREDICATES]  # type: ignore[valid-type]
+    other: str | None = None
+    tasks: list[str] = Field(default_factory=list)
+    without: list[str] = Field(default_factory=list)
+    value: int | None = None
+    position: int = Field(0, ge=0)
+    any_order: bool = False
+    seconds: float | None = Field(None, gt=0, allow_inf_nan=False)
+    starts: Literal["test", "extra"] = "test"
+    min: float | None = Field(None, allow_inf_nan=False)
+    max: float | None = Field(None, allow_inf_nan=False)
+
+
+def validate(specs: list[ClaimSpec], agents: tuple[str, ...], learner: str,
+             tasks: tuple[str, ...], has_extra: bool, source: str) -> None:
+    """Checks what the schema cannot: agents, tasks and the parameters each predicate
+    needs. Raises ValueError('SOURCE: claims[i].FIELD: problem')."""
+    seen = set()
+    for i, c in enumerate(specs):
+        where = f"{source}: claims[{i}]"
+        if c.id in seen:
+            raise ValueError(f"{where}.id: {c.id!r} appears twice: each claim id once")
+        seen.add(c.id)
+        valid = agents + (("*",) if c.predicate == "completed" else ())
+        if c.predicate == "training_runs":
+            if c.agent != learner:
+                raise ValueError(f"{where}.agent: {c.agent!r}: training_runs is the "
+                                 f"learner's; valid choice is {learner}")
+        elif c.agent not in valid:
+            raise ValueError(f"{where}.agent: {c.agent!r}: valid choices are {', '.join(valid)}")
+        needs_other = c.predicate in PAIR_PREDICATES or c.predicate == "mean_ratio"
+        if needs_other and c.other not in agents:
+            raise ValueError(f"{where}.other: {c.other!r}: {c.predicate} compares with another "
+                             f"agent; valid choices are {', '.join(agents)}")
+        if not needs_other and c.other is not None:
+            raise ValueError(f"{where}.other: {c.predicate} compares with no other agent")
+        for name in ("tasks", "without"):
+            for t in getattr(c, name):
+                if t not in tasks:
+                    raise ValueError(f"{where}.{name}: {t!r}: valid choices are "
+                                     f"{', '.join(tasks)}")
+        if c.predicate in ("does", "next_tasks", "same_start_as") and not c.tasks:
+            raise ValueError(f"{where}.tasks: {c.predicate} needs a list of tasks")
+        if c.predicate == "pen_tasks" and c.value is None:
+            raise ValueError(f"{where}.value: pen_tasks needs the count (a whole number)")
+        if c.predicate == "behind_by_less_than" and c.seconds is None:
+            raise ValueError(f"{where}.seconds: behind_by_less_than needs seconds > 0")
+        if c.predicate not in VALUE_PREDICATES:
+            for b in ("min", "max"):
+                v = getattr(c, b)
+                if v is not None and not 0 <= v <= 1:
+                    raise ValueError(f"{where}.{b}: {v}: a fraction of runs, in [0, 1]")
+        if c.min is not None and c.max is not None and c.min > c.max:
+            raise ValueError(f"{where}: min {c.min} > max {c.max}")
+
+
+def _key(r: Mapping) -> Any:
     return (str(r["start"]), r.get("seed", 0))
 
 
-def check(result: dict) -> list[dict]:
-    method = result["method"]
-    claims = {"hebbian": _hebbian, "bi": _bi, "hbi": _hbi}[method](result)
-    runs = result["runs"]
-    bad = [r for r in runs if r["status"] != "completed"]
-    claims.append(_claim(
-        f"{result['section']}-safe", result["section"],
-        "every test run completes its errands without touching a wall or timing out",
-        "(implicit)", f"{len(runs) - len(bad)}/{len(runs)} completed; min clearance "
-        f"{min(r['min_clearance_m'] for r in runs):.3f} m", not bad))
-    return claims
+def _time(r: Mapping) -> float:
+    t = r["completion_time_s"]
+    return t if t is not None and r["status"] == "completed" else np.inf
 
 
-def _hebbian(result: dict) -> list[dict]:
-    agents = _by_agent(result["runs"])
-    ah, anh = agents["AH"][0], agents["ANH"][0]
-    first_same = (ah["sequence"][:2] == anh["sequence"][:2]
-                  and all(abs(a["time"] - b["time"]) <= TIME_TOLERANCE_S
-                          for a, b in zip(ah["tasks"][:2], anh["tasks"][:2])))
-    fmt = lambda r: ", ".join(f"{t['name']} {t['time']:.2f}s" for t in r["tasks"])
-    out = [_claim("5.1-first-two", "5.1",
-                  "AH and ANH complete the same first two tasks at the same times",
-                  "MailLetter, RetrieveCheck, simultaneously",
-                  f"AH: {fmt(ah)}; ANH: {fmt(anh)}",
-                  first_same and ah["sequence"][:2] == ["MailLetter", "RetrieveCheck"])]
-    anh_next = anh["sequence"][2:3]
-    ah_next = ah["sequence"][2:4]
-    out.append(_claim("5.1-diverge", "5.1",
-                      "then ANH goes to GetChild while AH goes to the AO and the SC",
-                      "ANH: GetChild; AH: GetPensFromAO and GetPensFromSC",
-                      f"ANH next: {anh_next}; AH next two: {ah_next}",
-                      anh_next == ["GetChild"] and sorted(ah_next) == sorted(PENS)))
-    return out
+def _in_order(seq: list[str], c: ClaimSpec) -> bool:
+    part = seq[c.position:c.position + len(c.tasks)]
+    return sorted(part) == sorted(c.tasks) if c.any_order else part == c.tasks
 
 
-def _bi(result: dict) -> list[dict]:
-    agents = _by_agent(result["runs"])
-    n_train = result["training"]["n_runs"]
-    stopped = result["training"].get("stopped")
-    out = [_claim("5.2-training-runs", "5.2",
-                  "BI training stops after a small number of runs (3 to 30)", "7 runs",
-                  f"{n_train} runs ({stopped})",
-                  3 <= n_train <= 30 and stopped == "criterion met")]
-    abi = agents["ABI"]
-    n = sum(r["pen_tasks"] == 1 for r in abi)
-    out.append(_claim("5.2-ABI", "5.2", "ABI does exactly one pen task on every test start",
-                      "16/16", f"{n}/{len(abi)}", n == len(abi)))
-    anbi = agents["ANBI"]
-    m = sum(r["pen_tasks"] == 1 for r in anbi)
-    out.append(_claim("5.2-ANBI", "5.2",
-                      "ANBI does exactly one pen task on roughly half the starts (5 to 11 of 16)",
-                      "8/16", f"{m}/{len(anbi)}", 5 / 16 <= m / len(anbi) <= 11 / 16))
-    return out
+def _run_holds(c: ClaimSpec, r: Mapping, o: Mapping | None, tolerance: float) -> bool | None:
+    """Whether one run (with `other`'s run `o`) satisfies the predicate; None: not counted."""
+    seq = r["sequence"]
+    p = c.predicate
+    if p == "completed":
+        return r["status"] == "completed"
+    if p == "pen_tasks":
+        return r["pen_tasks"] == c.value
+    if p == "does":
+        return all(t in seq for t in c.tasks) and not any(t in seq for t in c.without)
+    if p == "next_tasks":
+        return _in_order(seq, c)
+    if p == "faster_than":
+        return _time(r) < _time(o)
+    if p == "slower_than":
+        return _time(r) > _time(o)
+    if p == "same_sequence_as":
+        return seq == o["sequence"]
+    if p == "behind_by_less_than":
+        if seq != o["sequence"] or not _time(r) > _time(o):
+            return None
+        return _time(r) - _time(o) < c.seconds
+    if p == "same_start_as":
+        n = len(c.tasks)
+        return (seq[:n] == c.tasks and o["sequence"][:n] == c.tasks
+                and len(r["tasks"]) >= n and len(o["tasks"]) >= n
+                and all(abs(a["time"] - b["time"]) <= tolerance
+                        for a, b in zip(r["tasks"][:n], o["tasks"][:n])))
+    raise AssertionError(p)
 
 
-def hbi_figures(runs: list[dict]) -> dict:
-    """The 5.3 figures over a set of runs of AR, AL and ANR."""
-    agents = _by_agent(runs)
-    ar = {_key(r): r for r in agents["AR"]}
-    al = {_key(r): r for r in agents["AL"]}
-    anr = {_key(r): r for r in agents["ANR"]}
-    keys = [k for k in ar if k in al and k in anr]
-    t = lambda r: r["completion_time_s"] if r["completion_time_s"] is not None else np.inf
-    mean = lambda rs: float(np.mean([t(r) for r in rs]))
-    same = [k for k in keys if al[k]["sequence"] == ar[k]["sequence"]]
-    return {
-        "n": len(keys),
-        "ar_ao_not_sc": sum("GetPensFromAO" in ar[k]["sequence"]
-                            and "GetPensFromSC" not in ar[k]["sequence"] for k in keys),
-        "al_one_pen": sum(al[k]["pen_tasks"] == 1 for k in keys),
-        "anr_both": sum(anr[k]["pen_tasks"] == 2 for k in keys),
-        "al_faster_than_anr": sum(t(al[k]) < t(anr[k]) for k in keys),
-        "al_slower_than_ar": sum(t(al[k]) > t(ar[k]) for k in keys),
-        "mean_ar": mean(ar.values()), "mean_al": mean(al.values()), "mean_anr": mean(anr.values()),
-        "al_over_ar": mean(al.values()) / mean(ar.values()),
-        "anr_over_ar": mean(anr.values()) / mean(ar.values()),
-        "same_sequence": len(same),
-        "same_and_close": sum(t(al[k]) - t(ar[k]) < 0.71 for k in same),
-    }
+def _count(c: ClaimSpec, runs: list[dict], tolerance: float) -> tuple[int, int]:
+    mine = [r for r in runs if c.agent == "*" or r["agent"] == c.agent]
+    others = {_key(r): r for r in runs if r["agent"] == c.other}
+    k = n = 0
+    for r in mine:
+        o = others.get(_key(r)) if c.other else None
+        if c.other and o is None:
+            continue
+        v = _run_holds(c, r, o, tolerance)
+        if v is None:
+            continue
+        n += 1
+        k += bool(v)
+    return k, n
 
 
-def _hbi(result: dict) -> list[dict]:
-    f = hbi_figures(result["runs"])
-    n = f["n"]
-    out = [
-        _claim("5.3-AR", "5.3", "AR gets pens from the AO and never the SC", "16/16",
-               f"{f['ar_ao_not_sc']}/{n}", f["ar_ao_not_sc"] == n),
-        _claim("5.3-AL", "5.3", "AL does exactly one pen task on every start", "16/16",
-               f"{f['al_one_pen']}/{n}", f["al_one_pen"] == n),
-        _claim("5.3-ANR", "5.3", "ANR does both pen tasks on every start", "16/16",
-               f"{f['anr_both']}/{n}", f["anr_both"] == n),
-        _claim("5.3-AL-vs-ANR", "5.3", "AL finishes before ANR on every start", "16/16",
-               f"{f['al_faster_than_anr']}/{n}", f["al_faster_than_anr"] == n),
-        _claim("5.3-AL/AR", "5.3", "mean completion AL/AR between 1.00 and 1.03",
-               "69.6/68.8 = 1.012",
-               f"{f['mean_al']:.2f}/{f['mean_ar']:.2f} = {f['al_over_ar']:.3f}",
-               1.0 <= f["al_over_ar"] <= 1.03),
-        _claim("5.3-ANR/AR", "5.3", "mean completion ANR/AR between 1.03 and 1.10",
-               "73.1/68.8 = 1.063",
-               f"{f['mean_anr']:.2f}/{f['mean_ar']:.2f} = {f['anr_over_ar']:.3f}",
-               1.03 <= f["anr_over_ar"] <= 1.10),
-        _claim("5.3-same-sequence", "5.3", "AL follows AR's task sequence on at least 14 of 16",
-               "15/16", f"{f['same_sequence']}/{n}", f["same_sequence"] >= 14 * n / 16),
-        _claim("5.3-close", "5.3",
-               "of those, AL finishes less than 0.71 s behind AR (reported, no threshold)",
-               "12 of 15", f"{f['same_and_close']} of {f['same_sequence']}", None),
-        _claim("5.3-AL-vs-AR", "5.3", "AL finishes later than AR (reported, no threshold)",
-               "16/16", f"{f['al_slower_than_ar']}/{n}", None),
-        _claim("5.3-training-runs", "5.3", "HBI training runs (reported: same order of "
-               "magnitude as the paper's)", "18 runs",
-               f"{result['training']['n_runs']} runs ({result['training'].get('stopped')})",
-               None),
-    ]
-    if result.get("extra_runs"):
-        g = hbi_figures(result["extra_runs"])
-        m = g["n"]
-        out.append(_claim(
-            "5.3-midpoints", "5.3",
-            "the 5.3 figures from hallway-block midpoints (reported, no threshold)",
-            "(not in the paper)",
-            f"AR AO-not-SC {g['ar_ao_not_sc']}/{m}; AL one pen {g['al_one_pen']}/{m}; ANR "
-            f"both {g['anr_both']}/{m}; AL<ANR {g['al_faster_than_anr']}/{m}; AL/AR "
-            f"{g['al_over_ar']:.3f}; ANR/AR {g['anr_over_ar']:.3f}; same sequence "
-            f"{g['same_sequence']}/{m}", None))
-    return out
+def _within(c: ClaimSpec, x: float) -> bool | None:
+    if c.min is None and c.max is None:
+        return None
+    return (c.min is None or x >= c.min - 1e-12) and (c.max is None or x <= c.max + 1e-12)
+
+
+def _mean(runs: list[dict], agent: str) -> float:
+    return float(np.mean([_time(r) for r in runs if r["agent"] == agent]))
+
+
+def evaluate(c: ClaimSpec, result: Mapping, tolerance: float) -> dict:
+    """One claim against an experiment result (its runs, extra runs and training log)."""
+    runs = result["extra_runs" if c.starts == "extra" else "runs"]
+    out = {"id": c.id, "section": c.section or result["section"], "claim": c.claim,
+           "paper": c.paper, "agent": c.agent, "predicate": c.predicate}
+    if c.predicate == "training_runs":
+        training = result["training"]
+        n = training.get("n_runs", len(training.get("runs", [])))
+        holds = _within(c, n)
+        if holds is not None:
+            holds = holds and training.get("stopped") == "criterion met"
+        return out | {"ours": f"{n} runs ({training.get('stopped')})", "value": n,
+                      "holds": holds}
+    if c.predicate == "mean_ratio":
+        a, b = _mean(runs, c.agent), _mean(runs, c.other)
+        ratio = a / b
+        return out | {"ours": f"{a:.2f}/{b:.2f} = {ratio:.3f}", "value": round(ratio, 6),
+                      "holds": _within(c, ratio)}
+    k, n = _count(c, runs, tolerance)
+    ours = f"{k}/{n}"
+    seeds = sorted({r.get("seed", 0) for r in runs})
+    if len(seeds) > 1:
+        k0, n0 = _count(c, [r for r in runs if r.get("seed", 0) == seeds[0]], tolerance)
+        ours += f" (seed {seeds[0]}: {k0}/{n0})"
+    if c.predicate == "same_start_as":   # the times themselves, of the first pair
+        mine = [r for r in runs if r["agent"] == c.agent]
+        if mine:
+            ours += "; " + ", ".join(f"{t['name']} {t['time']:.1f} s"
+                                     for t in mine[0]["tasks"][:len(c.tasks)])
+    holds = _within(c, k / n) if n else (None if _within(c, 0) is None else False)
+    return out | {"ours": ours, "count": k, "of": n, "holds": holds}
+
+
+def check(result: Mapping, specs: list[ClaimSpec], tolerance: float) -> list[dict]:
+    """Every claim of `specs` against `result`. `tolerance` (s): one control step."""
+    return [evaluate(c, result, tolerance) for c in specs]
+
+
+SAFE = {"id": "safe", "claim": "every test run completes its errands without touching a "
+        "wall or timing out", "paper": "(implicit)", "agent": "*", "predicate": "completed",
+        "min": 1.0}
+
+
+def with_default(specs: list[ClaimSpec], has_extra: bool = True) -> list[ClaimSpec]:
+    """An experiment's claims (those on extra starts only if it has extra starts, so that an
+    experiment built on another may drop them); one that declares none gets the safety claim
+    alone."""
+    return [c for c in specs if has_extra or c.starts != "extra"] or [ClaimSpec(**SAFE)]

@@ -94,6 +94,11 @@ def cmd_run(args) -> None:
             result, _ = rollout.run_errands(domain, args.agent, args.start, learned=learned,
                                             time_limit=args.time_limit, env=env)
         result.record["seed"] = args.seed
+        from hdca_mj import provenance
+        inputs = {"domain": domain.path, "world": provenance.world_file()}
+        if args.coefficients:
+            inputs["coefficients"] = args.coefficients
+        result.record["provenance"] = provenance.record(inputs)
         traces.write_trace(tmps[1], result.trace)
         plots.activation_plot(result.trace, domain, result.record, tmps[2])
         tmps[0].write_text(json_text(result.record, paths[0]))
@@ -113,7 +118,9 @@ def cmd_train(args) -> None:
     if out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a folder; valid choices are a .json file")
     exp = experiments.load_experiment(args.name)
+    from hdca_mj import provenance
     learned = experiments.train(exp, _print)
+    learned["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     write_json_atomic(out, learned)
     written = [out]
     if exp.method != "hebbian":
@@ -160,13 +167,16 @@ def cmd_reproduce(args) -> None:
         video.record(domain, ["AR", "ANR", "AL"], args.video_start, path, learned=learned,
                      fps=args.fps, width=args.width, height=args.height)
         extras["three-agent video (section 1 example)"] = path.name
-    text = report.reproduce_markdown(results, extras)
+    from hdca_mj import provenance
+    text = report.reproduce_markdown(results, extras) + "\n" + provenance.markdown_footer(
+        _provenance_of(results))
     previous = out / "report.md"
     if previous.is_file():  # keep `hdca ablate`'s section of an earlier report
         from hdca_mj.ablations import SECTION
         kept = report.section_of(previous.read_text(), SECTION)
         text = report.splice_section(text, SECTION, kept)
     write_text_atomic(out / "report.md", text)
+    write_text_atomic(out / "results.md", report.results_markdown(results))
     held = [c for r in results for c in r["claims"] if c["holds"] is not None]
     for r in results:
         for c in r["claims"]:
@@ -175,6 +185,18 @@ def cmd_reproduce(args) -> None:
                    f"(paper {c['paper']})")
     _print(f"{sum(c['holds'] for c in held)}/{len(held)} claims hold; "
            f"{time.perf_counter() - t0:.1f} s; wrote {out / 'report.md'}")
+
+
+def _provenance_of(results: list[dict]) -> dict:
+    """One provenance for a report of several experiments: every input of each."""
+    from hdca_mj import provenance
+    inputs = {}
+    for r in results:
+        for label, f in r["provenance"]["inputs"].items():
+            if f["path"] not in {g["path"] for g in inputs.values()}:
+                inputs[f"{r['experiment']}: {label}"] = f
+    return {**results[0]["provenance"], "command": provenance.record({})["command"],
+            "inputs": inputs}
 
 
 def cmd_ablate(args) -> None:
@@ -187,8 +209,10 @@ def cmd_ablate(args) -> None:
     t0, c0 = time.perf_counter(), _cpu_seconds()
     results = ablations.run(out, workers=args.workers, resume=args.resume, progress=_print)
     wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
+    from hdca_mj import provenance
     text = ablations.markdown(results, f"`hdca ablate`: {len(results)} experiments, "
-                                       f"{wall:.1f} s wall, {cpu:.1f} s CPU.")
+                                       f"{wall:.1f} s wall, {cpu:.1f} s CPU.\n\n"
+                              + provenance.markdown_footer(_provenance_of(results)))
     write_text_atomic(out / "ablations.md", text)
     previous = out / "report.md"
     base = previous.read_text() if previous.is_file() else (

@@ -22,12 +22,13 @@ from typing import Annotated, Any, Callable, Literal, Mapping
 import numpy as np
 from pydantic import Field
 
-from hdca_mj import rollout
+from hdca_mj import provenance, rollout
 from hdca_mj.agent.domain import Domain, DomainError, load_domain, read_toml
 from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
 from hdca_mj.agent.learning import (bi_criterion_met, bi_update, hbi_criterion_met,
                                     learned_dict, load_learned)
 from hdca_mj.atomic import OutputError, write_json_atomic, write_text_atomic
+from hdca_mj.claims import ClaimSpec
 from hdca_mj.fingerprint import code_version, digest, world_version
 from hdca_mj.resources import data_dir
 from hdca_mj.schema import Strict, parse
@@ -55,6 +56,8 @@ class Experiment:
     time_limit: float
     domain_overrides: dict
     domain: Domain
+    claims: tuple = ()            # ClaimSpec, in file order (hdca_mj.claims)
+    sources: tuple = ()           # the experiment file, then its bases (provenance)
 
 
 def experiment_path(name_or_path: str | Path) -> Path:
@@ -96,6 +99,7 @@ class _ExperimentFile(Strict):
     training: _TrainingTable
     testing: _TestingTable = Field(default_factory=_TestingTable)
     domain: dict[str, Any] = Field(default_factory=dict)
+    claims: list[ClaimSpec] = Field(default_factory=list)
 
 
 def _start(s: Any, field: str, path: Path) -> Any:
@@ -148,7 +152,8 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     if not path.is_file():
         raise DomainError(f"experiment {str(name_or_path)!r}: valid choices are "
                           f"{', '.join(available_experiments())} or a path to a .toml file")
-    raw = _with_base(read_toml(path, "experiment file"), path)
+    sources: list[Path] = []
+    raw = _with_base(read_toml(path, "experiment file"), path, sources=sources)
     spec = parse(_ExperimentFile, raw, str(path), DomainError)
     exp, train, test = spec.experiment, spec.training, spec.testing
     overrides = raw.get("domain", {})
@@ -203,13 +208,21 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
             seen[key] = field
     if len(set(test.seeds)) != len(test.seeds):
         raise DomainError(f"{path}: testing.seeds: {list(test.seeds)}: each seed once")
+    from hdca_mj import claims as claims_module
+    try:
+        claims_module.validate(spec.claims, tuple(exp.agents), learner.name, domain.tasks,
+                               bool(extra_starts), str(path))
+    except ValueError as e:
+        raise DomainError(str(e)) from None
     return Experiment(
         name=path.stem, path=path, section=exp.section, description=exp.description,
         variant=exp.variant,
         method=method, learner=learner.name, agents=agents, train_start=train_start,
         route=route, max_training_runs=train.max_runs, test_starts=test_starts,
         extra_starts=extra_starts, seeds=tuple(test.seeds), time_limit=float(test.time_limit),
-        domain_overrides=overrides, domain=domain)
+        domain_overrides=overrides, domain=domain,
+        claims=tuple(claims_module.with_default(spec.claims, bool(extra_starts))),
+        sources=tuple(sources))
 
 
 def _deep_merge(base: Mapping, over: Mapping) -> dict:
@@ -222,10 +235,12 @@ def _deep_merge(base: Mapping, over: Mapping) -> dict:
     return out
 
 
-def _with_base(raw: dict, path: Path, depth: int = 0) -> dict:
+def _with_base(raw: dict, path: Path, depth: int = 0, sources: list | None = None) -> dict:
     """An experiment file with `base = "NAME"` (an experiment name, or a path relative to the
     file) is that experiment's file with this file's tables merged over it (tables key by
     key, everything else replaced); the result has no `base`."""
+    if sources is not None:
+        sources.append(path)
     if "base" not in raw:
         return raw
     base = raw["base"]
@@ -240,7 +255,8 @@ def _with_base(raw: dict, path: Path, depth: int = 0) -> dict:
     if not base_path.is_file():
         raise DomainError(f"{path}: base: {base!r}: valid choices are "
                           f"{', '.join(available_experiments())} or a path to a .toml file")
-    base_raw = _with_base(read_toml(base_path, "experiment file"), base_path, depth + 1)
+    base_raw = _with_base(read_toml(base_path, "experiment file"), base_path, depth + 1,
+                          sources)
     return _deep_merge(base_raw, {k: v for k, v in raw.items() if k != "base"})
 
 
@@ -559,6 +575,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     paths: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
 
     def trained(learned, exp, coeff_path):
+        learned = {**learned, "provenance": provenance.record(provenance.experiment_inputs(exp))}
         write_json_atomic(coeff_path, learned)
         trainings[exp.name] = learned
         start_tests(exp, learned)
@@ -722,6 +739,11 @@ def _start_key(start):
     return tuple(start) if isinstance(start, list) else start
 
 
+def claim_tolerance(exp: Experiment) -> float:
+    """'At the same time': within one control step (the domain's cognition.dt)."""
+    return float(exp.domain.param("cognition", "dt")) * (1 + 1e-6)
+
+
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
             out_dir: Path, paths: Mapping[str, dict] | None = None) -> dict:
     from hdca_mj import claims, report
@@ -743,7 +765,8 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
         result["extra_starts"] = [_jsonable(s) for s in exp.extra_starts]
         result["extra_summary"] = summarise(extra, exp.agents)
         result["extra_runs"] = extra
-    result["claims"] = claims.check(result)
+    result["claims"] = claims.check(result, list(exp.claims), claim_tolerance(exp))
+    result["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     pictures = _pictures(exp, result, paths or {}, out_dir)
     write_json_atomic(out_dir / f"{exp.name}.json", result)
     result["pictures"] = pictures

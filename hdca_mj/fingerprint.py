@@ -50,7 +50,13 @@ def code_version() -> str:
     return f"{hdca_mj.__version__}+{h.hexdigest()[:12]}"
 
 
+def file_digest(path: str | Path, full: bool = False) -> str:
+    """The SHA-256 of a file's bytes: 16 hex digits, or all 64 with `full`."""
+    h = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return h if full else h[:16]
+
+
 @functools.lru_cache(maxsize=None)
 def world_version() -> str:
     """A hash of the world file (assets/office.xml)."""
-    return hashlib.sha256((data_dir("assets") / "office.xml").read_bytes()).hexdigest()[:16]
+    return file_digest(data_dir("assets") / "office.xml")

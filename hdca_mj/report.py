@@ -110,7 +110,7 @@ def splice_section(text: str, name: str, section: str) -> str:
     if begin in text and end in text:
         head, rest = text.split(begin, 1)
         tail = rest.split(end, 1)[1].lstrip("\n")
-        return head + block + tail
+        return head + block + ("\n" + tail if tail else "")
     return text.rstrip("\n") + "\n\n" + block if block else text
 
 
@@ -120,3 +120,17 @@ def section_of(text: str, name: str) -> str:
     if begin in text and end in text:
         return text.split(begin, 1)[1].split(end, 1)[0].strip("\n")
     return ""
+
+
+RESULTS = "results"
+
+
+def results_markdown(results: list[dict]) -> str:
+    """The README's results table: every claim of every experiment (paper, ours, verdict),
+    as `hdca reproduce` writes it to results.md."""
+    lines = ["| claim | paper | ours | verdict |", "|---|---|---|---|"]
+    for r in results:
+        for c in r["claims"]:
+            lines.append(f"| {c['section']} {c['claim']} | {c['paper']} | {c['ours']} | "
+                         f"{_mark(c['holds'])} |")
+    return "\n".join(lines) + "\n"

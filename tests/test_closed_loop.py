@@ -103,14 +103,41 @@ def test_5_3_is_also_reported_from_hallway_midpoints(reproduction):
     assert len(result["extra_starts"]) == 24
     for agent in ("AR", "AL", "ANR"):
         assert len(runs_of(result, agent, extra=True)) == 24
-    midpoint = [c for c in result["claims"] if c["id"] == "5.3-midpoints"]
-    assert midpoint and midpoint[0]["holds"] is None          # reported without a threshold
+    midpoint = [c for c in result["claims"] if c["id"].startswith("5.3-mid-")]
+    assert len(midpoint) == 7 and all(c["holds"] is None for c in midpoint)   # reported
 
 
 def test_report_verdicts_agree_with_the_runs(reproduction):
-    from hdca_mj import claims
+    from hdca_mj import claims, experiments
     for name in ("hebbian", "bi", "hbi"):
         result = reproduction[name]
-        assert claims.check(result) == result["claims"]
+        exp = experiments.load_experiment(name)
+        assert claims.check(result, list(exp.claims),
+                            experiments.claim_tolerance(exp)) == result["claims"]
         assert (reproduction["_out"] / f"{name}.md").exists()
         assert all(c["holds"] in (True, None) for c in result["claims"]), name
+
+
+def test_anr_scored_as_al_fails_the_al_claims(reproduction):
+    """Negative control: the claims must tell ANR from AL."""
+    from hdca_mj import claims, experiments
+    result = dict(reproduction["hbi"])
+    anr = [r for r in result["runs"] if r["agent"] == "ANR"]
+    result["runs"] = ([r for r in result["runs"] if r["agent"] != "AL"]
+                      + [dict(r, agent="AL") for r in anr])
+    exp = experiments.load_experiment("hbi")
+    verdict = {c["id"]: c["holds"] for c in claims.check(result, list(exp.claims),
+                                                         experiments.claim_tolerance(exp))}
+    for cid in ("5.3-AL", "5.3-AL-vs-ANR", "5.3-AL/AR", "5.3-same-sequence"):
+        assert verdict[cid] is False, cid
+    assert verdict["5.3-AR"] is True and verdict["5.3-ANR"] is True
+
+
+def test_readme_results_table_is_a_fresh_runs(reproduction):
+    """The README's results table is the one `hdca reproduce` writes (results.md)."""
+    from pathlib import Path
+    from hdca_mj import report
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    table = report.section_of(readme, report.RESULTS)
+    fresh = report.results_markdown([reproduction[n] for n in ("hebbian", "bi", "hbi")])
+    assert table.strip() == fresh.strip()

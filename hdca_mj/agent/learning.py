@@ -114,6 +114,7 @@ class LearnedFile(Strict):
     belief_bar: list[list[float]]
     training: dict[str, Any] = Field(default_factory=dict)
     config_hash: str | None = None
+    provenance: dict[str, Any] | None = None   # hdca_mj.provenance (never hashed)
 
 
 def load_learned(path: str | Path, domain: Domain) -> dict:
