@@ -94,6 +94,9 @@ def test_run_json(ar_run):
     assert rec["transitions"] and rec["transitions"][0]["from"] == "start"
     assert rec["pen_tasks"] in (0, 1, 2)
     assert 0 < rec["min_clearance_m"] < 5
+    prov = rec["provenance"]
+    assert prov["command"] and prov["version"]
+    assert {"domain", "world"} <= set(prov["inputs"]) and prov["numpy"]
 
 
 def test_run_trace_npz(ar_run):

@@ -139,3 +139,34 @@ def test_mean_ci95_is_students_t_interval():
     assert lo == pytest.approx(68.7 - half, abs=2e-3) and hi == pytest.approx(68.7 + half, abs=2e-3)
     assert experiments.mean_ci95([1.0]) is None
     assert experiments.mean_ci95([2.0, 2.0]) == [2.0, 2.0]
+
+
+def test_provenance_in_every_output_and_not_in_the_hashes(small, tmp_path, monkeypatch):
+    from hdca_mj import provenance
+    out = tmp_path / "out"
+    first = experiments.run_experiment(small, out, workers=1)
+    for f in (out / "small.json", out / "small.coefficients.json"):
+        prov = json.loads(f.read_text())["provenance"]
+        assert {"command", "version", "git", "mujoco", "dm-control", "numpy", "platform",
+                "inputs"} <= set(prov), f
+        assert prov["mujoco"] and prov["dm-control"] and prov["numpy"]
+        inputs = {k: v["path"] for k, v in prov["inputs"].items()}
+        assert inputs["experiment"] == str(small)
+        assert inputs["domain"].endswith("office_errands.toml")
+        assert inputs["world"].endswith("office.xml")
+        assert all(len(v["sha256"]) == 64 for v in prov["inputs"].values())
+        if prov["git"] is not None:
+            assert len(prov["git"]["commit"]) == 40 and isinstance(prov["git"]["dirty"], bool)
+    # Another command line (other provenance) reuses everything on resume.
+    runs = _records(out / "small.runs")
+    for p in runs:
+        os.utime(p, (1, 1))
+    monkeypatch.setattr("sys.argv", ["hdca", "experiment", "other", "--resume"])
+    messages = []
+    again = experiments.run_experiment(small, out, workers=1, resume=True,
+                                       progress=messages.append)
+    assert all(p.stat().st_mtime == 1 for p in runs)
+    assert any("training reused" in m for m in messages)
+    assert again["runs"] == first["runs"] and again["provenance"]["command"].endswith("--resume")
+    footer = provenance.markdown_footer(again["provenance"])
+    assert "Provenance" in footer and "mujoco" in footer and "office.xml" in footer
