@@ -176,8 +176,8 @@ def _within(c: ClaimSpec, x: float) -> bool | None:
     return (c.min is None or x >= c.min - 1e-12) and (c.max is None or x <= c.max + 1e-12)
 
 
-def _mean(runs: list[dict], agent: str) -> float:
-    return float(np.mean([_time(r) for r in runs if r["agent"] == agent]))
+def _times(runs: list[dict], agent: str) -> np.ndarray:
+    return np.array([_time(r) for r in runs if r["agent"] == agent])
 
 
 def evaluate(c: ClaimSpec, result: Mapping, tolerance: float) -> dict:
@@ -194,10 +194,13 @@ def evaluate(c: ClaimSpec, result: Mapping, tolerance: float) -> dict:
         return out | {"ours": f"{n} runs ({training.get('stopped')})", "value": n,
                       "holds": holds}
     if c.predicate == "mean_ratio":
-        a, b = _mean(runs, c.agent), _mean(runs, c.other)
+        ta, tb = _times(runs, c.agent), _times(runs, c.other)
+        a, b = float(ta.mean()), float(tb.mean())
         ratio = a / b
-        return out | {"ours": f"{a:.2f}/{b:.2f} = {ratio:.3f}", "value": round(ratio, 6),
-                      "holds": _within(c, ratio)}
+        ours = f"{a:.2f}/{b:.2f} = {ratio:.3f}"
+        if len(ta) > 1 and len(tb) > 1 and np.isfinite(a + b):   # the spread of the times
+            ours += f" (sd {ta.std(ddof=1):.2f}/{tb.std(ddof=1):.2f} s)"
+        return out | {"ours": ours, "value": round(ratio, 6), "holds": _within(c, ratio)}
     k, n = _count(c, runs, tolerance)
     ours = f"{k}/{n}"
     seeds = sorted({r.get("seed", 0) for r in runs})

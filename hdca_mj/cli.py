@@ -154,8 +154,11 @@ def cmd_reproduce(args) -> None:
             rollout.check_start(args.video_start)
         except ValueError as e:
             raise UsageError(f"--video-start: {e}") from None
-    results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=args.workers,
-                                          resume=args.resume, progress=_print)
+    # The paper's three experiments, then geography (not in the paper: near-equal initial
+    # intentions, claims reported only).
+    results = experiments.run_experiments(["hebbian", "bi", "hbi", "geography"], out,
+                                          workers=args.workers, resume=args.resume,
+                                          progress=_print)
     extras = {}
     if not args.no_video:
         from hdca_mj import video
@@ -176,7 +179,8 @@ def cmd_reproduce(args) -> None:
         kept = report.section_of(previous.read_text(), SECTION)
         text = report.splice_section(text, SECTION, kept)
     write_text_atomic(out / "report.md", text)
-    write_text_atomic(out / "results.md", report.results_markdown(results))
+    write_text_atomic(out / "results.md", report.results_markdown(
+        [r for r in results if r["experiment"] in ("hebbian", "bi", "hbi")]))
     held = [c for r in results for c in r["claims"] if c["holds"] is not None]
     for r in results:
         for c in r["claims"]:
@@ -194,7 +198,8 @@ def _provenance_of(results: list[dict]) -> dict:
     for r in results:
         for label, f in r["provenance"]["inputs"].items():
             if f["path"] not in {g["path"] for g in inputs.values()}:
-                inputs[f"{r['experiment']}: {label}"] = f
+                inputs[f"experiment {r['experiment']}" if label.startswith("experiment")
+                       else label] = f
     return {**results[0]["provenance"], "command": provenance.record({})["command"],
             "inputs": inputs}
 

@@ -53,6 +53,7 @@ class Experiment:
     test_starts: tuple
     extra_starts: tuple           # reported without a threshold (e.g. hallway midpoints)
     seeds: tuple[int, ...]
+    extra_seeds: tuple[int, ...]
     time_limit: float
     domain_overrides: dict
     domain: Domain
@@ -90,6 +91,8 @@ class _TestingTable(Strict):
     starts: Any = "intersections"
     extra_starts: Any = Field(default_factory=list)
     seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0], min_length=1)
+    # The seeds of the extra starts (default: `seeds`).
+    extra_seeds: list[Annotated[int, Field(ge=0)]] | None = Field(None, min_length=1)
     time_limit: float = Field(rollout.DEFAULT_TIME_LIMIT, gt=0, allow_inf_nan=False)
 
 
@@ -208,6 +211,9 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
             seen[key] = field
     if len(set(test.seeds)) != len(test.seeds):
         raise DomainError(f"{path}: testing.seeds: {list(test.seeds)}: each seed once")
+    extra_seeds = tuple(test.extra_seeds) if test.extra_seeds is not None else tuple(test.seeds)
+    if len(set(extra_seeds)) != len(extra_seeds):
+        raise DomainError(f"{path}: testing.extra_seeds: {list(extra_seeds)}: each seed once")
     from hdca_mj import claims as claims_module
     try:
         claims_module.validate(spec.claims, tuple(exp.agents), learner.name, domain.tasks,
@@ -219,7 +225,8 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
         variant=exp.variant,
         method=method, learner=learner.name, agents=agents, train_start=train_start,
         route=route, max_training_runs=train.max_runs, test_starts=test_starts,
-        extra_starts=extra_starts, seeds=tuple(test.seeds), time_limit=float(test.time_limit),
+        extra_starts=extra_starts, seeds=tuple(test.seeds), extra_seeds=extra_seeds,
+        time_limit=float(test.time_limit),
         domain_overrides=overrides, domain=domain,
         claims=tuple(claims_module.with_default(spec.claims, bool(extra_starts))),
         sources=tuple(sources))
@@ -414,12 +421,14 @@ def trace_start(exp: Experiment):
     return "I12" if "I12" in exp.test_starts else exp.test_starts[0]
 
 
-def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
+def _test_jobs(exp: Experiment, learned: Mapping) -> list[tuple]:
     first_seed = exp.seeds[0]
+    pairs = ([(s, seed) for s in exp.test_starts for seed in exp.seeds]
+             + [(s, seed) for s in exp.extra_starts for seed in exp.extra_seeds])
     return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit,
              start == trace_start(exp) and seed == first_seed, _run_key(agent, start, seed),
              run_hash(exp, agent, start, seed, learned))
-            for agent in exp.agents for start in starts for seed in exp.seeds]
+            for agent in exp.agents for start, seed in pairs]
 
 
 def _worker_exit(signum, frame):
@@ -562,7 +571,8 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     learned_paths = dict(learned_paths or {})
     given = {e.name: load_learned(learned_paths[e.name], e.domain)
              for e in exps if e.name in learned_paths}
-    n_jobs = sum(len(e.agents) * len(e.seeds) * (len(e.test_starts) + len(e.extra_starts))
+    n_jobs = sum(len(e.agents) * (len(e.seeds) * len(e.test_starts)
+                                  + len(e.extra_seeds) * len(e.extra_starts))
                  for e in exps)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -585,7 +595,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
         runs_dir = out_dir / f"{exp.name}.runs"
         runs_dir.mkdir(parents=True, exist_ok=True)
         jobs, discarded = [], 0
-        for job in _test_jobs(exp, learned, exp.test_starts + exp.extra_starts):
+        for job in _test_jobs(exp, learned):
             key, config_hash = job[-2], job[-1]
             path = runs_dir / f"{key}.json"
             rec = _reusable_run(path, config_hash) if resume and path.exists() else None
@@ -681,6 +691,8 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
             "timeouts": sum(r["status"] == "timeout" for r in rs),
             "mean_completion_s": round(float(np.mean(times)), 3) if times else None,
             "mean_completion_ci95_s": mean_ci95(times),
+            "sd_completion_s": round(float(np.std(times, ddof=1)), 3) if len(times) > 1 else None,
+            "range_completion_s": [round(min(times), 3), round(max(times), 3)] if times else None,
             "exactly_one_pen": sum(r["pen_tasks"] == 1 for r in rs),
             "both_pens": sum(r["pen_tasks"] == 2 for r in rs),
             "ao_not_sc": sum(("GetPensFromAO" in s and "GetPensFromSC" not in s) for s in seqs),
@@ -747,9 +759,10 @@ def claim_tolerance(exp: Experiment) -> float:
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
             out_dir: Path, paths: Mapping[str, dict] | None = None) -> dict:
     from hdca_mj import claims, report
-    order = lambda starts: [by_key[_run_key(a, s, seed)] for a in exp.agents
-                            for s in starts for seed in exp.seeds]
-    records, extra = order(exp.test_starts), order(exp.extra_starts)
+    order = lambda starts, seeds: [by_key[_run_key(a, s, seed)] for a in exp.agents
+                                   for s in starts for seed in seeds]
+    records = order(exp.test_starts, exp.seeds)
+    extra = order(exp.extra_starts, exp.extra_seeds)
     result = {
         "experiment": exp.name, "section": exp.section, "description": exp.description,
         "variant": exp.variant,
@@ -763,6 +776,7 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
     }
     if extra:
         result["extra_starts"] = [_jsonable(s) for s in exp.extra_starts]
+        result["extra_seeds"] = list(exp.extra_seeds)
         result["extra_summary"] = summarise(extra, exp.agents)
         result["extra_runs"] = extra
     result["claims"] = claims.check(result, list(exp.claims), claim_tolerance(exp))
@@ -776,10 +790,11 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
 
 # ------------------------------------------------------------ learned agents on demand
 def defining_experiment(kind: str) -> Experiment:
-    """The experiment whose learner is `kind` (AL: hbi, ABI: bi, AH: hebbian)."""
+    """The experiment whose learner is `kind` (AL: hbi, ABI: bi, AH: hebbian); experiments
+    built on another (`base`, e.g. geography) never define a kind."""
     for name in available_experiments():
         exp = load_experiment(name)
-        if exp.learner == kind:
+        if exp.learner == kind and len(exp.sources) == 1:
             return exp
     raise DomainError(f"agent {kind}: no experiment in {data_dir('experiments')} trains it; "
                       "pass a coefficients file")

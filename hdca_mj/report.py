@@ -39,14 +39,17 @@ def experiment_markdown(result: dict) -> str:
         out.append("")
     out += ["## Summary per agent", "",
             "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
+            "| sd (s) | range (s) "
             "| exactly one pen | both pens | AO and not SC | deliberated transitions "
             "| decided by the tie-break |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for agent, s in result["summary"].items():
         ci = s.get("mean_completion_ci95_s")
         ci = f"{ci[0]}-{ci[1]}" if ci else "-"
+        rng = s.get("range_completion_s")
+        rng = f"{rng[0]}-{rng[1]}" if rng else "-"
         out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
-                   f"{ci} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} | "
+                   f"{ci} | {s.get('sd_completion_s') or '-'} | {rng} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} | "
                    f"{s.get('deliberated_transitions', '-')} | "
                    f"{s.get('tie_break_decided', '-')} |")
     out += ["", "## Claims", "", claims_table(result["claims"]), ""]

@@ -336,7 +336,7 @@ def test_experiment_with_a_tiny_file(tmp_path, capsys):
         assert (out / f"tiny_bi{suffix}").is_file(), suffix
     result = json.loads((out / "tiny_bi.json").read_text())
     assert {"runs", "summary", "training", "claims"} <= set(result)
-    assert len(result["runs"]) == 4  # ABI and ANBI on two starts
+    assert len(result["runs"]) == 12  # ABI and ANBI on two starts, three headings
     assert {r["start"] for r in result["runs"]} == {"I12", "I23"}
     assert set(result["summary"]) == {"ABI", "ANBI"}
     assert 1 <= len(result["training"]["runs"]) <= 2

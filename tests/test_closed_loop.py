@@ -17,7 +17,11 @@ def runs_of(result, agent, extra=False):
 
 
 def by_start(runs):
-    return {str(r["start"]): r for r in runs}
+    """Runs by (start, seed): every start is tested with three headings (seeds 0, 1, 2)."""
+    return {(str(r["start"]), r.get("seed", 0)): r for r in runs}
+
+
+PAIRS = [(s, seed) for s in INTERSECTIONS for seed in (0, 1, 2)]
 
 
 # ------------------------------------------------------------------ the agent (issue 3)
@@ -32,7 +36,7 @@ def test_every_run_completes_without_touching_a_wall(reproduction):
 
 def test_ar_from_every_intersection_goes_to_ao_and_never_sc(reproduction):
     ar = by_start(runs_of(reproduction["hbi"], "AR"))
-    assert sorted(ar) == sorted(INTERSECTIONS)
+    assert sorted(ar) == sorted(PAIRS)
     for start, r in ar.items():
         assert "GetPensFromAO" in r["sequence"] and "GetPensFromSC" not in r["sequence"], start
         assert {"MailLetter", "RetrieveCheck", "GetChild"} <= set(r["sequence"])
@@ -41,7 +45,7 @@ def test_ar_from_every_intersection_goes_to_ao_and_never_sc(reproduction):
 def test_anr_goes_to_both_and_ar_finishes_sooner_from_every_intersection(reproduction):
     ar = by_start(runs_of(reproduction["hbi"], "AR"))
     anr = by_start(runs_of(reproduction["hbi"], "ANR"))
-    for start in INTERSECTIONS:
+    for start in PAIRS:
         assert set(PENS) <= set(anr[start]["sequence"]), start
         assert ar[start]["completion_time_s"] < anr[start]["completion_time_s"], start
 
@@ -59,12 +63,15 @@ def test_ar_deliberates_and_applies_the_minimal_effort_rule(reproduction):
 # ------------------------------------------------------------- the paper's claims (issue 4)
 def test_5_1_hebbian(reproduction):
     result = reproduction["hebbian"]
-    ah, anh = runs_of(result, "AH")[0], runs_of(result, "ANH")[0]
-    assert ah["sequence"][:2] == anh["sequence"][:2] == ["MailLetter", "RetrieveCheck"]
-    for a, b in zip(ah["tasks"][:2], anh["tasks"][:2]):
-        assert a["time"] == pytest.approx(b["time"], abs=0.11)   # same control step
-    assert anh["sequence"][2] == "GetChild"
-    assert sorted(ah["sequence"][2:4]) == sorted(PENS)
+    ahs, anhs = by_start(runs_of(result, "AH")), by_start(runs_of(result, "ANH"))
+    assert len(ahs) == len(anhs) == 3                            # three headings
+    for key, ah in ahs.items():
+        anh = anhs[key]
+        assert ah["sequence"][:2] == anh["sequence"][:2] == ["MailLetter", "RetrieveCheck"]
+        for a, b in zip(ah["tasks"][:2], anh["tasks"][:2]):
+            assert a["time"] == pytest.approx(b["time"], abs=0.1001)   # one control step
+        assert anh["sequence"][2] == "GetChild"
+        assert sorted(ah["sequence"][2:4]) == sorted(PENS)
 
 
 def test_5_2_bi(reproduction):
@@ -75,9 +82,11 @@ def test_5_2_bi(reproduction):
     assert [r["pen_tasks"] for r in training["runs"]][-1] == 1
     assert all(r["pen_tasks"] == 2 for r in training["runs"][:-1])
     abi, anbi = runs_of(result, "ABI"), runs_of(result, "ANBI")
-    assert len(abi) == len(anbi) == 16
-    assert sum(r["pen_tasks"] == 1 for r in abi) == 16         # paper: 16/16
-    assert 5 <= sum(r["pen_tasks"] == 1 for r in anbi) <= 11   # paper: 8/16
+    assert len(abi) == len(anbi) == 48                         # 16 starts x 3 headings
+    assert sum(r["pen_tasks"] == 1 for r in abi) == 48         # paper: 16/16
+    assert 15 <= sum(r["pen_tasks"] == 1 for r in anbi) <= 33  # paper: 8/16
+    seed0 = [r for r in anbi if r["seed"] == 0]
+    assert 5 <= sum(r["pen_tasks"] == 1 for r in seed0) <= 11  # the paper's 16 starts
 
 
 def test_5_3_hbi(reproduction):
@@ -87,11 +96,12 @@ def test_5_3_hbi(reproduction):
     assert all(set(PENS) & set(r["sequence"]) == {"GetPensFromAO"} for r in ar.values())
     assert all(r["pen_tasks"] == 1 for r in al.values())
     assert all(r["pen_tasks"] == 2 for r in anr.values())
-    assert all(t(al[s]) < t(anr[s]) for s in INTERSECTIONS)
+    assert all(t(al[s]) < t(anr[s]) for s in PAIRS)
+    assert all(t(al[s]) > t(ar[s]) for s in PAIRS)                # paper: 16/16
     mean = lambda d: np.mean([t(r) for r in d.values()])
     assert 1.00 <= mean(al) / mean(ar) <= 1.03                  # paper: 1.012
     assert 1.03 <= mean(anr) / mean(ar) <= 1.10                 # paper: 1.063
-    assert sum(al[s]["sequence"] == ar[s]["sequence"] for s in INTERSECTIONS) >= 14  # 15
+    assert sum(al[s]["sequence"] == ar[s]["sequence"] for s in PAIRS) >= 42  # 15/16
     training = result["training"]
     assert training["stopped"] == "criterion met"
     last, before = training["runs"][-1], training["runs"][-2]
