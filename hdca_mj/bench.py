@@ -107,7 +107,17 @@ def reproduce_wall(workers: int = 2) -> float:
     from hdca_mj import experiments
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        experiments.run_experiments(["hebbian", "bi", "hbi"], tmp, workers=workers)
+        experiments.run_experiments(["hebbian", "bi", "hbi", "geography"], tmp,
+                                    workers=workers)
+        return time.perf_counter() - t0
+
+
+def ablate_wall(workers: int = 2) -> float:
+    """`hdca ablate`'s experiments (experiments/ablations/*.toml), wall seconds."""
+    from hdca_mj import ablations
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        ablations.run(Path(tmp), workers=workers, progress=lambda s: None)
         return time.perf_counter() - t0
 
 
@@ -141,8 +151,10 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print)
     if quick:
         progress("reproduce_wall_s: skipped (--quick)")
     else:
-        progress("hdca reproduce (no video, 2 workers) ...")
-        add("reproduce_wall_s", reproduce_wall(2), "s", "<= 60")
+        progress("hdca reproduce (no video, 2 workers: 3 headings, and geography) ...")
+        add("reproduce_wall_s", reproduce_wall(2), "s", "<= 90")
+        progress("hdca ablate (2 workers) ...")
+        add("ablate_wall_s", ablate_wall(2), "s", "<= 240")
     result = {"figures": figures}
     write_json_atomic(Path(out) / "bench.json", result)
     progress("")
