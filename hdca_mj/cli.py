@@ -94,6 +94,11 @@ def cmd_run(args) -> None:
             result, _ = rollout.run_errands(domain, args.agent, args.start, learned=learned,
                                             time_limit=args.time_limit, env=env)
         result.record["seed"] = args.seed
+        from hdca_mj import provenance
+        inputs = {"domain": domain.path, "world": provenance.world_file()}
+        if args.coefficients:
+            inputs["coefficients"] = args.coefficients
+        result.record["provenance"] = provenance.record(inputs)
         traces.write_trace(tmps[1], result.trace)
         plots.activation_plot(result.trace, domain, result.record, tmps[2])
         tmps[0].write_text(json_text(result.record, paths[0]))
@@ -113,7 +118,9 @@ def cmd_train(args) -> None:
     if out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a folder; valid choices are a .json file")
     exp = experiments.load_experiment(args.name)
+    from hdca_mj import provenance
     learned = experiments.train(exp, _print)
+    learned["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     write_json_atomic(out, learned)
     written = [out]
     if exp.method != "hebbian":
@@ -147,8 +154,11 @@ def cmd_reproduce(args) -> None:
             rollout.check_start(args.video_start)
         except ValueError as e:
             raise UsageError(f"--video-start: {e}") from None
-    results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=args.workers,
-                                          resume=args.resume, progress=_print)
+    # The paper's three experiments, then geography (not in the paper: near-equal initial
+    # intentions, claims reported only).
+    results = experiments.run_experiments(["hebbian", "bi", "hbi", "geography"], out,
+                                          workers=args.workers, resume=args.resume,
+                                          progress=_print)
     extras = {}
     if not args.no_video:
         from hdca_mj import video
@@ -160,7 +170,17 @@ def cmd_reproduce(args) -> None:
         video.record(domain, ["AR", "ANR", "AL"], args.video_start, path, learned=learned,
                      fps=args.fps, width=args.width, height=args.height)
         extras["three-agent video (section 1 example)"] = path.name
-    write_text_atomic(out / "report.md", report.reproduce_markdown(results, extras))
+    from hdca_mj import provenance
+    text = report.reproduce_markdown(results, extras) + "\n" + provenance.markdown_footer(
+        _provenance_of(results))
+    previous = out / "report.md"
+    if previous.is_file():  # keep `hdca ablate`'s section of an earlier report
+        from hdca_mj.ablations import SECTION
+        kept = report.section_of(previous.read_text(), SECTION)
+        text = report.splice_section(text, SECTION, kept)
+    write_text_atomic(out / "report.md", text)
+    write_text_atomic(out / "results.md", report.results_markdown(
+        [r for r in results if r["experiment"] in ("hebbian", "bi", "hbi")]))
     held = [c for r in results for c in r["claims"] if c["holds"] is not None]
     for r in results:
         for c in r["claims"]:
@@ -169,6 +189,50 @@ def cmd_reproduce(args) -> None:
                    f"(paper {c['paper']})")
     _print(f"{sum(c['holds'] for c in held)}/{len(held)} claims hold; "
            f"{time.perf_counter() - t0:.1f} s; wrote {out / 'report.md'}")
+
+
+def _provenance_of(results: list[dict]) -> dict:
+    """One provenance for a report of several experiments: every input of each."""
+    from hdca_mj import provenance
+    inputs = {}
+    for r in results:
+        for label, f in r["provenance"]["inputs"].items():
+            if f["path"] not in {g["path"] for g in inputs.values()}:
+                inputs[f"experiment {r['experiment']}" if label.startswith("experiment")
+                       else label] = f
+    return {**results[0]["provenance"], "command": provenance.record({})["command"],
+            "inputs": inputs}
+
+
+def cmd_ablate(args) -> None:
+    from hdca_mj import ablations, report
+    from hdca_mj.atomic import write_text_atomic
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
+                         "existing folder")
+    t0, c0 = time.perf_counter(), _cpu_seconds()
+    results = ablations.run(out, workers=args.workers, resume=args.resume, progress=_print)
+    wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
+    from hdca_mj import provenance
+    text = ablations.markdown(results, f"`hdca ablate`: {len(results)} experiments, "
+                                       f"{wall:.1f} s wall, {cpu:.1f} s CPU.\n\n"
+                              + provenance.markdown_footer(_provenance_of(results)))
+    write_text_atomic(out / "ablations.md", text)
+    previous = out / "report.md"
+    base = previous.read_text() if previous.is_file() else (
+        "# Reproduction of Aaron & Admoni (2010): ablations\n\n(`hdca reproduce --out "
+        f"{args.out}` adds the claims of section 5 here.)\n")
+    write_text_atomic(previous, report.splice_section(base, ablations.SECTION, text))
+    _print(ablations.table(results))
+    _print(f"{len(results)} experiments; {wall:.1f} s wall, {cpu:.1f} s CPU; wrote "
+           f"{out / 'ablations.md'}, {previous}")
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and its finished children (the worker pool)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def cmd_video(args) -> None:
@@ -375,6 +439,13 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--video-start", default="I12", help="start of the three-agent video")
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
+
+    sp = sub.add_parser("ablate", help="experiments/ablations/*.toml: what carries each "
+                        "result -> DIR/ablations.md and DIR/report.md")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--workers", type=_positive_int, default=2)
+    sp.add_argument("--resume", action="store_true", help="skip runs already written")
+    sp.set_defaults(func=cmd_ablate)
 
     sp = sub.add_parser("video", help="agents as couriers of one scene, with the activation panel")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")

@@ -22,12 +22,13 @@ from typing import Annotated, Any, Callable, Literal, Mapping
 import numpy as np
 from pydantic import Field
 
-from hdca_mj import rollout
+from hdca_mj import provenance, rollout
 from hdca_mj.agent.domain import Domain, DomainError, load_domain, read_toml
 from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
 from hdca_mj.agent.learning import (bi_criterion_met, bi_update, hbi_criterion_met,
                                     learned_dict, load_learned)
 from hdca_mj.atomic import OutputError, write_json_atomic, write_text_atomic
+from hdca_mj.claims import ClaimSpec
 from hdca_mj.fingerprint import code_version, digest, world_version
 from hdca_mj.resources import data_dir
 from hdca_mj.schema import Strict, parse
@@ -42,6 +43,7 @@ class Experiment:
     path: Path
     section: str
     description: str
+    variant: str
     method: str
     learner: str
     agents: tuple[str, ...]
@@ -51,9 +53,12 @@ class Experiment:
     test_starts: tuple
     extra_starts: tuple           # reported without a threshold (e.g. hallway midpoints)
     seeds: tuple[int, ...]
+    extra_seeds: tuple[int, ...]
     time_limit: float
     domain_overrides: dict
     domain: Domain
+    claims: tuple = ()            # ClaimSpec, in file order (hdca_mj.claims)
+    sources: tuple = ()           # the experiment file, then its bases (provenance)
 
 
 def experiment_path(name_or_path: str | Path) -> Path:
@@ -69,6 +74,7 @@ def available_experiments() -> list[str]:
 
 class _ExperimentTable(Strict):
     section: str = ""
+    variant: str = ""       # a short label (ablations: what is switched off)
     method: Literal["hebbian", "bi", "hbi"]
     description: str = ""
     learner: str
@@ -85,14 +91,18 @@ class _TestingTable(Strict):
     starts: Any = "intersections"
     extra_starts: Any = Field(default_factory=list)
     seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0], min_length=1)
+    # The seeds of the extra starts (default: `seeds`).
+    extra_seeds: list[Annotated[int, Field(ge=0)]] | None = Field(None, min_length=1)
     time_limit: float = Field(rollout.DEFAULT_TIME_LIMIT, gt=0, allow_inf_nan=False)
 
 
 class _ExperimentFile(Strict):
+    base: str | None = None   # resolved before parsing (`_with_base`)
     experiment: _ExperimentTable
     training: _TrainingTable
     testing: _TestingTable = Field(default_factory=_TestingTable)
     domain: dict[str, Any] = Field(default_factory=dict)
+    claims: list[ClaimSpec] = Field(default_factory=list)
 
 
 def _start(s: Any, field: str, path: Path) -> Any:
@@ -145,7 +155,8 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     if not path.is_file():
         raise DomainError(f"experiment {str(name_or_path)!r}: valid choices are "
                           f"{', '.join(available_experiments())} or a path to a .toml file")
-    raw = read_toml(path, "experiment file")
+    sources: list[Path] = []
+    raw = _with_base(read_toml(path, "experiment file"), path, sources=sources)
     spec = parse(_ExperimentFile, raw, str(path), DomainError)
     exp, train, test = spec.experiment, spec.training, spec.testing
     overrides = raw.get("domain", {})
@@ -165,9 +176,14 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     method = exp.method
     learner = domain.agent(exp.learner)
     needs = {"hebbian": ("hebbian",), "bi": ("bi",), "hbi": ("hebbian", "bi")}[method]
-    if tuple(sorted(learner.learning)) != tuple(sorted(needs)):
+    # hbi trains the rules its learner has: both (the paper's AL), or one of them (an
+    # ablation: HBI training runs and criterion with BI only or Hebbian only).
+    fits = (set(learner.learning) <= set(needs) and learner.learning if method == "hbi"
+            else tuple(sorted(learner.learning)) == tuple(sorted(needs)))
+    if not fits:
         raise DomainError(f"{path}: experiment.learner: {learner.name} learns "
-                          f"{list(learner.learning)}, method {method} trains {list(needs)}")
+                          f"{list(learner.learning)}, method {method} trains {list(needs)}"
+                          + (" (or one of them)" if method == "hbi" else ""))
     route = train.route
     if method == "hebbian":
         if not isinstance(route, list) or not route:
@@ -195,12 +211,60 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
             seen[key] = field
     if len(set(test.seeds)) != len(test.seeds):
         raise DomainError(f"{path}: testing.seeds: {list(test.seeds)}: each seed once")
+    extra_seeds = tuple(test.extra_seeds) if test.extra_seeds is not None else tuple(test.seeds)
+    if len(set(extra_seeds)) != len(extra_seeds):
+        raise DomainError(f"{path}: testing.extra_seeds: {list(extra_seeds)}: each seed once")
+    from hdca_mj import claims as claims_module
+    try:
+        claims_module.validate(spec.claims, tuple(exp.agents), learner.name, domain.tasks,
+                               bool(extra_starts), str(path))
+    except ValueError as e:
+        raise DomainError(str(e)) from None
     return Experiment(
         name=path.stem, path=path, section=exp.section, description=exp.description,
+        variant=exp.variant,
         method=method, learner=learner.name, agents=agents, train_start=train_start,
         route=route, max_training_runs=train.max_runs, test_starts=test_starts,
-        extra_starts=extra_starts, seeds=tuple(test.seeds), time_limit=float(test.time_limit),
-        domain_overrides=overrides, domain=domain)
+        extra_starts=extra_starts, seeds=tuple(test.seeds), extra_seeds=extra_seeds,
+        time_limit=float(test.time_limit),
+        domain_overrides=overrides, domain=domain,
+        claims=tuple(claims_module.with_default(spec.claims, bool(extra_starts))),
+        sources=tuple(sources))
+
+
+def _deep_merge(base: Mapping, over: Mapping) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping):
+            out[key] = _deep_merge(base[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _with_base(raw: dict, path: Path, depth: int = 0, sources: list | None = None) -> dict:
+    """An experiment file with `base = "NAME"` (an experiment name, or a path relative to the
+    file) is that experiment's file with this file's tables merged over it (tables key by
+    key, everything else replaced); the result has no `base`."""
+    if sources is not None:
+        sources.append(path)
+    if "base" not in raw:
+        return raw
+    base = raw["base"]
+    if not isinstance(base, str):
+        raise DomainError(f"{path}: base: {base!r}: an experiment name "
+                          f"({', '.join(available_experiments())}) or a path to a .toml file")
+    if depth > 8:
+        raise DomainError(f"{path}: base: {base!r}: more than 8 levels of base (a cycle?)")
+    candidate = path.parent / base
+    base_path = candidate if candidate.suffix == ".toml" and candidate.is_file() else \
+        experiment_path(base)
+    if not base_path.is_file():
+        raise DomainError(f"{path}: base: {base!r}: valid choices are "
+                          f"{', '.join(available_experiments())} or a path to a .toml file")
+    base_raw = _with_base(read_toml(base_path, "experiment file"), base_path, depth + 1,
+                          sources)
+    return _deep_merge(base_raw, {k: v for k, v in raw.items() if k != "base"})
 
 
 def training_hash(exp: Experiment) -> str:
@@ -255,7 +319,9 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         progress(f"hebbian route: {trainer.time:.1f} s, {trainer.coactive_steps} co-active steps")
         return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp))
 
-    hebbian = exp.method == "hbi"
+    hbi = exp.method == "hbi"
+    rules = domain.agent(exp.learner).learning
+    hebbian = hbi and "hebbian" in rules
     previous_time = None
     for i in range(exp.max_training_runs):
         result, agent = rollout.run_errands(
@@ -265,7 +331,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         t = rec["completion_time_s"]
         if hebbian:
             coefficients.sigma = agent.coefficients.sigma.copy()
-        met = (hbi_criterion_met(rec["pen_tasks"], t, previous_time) if hebbian
+        met = (hbi_criterion_met(rec["pen_tasks"], t, previous_time) if hbi
                else bi_criterion_met(rec["pen_tasks"]))
         log["runs"].append({"run": i + 1, "status": rec["status"], "completion_time_s": t,
                             "pen_tasks": rec["pen_tasks"], "sequence": rec["sequence"],
@@ -277,12 +343,13 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         if met:
             log["stopped"] = "criterion met"
             break
-        bi_update(coefficients, gamma)
+        if "bi" in rules:
+            bi_update(coefficients, gamma)
         previous_time = t
     else:
         log["stopped"] = f"max_runs ({exp.max_training_runs}) reached"
     log["n_runs"] = len(log["runs"])
-    learning = ["hebbian", "bi"] if hebbian else ["bi"]
+    learning = [r for r in ("hebbian", "bi") if r in rules]
     return learned_dict(domain, coefficients, learning, log, training_hash(exp))
 
 
@@ -354,12 +421,14 @@ def trace_start(exp: Experiment):
     return "I12" if "I12" in exp.test_starts else exp.test_starts[0]
 
 
-def _test_jobs(exp: Experiment, learned: Mapping, starts: tuple) -> list[tuple]:
+def _test_jobs(exp: Experiment, learned: Mapping) -> list[tuple]:
     first_seed = exp.seeds[0]
+    pairs = ([(s, seed) for s in exp.test_starts for seed in exp.seeds]
+             + [(s, seed) for s in exp.extra_starts for seed in exp.extra_seeds])
     return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit,
              start == trace_start(exp) and seed == first_seed, _run_key(agent, start, seed),
              run_hash(exp, agent, start, seed, learned))
-            for agent in exp.agents for start in starts for seed in exp.seeds]
+            for agent in exp.agents for start, seed in pairs]
 
 
 def _worker_exit(signum, frame):
@@ -502,7 +571,8 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     learned_paths = dict(learned_paths or {})
     given = {e.name: load_learned(learned_paths[e.name], e.domain)
              for e in exps if e.name in learned_paths}
-    n_jobs = sum(len(e.agents) * len(e.seeds) * (len(e.test_starts) + len(e.extra_starts))
+    n_jobs = sum(len(e.agents) * (len(e.seeds) * len(e.test_starts)
+                                  + len(e.extra_seeds) * len(e.extra_starts))
                  for e in exps)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -515,6 +585,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     paths: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
 
     def trained(learned, exp, coeff_path):
+        learned = {**learned, "provenance": provenance.record(provenance.experiment_inputs(exp))}
         write_json_atomic(coeff_path, learned)
         trainings[exp.name] = learned
         start_tests(exp, learned)
@@ -524,7 +595,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
         runs_dir = out_dir / f"{exp.name}.runs"
         runs_dir.mkdir(parents=True, exist_ok=True)
         jobs, discarded = [], 0
-        for job in _test_jobs(exp, learned, exp.test_starts + exp.extra_starts):
+        for job in _test_jobs(exp, learned):
             key, config_hash = job[-2], job[-1]
             path = runs_dir / f"{key}.json"
             rec = _reusable_run(path, config_hash) if resume and path.exists() else None
@@ -620,10 +691,18 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
             "timeouts": sum(r["status"] == "timeout" for r in rs),
             "mean_completion_s": round(float(np.mean(times)), 3) if times else None,
             "mean_completion_ci95_s": mean_ci95(times),
+            "sd_completion_s": round(float(np.std(times, ddof=1)), 3) if len(times) > 1 else None,
+            "range_completion_s": [round(min(times), 3), round(max(times), 3)] if times else None,
             "exactly_one_pen": sum(r["pen_tasks"] == 1 for r in rs),
             "both_pens": sum(r["pen_tasks"] == 2 for r in rs),
             "ao_not_sc": sum(("GetPensFromAO" in s and "GetPensFromSC" not in s) for s in seqs),
             "min_clearance_m": min((r["min_clearance_m"] for r in rs), default=None),
+            # What decided: deliberated transitions, and those whose first task the
+            # tie-break rule chose (its utility exactly equal to another candidate's).
+            "deliberated_transitions": sum(t["deliberated"] for r in rs
+                                           for t in r["transitions"]),
+            "tie_break_decided": sum(bool(t.get("tie_break_decided")) for r in rs
+                                     for t in r["transitions"]),
         }
     return out
 
@@ -672,10 +751,16 @@ def _start_key(start):
     return tuple(start) if isinstance(start, list) else start
 
 
+def claim_tolerance(exp: Experiment) -> float:
+    """'At the same time': within one control step (the domain's cognition.dt)."""
+    return float(exp.domain.param("cognition", "dt")) * (1 + 1e-6)
+
+
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
             out_dir: Path, paths: Mapping[str, dict] | None = None) -> dict:
     from hdca_mj import report
     result = experiment_result(exp, learned, by_key)
+    result["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     pictures = _pictures(exp, result, paths or {}, out_dir)
     write_json_atomic(out_dir / f"{exp.name}.json", result)
     result["pictures"] = pictures
@@ -687,11 +772,13 @@ def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, di
     """An experiment's result (training log, runs, summaries, claims) from its learned
     coefficients and its test-run records by run key; writes nothing."""
     from hdca_mj import claims
-    order = lambda starts: [by_key[_run_key(a, s, seed)] for a in exp.agents
-                            for s in starts for seed in exp.seeds]
-    records, extra = order(exp.test_starts), order(exp.extra_starts)
+    order = lambda starts, seeds: [by_key[_run_key(a, s, seed)] for a in exp.agents
+                                   for s in starts for seed in seeds]
+    records = order(exp.test_starts, exp.seeds)
+    extra = order(exp.extra_starts, exp.extra_seeds)
     result = {
         "experiment": exp.name, "section": exp.section, "description": exp.description,
+        "variant": exp.variant,
         "method": exp.method, "learner": exp.learner, "agents": list(exp.agents),
         "train_start": _jsonable(exp.train_start),
         "test_starts": [_jsonable(s) for s in exp.test_starts],
@@ -702,18 +789,20 @@ def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, di
     }
     if extra:
         result["extra_starts"] = [_jsonable(s) for s in exp.extra_starts]
+        result["extra_seeds"] = list(exp.extra_seeds)
         result["extra_summary"] = summarise(extra, exp.agents)
         result["extra_runs"] = extra
-    result["claims"] = claims.check(result)
+    result["claims"] = claims.check(result, list(exp.claims), claim_tolerance(exp))
     return result
 
 
 # ------------------------------------------------------------ learned agents on demand
 def defining_experiment(kind: str) -> Experiment:
-    """The experiment whose learner is `kind` (AL: hbi, ABI: bi, AH: hebbian)."""
+    """The experiment whose learner is `kind` (AL: hbi, ABI: bi, AH: hebbian); experiments
+    built on another (`base`, e.g. geography) never define a kind."""
     for name in available_experiments():
         exp = load_experiment(name)
-        if exp.learner == kind:
+        if exp.learner == kind and len(exp.sources) == 1:
             return exp
     raise DomainError(f"agent {kind}: no experiment in {data_dir('experiments')} trains it; "
                       "pass a coefficients file")

@@ -39,13 +39,19 @@ def experiment_markdown(result: dict) -> str:
         out.append("")
     out += ["## Summary per agent", "",
             "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
-            "| exactly one pen | both pens | AO and not SC |",
-            "|---|---|---|---|---|---|---|---|"]
+            "| sd (s) | range (s) "
+            "| exactly one pen | both pens | AO and not SC | deliberated transitions "
+            "| decided by the tie-break |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for agent, s in result["summary"].items():
         ci = s.get("mean_completion_ci95_s")
         ci = f"{ci[0]}-{ci[1]}" if ci else "-"
+        rng = s.get("range_completion_s")
+        rng = f"{rng[0]}-{rng[1]}" if rng else "-"
         out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
-                   f"{ci} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} |")
+                   f"{ci} | {s.get('sd_completion_s') or '-'} | {rng} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} | "
+                   f"{s.get('deliberated_transitions', '-')} | "
+                   f"{s.get('tie_break_decided', '-')} |")
     out += ["", "## Claims", "", claims_table(result["claims"]), ""]
     out += pictures_markdown(result)
     out += ["## Runs", "",
@@ -55,6 +61,19 @@ def experiment_markdown(result: dict) -> str:
         out.append(f"| {r['agent']} | {r['start']} | {r.get('seed', 0)} | {r['status']} | "
                    f"{r['completion_time_s']} | {_seq(r)} | {r['pen_tasks']} |")
     return "\n".join(out) + "\n"
+
+
+def decided_table(result: dict) -> list[str]:
+    """Per agent: deliberated transitions and those the tie-break rule decided."""
+    summary = result.get("summary") or {}
+    if not summary or not all("tie_break_decided" in s for s in summary.values()):
+        return []
+    out = ["What decided (over every test run): transitions that deliberated, and those whose "
+           "first task the tie-break rule chose (exactly equal utilities).", "",
+           "| agent | deliberated transitions | decided by the tie-break |", "|---|---|---|"]
+    for agent, s in summary.items():
+        out.append(f"| {agent} | {s['deliberated_transitions']} | {s['tie_break_decided']} |")
+    return out + [""]
 
 
 def pictures_markdown(result: dict, heading: str = "## Pictures") -> list[str]:
@@ -78,8 +97,43 @@ def reproduce_markdown(results: list[dict], extras: dict) -> str:
     for r in results:
         out += [f"## {r['section']} `{r['experiment']}`", "", r["description"], "",
                 claims_table(r["claims"]), ""]
+        out += decided_table(r)
         out += pictures_markdown(r, f"### Pictures of `{r['experiment']}`")
         out += [f"Details: `{r['experiment']}.md`, `{r['experiment']}.json`.", ""]
     if extras:
         out += ["## Files", ""] + [f"- {k}: `{v}`" for k, v in extras.items()] + [""]
     return "\n".join(out)
+
+
+def splice_section(text: str, name: str, section: str) -> str:
+    """`text` with the section `name` (between its begin/end markers) replaced by `section`,
+    or appended if it has none; an empty `section` removes it."""
+    begin, end = f"<!-- {name}: begin -->", f"<!-- {name}: end -->"
+    block = f"{begin}\n{section.rstrip()}\n{end}\n" if section else ""
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        tail = rest.split(end, 1)[1].lstrip("\n")
+        return head + block + ("\n" + tail if tail else "")
+    return text.rstrip("\n") + "\n\n" + block if block else text
+
+
+def section_of(text: str, name: str) -> str:
+    """The content of section `name` of `text` ('' if none)."""
+    begin, end = f"<!-- {name}: begin -->", f"<!-- {name}: end -->"
+    if begin in text and end in text:
+        return text.split(begin, 1)[1].split(end, 1)[0].strip("\n")
+    return ""
+
+
+RESULTS = "results"
+
+
+def results_markdown(results: list[dict]) -> str:
+    """The README's results table: every claim of every experiment (paper, ours, verdict),
+    as `hdca reproduce` writes it to results.md."""
+    lines = ["| claim | paper | ours | verdict |", "|---|---|---|---|"]
+    for r in results:
+        for c in r["claims"]:
+            lines.append(f"| {c['section']} {c['claim']} | {c['paper']} | {c['ours']} | "
+                         f"{_mark(c['holds'])} |")
+    return "\n".join(lines) + "\n"

@@ -511,7 +511,8 @@ class Progress:
 
 # ------------------------------------------------------------------------------ runner
 def _n_tests(exp) -> int:
-    return len(exp.agents) * len(exp.test_starts + exp.extra_starts) * len(exp.seeds)
+    return len(exp.agents) * (len(exp.test_starts) * len(exp.seeds)
+                              + len(exp.extra_starts) * len(exp.extra_seeds))
 
 
 def point_summary(point: Point, results: dict[str, dict]) -> dict:
@@ -632,8 +633,7 @@ def run_points(points: list[Point], out_dir: str | Path, engine, resume: bool = 
                     n = max(1, value["training"].get("n_runs", 1))
                     progress.add_total(n - 1)
                     progress.update(n)
-                    jobs = experiments._test_jobs(s["exp"], value, s["exp"].test_starts
-                                                  + s["exp"].extra_starts)
+                    jobs = experiments._test_jobs(s["exp"], value)
                     tests.extend((pi, k, j) for j in jobs)
                     if not jobs:
                         finish_cell(pi, k, cell_result(pi, k))

@@ -94,6 +94,9 @@ def test_run_json(ar_run):
     assert rec["transitions"] and rec["transitions"][0]["from"] == "start"
     assert rec["pen_tasks"] in (0, 1, 2)
     assert 0 < rec["min_clearance_m"] < 5
+    prov = rec["provenance"]
+    assert prov["command"] and prov["version"]
+    assert {"domain", "world"} <= set(prov["inputs"]) and prov["numpy"]
 
 
 def test_run_trace_npz(ar_run):
@@ -333,7 +336,7 @@ def test_experiment_with_a_tiny_file(tmp_path, capsys):
         assert (out / f"tiny_bi{suffix}").is_file(), suffix
     result = json.loads((out / "tiny_bi.json").read_text())
     assert {"runs", "summary", "training", "claims"} <= set(result)
-    assert len(result["runs"]) == 4  # ABI and ANBI on two starts
+    assert len(result["runs"]) == 12  # ABI and ANBI on two starts, three headings
     assert {r["start"] for r in result["runs"]} == {"I12", "I23"}
     assert set(result["summary"]) == {"ABI", "ANBI"}
     assert 1 <= len(result["training"]["runs"]) <= 2

@@ -32,6 +32,23 @@ time_limit = 150.0
 
 [domain.initial.intentions]
 GetChild = 4.0
+
+[[claims]]
+id = "5.2-ABI"
+claim = "ABI does exactly one pen task on every test start"
+agent = "ABI"
+predicate = "pen_tasks"
+value = 1
+min = 1.0
+
+[[claims]]
+id = "5.2-ANBI"
+claim = "ANBI does exactly one pen task on roughly half the starts (5 to 11 of 16)"
+agent = "ANBI"
+predicate = "pen_tasks"
+value = 1
+min = 0.3125
+max = 0.6875
 """
 
 TINY_SWEEP = """
@@ -192,7 +209,7 @@ def test_the_hash_covers_the_experiment_file(files, tmp_path):
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n'learning.gamm' = { values = [1.2] }\n",
      ['"learning.gamm"', "unknown parameter; valid choices are", "learning.gamma"]),
     ("[sweep]\nexperiments = ['nope']\n[parameters]\n'learning.gamma' = { values = [1.2] }\n",
-     ["sweep.experiments[0]", "'nope'", "valid choices are bi, hbi, hebbian"]),
+     ["sweep.experiments[0]", "'nope'", "valid choices are bi, geography, hbi, hebbian"]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n'learning.gamma' = { values = [1.2, 0.9] }\n",
      ["learning.gamma", "0.9 must be > 1"]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n"
