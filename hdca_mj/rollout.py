@@ -101,9 +101,24 @@ def check_domain_world(domain: Domain, office_map: Mapping | None = None) -> Non
                           f"{m['wheel_radius']:g} m); valid range is 0 < speed <= {top:g}")
 
 
-def _finite(agent) -> bool:
+# Contacts are looked up (`Physics.wall_contacts`, a scan of MuJoCo's contact list) only on
+# ticks where some courier's footprint clearance is below this bound (m). The footprint circle
+# (`footprint_radius`) holds every collision geom of the courier in the floor plane, and the
+# clearance is its distance in the floor plane to the nearest static box, from the same state
+# the step's collision detection ran on (`Physics.step` ends with mj_step1): the distance in
+# space between any courier geom and any static box is at least that. MuJoCo makes a contact
+# only between geoms nearer than their margin (0 in the office; `Physics.contact_margin`), so
+# none is possible while the clearance exceeds the margin. The 2 cm added to it cover the
+# footprint's projection on the floor when the chassis tilts (under 1 mm at the few mrad the
+# couriers pitch) and rounding, with room to spare; tests/test_recovery.py checks runs with
+# contacts give the same counts as a check at every tick.
+CONTACT_CHECK_MARGIN = 0.02
+
+
+def _finite_state(agent) -> bool:
     state = getattr(agent, "state", None)
-    return state is None or math.isfinite(state.intentions.sum() + state.desires.sum())
+    return state is None or math.isfinite(sum(state.intentions.tolist())
+                                          + sum(state.desires.tolist()))
 
 
 def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict:
@@ -120,19 +135,31 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     any geom of the courier and a static geom), `contact_intervals` (n lists of [t0, t1] s,
     each a run of such ticks), `errands_done` (n, 4) at the end and `failure` (None, or why
     the run was stopped: a non-finite activation, action or pose, or a MuJoCo instability).
+
+    Per tick this is plain Python on floats (NumPy calls on arrays of a few numbers cost more
+    than the arithmetic): the observation's nearest obstacle gives each courier's clearance,
+    and contacts are looked up only when one is near enough to touch (CONTACT_CHECK_MARGIN).
     """
     physics = env.physics
     for agent in agents:
         if isinstance(getattr(agent, "domain", None), Domain):
             check_control_step(env, agent.domain)
     footprint = physics.office_map()["footprint_radius"]
+    check_below = physics.contact_margin() + CONTACT_CHECK_MARGIN
     timestep = env.reset()
     n = len(agents)
-    nearest = timestep.observation["obstacle_offset"][:, 0]
-    min_clearance = np.sqrt(np.einsum("ij,ij->i", nearest, nearest)) - footprint
-    contacts = np.zeros(n, dtype=int)
-    in_contact = np.zeros(n, dtype=int)        # ticks in a row
-    intervals: list[list[list[float]]] = [[] for _ in range(n)]
+    ks = range(n)
+    cognitive = [a for a in agents if getattr(a, "state", None) is not None]
+
+    def clearances(observation):
+        # The nearest obstacle point is in the observation: clearance = distance - footprint.
+        nearest = observation["obstacle_offset"][:, 0].tolist()
+        return [math.sqrt(x * x + y * y) - footprint for x, y in nearest]
+
+    min_clearance = clearances(timestep.observation)
+    contacts = [0] * n
+    in_contact = [0] * n                       # ticks in a row
+    intervals: list[list[list[float]]] = [[] for _ in ks]
     action = np.zeros(3 * n)
     failure = None
     if on_step:
@@ -141,8 +168,8 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         obs = timestep.observation
         for k, agent in enumerate(agents):
             action[3 * k:3 * k + 3] = agent.step(obs)
-        if not (math.isfinite(action.sum() + obs["pose"].sum())
-                and all(_finite(a) for a in agents)):
+        if not (math.isfinite(sum(action.tolist()) + sum(obs["pose"].ravel().tolist()))
+                and all(_finite_state(a) for a in cognitive)):
             failure = (f"non-finite activation, action or pose at t = "
                        f"{float(obs['time'][0]):.2f} s")
             break
@@ -153,29 +180,29 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         except PhysicsError as e:
             failure = f"physics: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
             break
-        # The nearest obstacle point is in the observation: clearance = distance - footprint.
-        nearest = timestep.observation["obstacle_offset"][:, 0]
-        clearance = np.sqrt(np.einsum("ij,ij->i", nearest, nearest)) - footprint
-        np.minimum(min_clearance, clearance, out=min_clearance)
-        touching = physics.wall_contacts() > 0
-        if touching.any() or in_contact.any():
+        clearance = clearances(timestep.observation)
+        min_clearance = [min(a, b) for a, b in zip(min_clearance, clearance)]
+        if min(clearance) < check_below or any(in_contact):
+            touching = physics.wall_contacts().tolist()
             now = float(timestep.observation["time"][0])
-            for k in range(n):
+            for k in ks:
                 if touching[k]:
                     if in_contact[k] == 0:
                         intervals[k].append([now, now])
                     intervals[k][-1][1] = now
-            contacts += touching
-            in_contact = np.where(touching, in_contact + 1, 0)
+                    contacts[k] += 1
+                    in_contact[k] += 1
+                else:
+                    in_contact[k] = 0
         if on_step:
             on_step(env, timestep, agents)
-        if timestep.last() or in_contact.max() >= PINNED_CONTACT_TICKS:
+        if timestep.last() or max(in_contact) >= PINNED_CONTACT_TICKS:
             break
-    pinned = in_contact >= PINNED_CONTACT_TICKS
+    pinned = np.array(in_contact) >= PINNED_CONTACT_TICKS
     return {"timeout": failure is None and not all(a.finished for a in agents)
             and not pinned.any(),
             "pinned": pinned,
-            "min_clearance_m": min_clearance, "wall_contacts": contacts,
+            "min_clearance_m": np.array(min_clearance), "wall_contacts": np.array(contacts),
             "contact_intervals": intervals,
             "errands_done": timestep.observation["errands_done"].copy(), "failure": failure}
 

@@ -71,3 +71,25 @@ def test_heading_command_integrates_the_dynamics_over_the_tick():
     many = heading_command(0.0, np.zeros(2), goal, np.zeros((0, 2)), P, 0.1, 4)
     initial = turn_rate(0.0, np.zeros(2), goal, np.zeros((0, 2)), P)
     assert 0.0 < many < initial
+
+
+def test_heading_command_equals_the_reference_integration():
+    """The inlined sub-step integration (repellers outside their window for the whole tick
+    dropped once) against the plain one (`turn_rate` at every sub-step), to the last bit, over
+    random scenes: obstacles near and far, ahead, beside, behind, touching; waypoints all
+    round; the attractor faded."""
+    from hdca_mj.agent.navigation import heading_command, reference_heading_command
+    rng = np.random.default_rng(7)
+    for _ in range(3000):
+        yaw = rng.uniform(-np.pi, np.pi)
+        position = rng.uniform(-5.0, 5.0, 2)
+        waypoint = position + rng.uniform(-3.0, 3.0, 2)
+        k = int(rng.integers(0, 7))
+        distance = rng.choice([rng.uniform(0.0, 0.2), rng.uniform(0.18, 0.6),
+                               rng.uniform(0.5, 4.0)], size=k)
+        bearing = rng.uniform(-np.pi, np.pi, k)
+        obstacles = np.c_[distance * np.cos(bearing), distance * np.sin(bearing)]
+        weight = float(rng.choice([1.0, rng.uniform(0.0, 1.0), 0.0]))
+        fast = heading_command(yaw, position, waypoint, obstacles, P, 0.1, 4, weight)
+        slow = reference_heading_command(yaw, position, waypoint, obstacles, P, 0.1, 4, weight)
+        assert fast == slow, (yaw, position, waypoint, obstacles)

@@ -107,3 +107,34 @@ def test_a_small_stress_run_never_pins_times_out_or_touches():
         assert s["pinned"] == 0 and s["timeouts"] == 0 and s["contact_steps"] == 0
     # The same cases give the same results (serial here; the CLI's workers only compute).
     assert stress.run_case(DOMAIN, cases[0]) == results[0]
+
+
+class _Wander:
+    """Random wheel speeds (seeded), held for a few ticks: grazes, hits and leaves walls."""
+    finished = False
+
+    def __init__(self, seed):
+        self.rng = np.random.default_rng(seed)
+        self.ticks, self.wheels = 0, (0.0, 0.0)
+
+    def step(self, observation):
+        if self.ticks % 5 == 0:
+            self.wheels = tuple(self.rng.uniform(-25.0, 25.0, 2))
+        self.ticks += 1
+        return np.array([*self.wheels, 0.0])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_contacts_looked_up_only_near_the_office_are_every_contact(seed, monkeypatch):
+    """Contacts are looked up only when a footprint is within CONTACT_CHECK_MARGIN of the
+    office; looking them up at every tick finds the same ones (a wandering courier in a
+    corridor corner touches walls many times)."""
+    def outcome():
+        env = rollout.make_env((0.0, 13.5), 1, 30.0, 0.3, DT)
+        return rollout.rollout(env, [_Wander(seed)])
+    gated = outcome()
+    monkeypatch.setattr(rollout, "CONTACT_CHECK_MARGIN", math.inf)
+    every = outcome()
+    assert every["wall_contacts"][0] > 0
+    assert gated["wall_contacts"].tolist() == every["wall_contacts"].tolist()
+    assert gated["contact_intervals"] == every["contact_intervals"]

@@ -215,18 +215,76 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
                     substeps: int, target_weight: float = 1.0) -> float:
     """The turn rate (rad/s) to hold for one control tick of `dt` seconds.
 
-    The heading dynamics are integrated from the measured yaw over the tick in `substeps`
-    Euler steps (obstacle and waypoint bearings held fixed in the world frame), and the
-    command is the mean rate: a long control tick then follows the same dynamics as a short
-    one, where a single step of steep repellers would overshoot.
+    The heading dynamics (`turn_rate`) are integrated from the measured yaw over the tick in
+    `substeps` Euler steps (obstacle and waypoint bearings held fixed in the world frame), and
+    the command is the mean rate: a long control tick then follows the same dynamics as a
+    short one, where a single step of steep repellers would overshoot.
+
+    `turn_rate`'s arithmetic, operation for operation, inlined into the sub-steps
+    (`reference_heading_command` calls `turn_rate` per sub-step; tests/test_navigation.py
+    checks the two agree to the last bit), with one saving: the heading moves at most
+    max_turn_rate * dt over the tick, so a repeller whose angular window is below the cut
+    (window argument < -4, W_i < 3e-4, where `turn_rate` skips it) for every heading within
+    that reach adds nothing at any sub-step and is dropped once, before them.
     """
     if substeps <= 1:
         return turn_rate(yaw, position, waypoint, obstacles_local, p, target_weight)
     h = dt / substeps
-    phi = yaw
-    # Obstacle points fixed in the world, seen from the integrated heading.
+    radius = p.robot_radius
+    floor = radius * 1.001
+    h1, margin, d0 = p.repeller_window, p.repeller_window_margin, p.repeller_range
+    # Obstacle points fixed in the world; the ones that can enter their window this tick.
+    # cos(phi - psi_i) <= cos(max(0, |yaw - psi_i| - reach)) for |phi - yaw| <= reach; the
+    # 1e-6 covers rounding, so a dropped repeller would have been skipped at every sub-step.
+    reach = p.max_turn_rate * dt
     c, s = math.cos(yaw), math.sin(yaw)
-    world = [(c * x - s * y, s * x + c * y) for x, y in obstacles_local.tolist()]
+    world = []
+    for x, y in obstacles_local.tolist():
+        r = math.hypot(x, y)
+        d = max(r, floor)
+        bound = (r / d) * math.cos(max(0.0, abs(math.atan2(y, x)) - reach))
+        if h1 * (bound - math.cos(2.0 * math.asin(radius / d) + margin)) < -4.0 - 1e-6:
+            continue
+        world.append((c * x - s * y, s * x + c * y))
+    psi_tar = math.atan2(waypoint[1] - position[1], waypoint[0] - position[0])
+    attract = -target_weight * p.attractor_strength
+    gain, w_obs, top = p.heading_gain, p.repeller_weight, p.max_turn_rate
+    phi = yaw
+    for _ in range(substeps):
+        # turn_rate(phi, ...) on the obstacles seen from phi.
+        delta_tar = phi - psi_tar
+        sin_tar = math.sin(delta_tar)
+        if math.cos(delta_tar) < 0.0:
+            sin_tar = math.copysign(1.0, sin_tar)
+        f_tar = attract * sin_tar
+        f_obs = 0.0
+        c, s = math.cos(phi), math.sin(phi)
+        for wx, wy in world:
+            x, y = c * wx + s * wy, -s * wx + c * wy
+            d = max(math.hypot(x, y), floor)
+            dpsi = math.asin(radius / d)
+            window_arg = h1 * (x / d - math.cos(2.0 * dpsi + margin))
+            if window_arg < -4.0:
+                continue
+            delta = -math.atan2(y, x)
+            repel = (delta / dpsi) * math.exp(1.0 - abs(delta) / dpsi)
+            window = 0.5 * (math.tanh(window_arg) + 1.0)
+            f_obs += repel * window * math.exp(-(d - radius) / d0)
+        rate = gain * (f_tar + w_obs * f_obs)
+        phi += h * min(top, max(-top, rate))
+    return (phi - yaw) / dt
+
+
+def reference_heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
+                              obstacles_local: np.ndarray, p: HeadingParams, dt: float,
+                              substeps: int, target_weight: float = 1.0) -> float:
+    """`heading_command` the plain way (slow; the tests check the fast one against it):
+    each sub-step rotates the world-fixed obstacle points into the integrated heading's frame
+    and evaluates `turn_rate` there."""
+    h = dt / substeps
+    phi = yaw
+    c, s = math.cos(yaw), math.sin(yaw)
+    world = [(c * x - s * y, s * x + c * y) for x, y in np.asarray(obstacles_local).tolist()]
     for _ in range(substeps):
         c, s = math.cos(phi), math.sin(phi)
         local = [(c * x + s * y, -s * x + c * y) for x, y in world]

@@ -607,6 +607,11 @@ class Physics(mujoco.Physics):
                                owner[:, 1][static[:, 0] & (owner[:, 1] >= 0)]])
         return np.bincount(hits, minlength=self._n)
 
+    def contact_margin(self):
+        """The largest geom margin of the model (m): MuJoCo makes a contact between two geoms
+        only when they are nearer than their margin (the larger of the two)."""
+        return float(self._m.geom_margin.max(initial=0.0))
+
     def time(self):
         return self._d.time
 
