@@ -93,3 +93,22 @@ def test_heading_command_equals_the_reference_integration():
         fast = heading_command(yaw, position, waypoint, obstacles, P, 0.1, 4, weight)
         slow = reference_heading_command(yaw, position, waypoint, obstacles, P, 0.1, 4, weight)
         assert fast == slow, (yaw, position, waypoint, obstacles)
+
+
+def test_locate_by_cells_equals_locate_over_every_block():
+    """The per-cell candidate blocks give the same block and projection, to the last bit, as
+    the vectorised pass over all blocks: everywhere in and around the office, on block
+    boundaries and at intersections (ties) too."""
+    from hdca_mj import rollout
+    office_map = rollout.make_env("I00").physics.office_map()
+    graph = HallwayGraph(office_map["intersections"], office_map["pitch"],
+                         office_map["obstacles"])
+    rng = np.random.default_rng(5)
+    points = [rng.uniform(-3.0, 21.0, 2) for _ in range(4000)]
+    points += [np.array(p, dtype=float) for p in ((0, 0), (6, 6), (3, 6), (6, 3), (18, 18),
+                                                  (9.0, 12.0), (-0.5, 7.25), (12.0, 0.5))]
+    points += [np.round(rng.uniform(-1.0, 19.0, 2) * 2) / 2 for _ in range(1000)]  # cell edges
+    for p in points:
+        e, proj = graph.locate(p)
+        e_all, proj_all = graph.locate_all(p)
+        assert e == e_all and proj.tolist() == proj_all.tolist(), p

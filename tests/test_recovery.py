@@ -54,6 +54,26 @@ def test_free_distance_matches_a_marched_reference():
     assert near > 20          # the sample hits boxes often enough to mean something
 
 
+def test_both_rays_in_one_pass_equal_two_single_rays():
+    """The sensor's one-pass form against `_ray_to_rounded_boxes` forward and back, to the
+    last bit, at random points (free, touching, inside boxes) and axis-parallel headings."""
+    from hdca_mj.suite import office as office_module
+    env = rollout.make_env("I00", 1, 10.0, 0.0, DT)
+    physics = env.physics
+    boxes = physics._box_tuples  # pylint: disable=protected-access
+    r = physics.footprint_radius
+    rng = np.random.default_rng(11)
+    for i in range(3000):
+        x, y = rng.uniform(-1.5, 19.5, 2)
+        yaw = (float(rng.uniform(-math.pi, math.pi)) if i % 4
+               else float(rng.integers(-2, 3)) * math.pi / 2)
+        c, s = math.cos(yaw), math.sin(yaw)
+        both = office_module._rays_both_ways(x, y, c, s, boxes, r, 1.0)
+        single = (office_module._ray_to_rounded_boxes(x, y, c, s, boxes, r, 1.0),
+                  office_module._ray_to_rounded_boxes(x, y, -c, -s, boxes, r, 1.0))
+        assert both == single, (x, y, yaw)
+
+
 # ------------------------------------------------ starts and headings that used to pin
 @pytest.mark.parametrize("start,yaw_deg", [((-0.34, 13.53), None),   # --seed 5, 110 degrees
                                            ((8.09, -0.43), -78.0),

@@ -16,6 +16,7 @@ its courier's row of `pose`, `target_offset`, `obstacle_offset`, `serviced` and 
 """
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import numpy as np
@@ -176,11 +177,11 @@ class HDCAAgent:
 
     def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
-        (m) from the courier to each task's target, shape (T,)."""
+        (m) from the courier to each task's target, a list of T floats."""
         offsets = observation["target_offset"][self.courier]
         if self._target_rows is not None:
             offsets = offsets[self._target_rows]
-        distances = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
+        distances = [math.sqrt(x * x + y * y) for x, y in offsets.tolist()]
         cognition.update_ground(self.state.ground, distances, self._dt, *self._ground)
         return distances
 

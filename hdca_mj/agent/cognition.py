@@ -35,8 +35,6 @@ import numpy as np
 
 from hdca_mj.agent.domain import ACTIVATION_BOUND, Coefficients, Domain
 
-# The clip ufunc itself: np.clip's Python wrapper costs more than clipping five numbers.
-_clip = np._core.umath.clip if hasattr(np, "_core") else np.core.umath.clip
 BELIEF_TRUE = 10.0
 BELIEF_FALSE = -10.0
 
@@ -104,12 +102,13 @@ def update_ground(ground: np.ndarray, target_distances: np.ndarray, dt: float,
 
     Args:
       ground: (T,) ground-concept activations.
-      target_distances: (T,) distance (m) from the agent to each target.
+      target_distances: (T,) distance (m) from the agent to each target (array or list).
       dt: time step (s); radius_of_perception r_p (m); boost (activation);
       decay_time: seconds to fall from the boost to 0.
     """
-    np.maximum(ground - dt * boost / decay_time, 0.0, out=ground)
-    ground[target_distances <= radius_of_perception] = boost
+    fall = dt * boost / decay_time
+    ground[:] = [boost if r <= radius_of_perception else max(g - fall, 0.0)
+                 for g, r in zip(ground.tolist(), np.asarray(target_distances).tolist())]
 
 
 class CognitiveSystem:
@@ -119,27 +118,31 @@ class CognitiveSystem:
     their contributions (eq. 5) are constant between transitions and are recomputed only
     when the beliefs change. sigma is read at every step (Hebbian learning changes it during
     a run); the other coefficients are read once, at construction.
+
+    The two sums over other elements (sigma I and k t D) are NumPy matrix products; the rest
+    is plain floats per element, the equation as written: with five intentions and four
+    desires, a NumPy call costs more than its arithmetic.
     """
 
     def __init__(self, coefficients: Coefficients, dt: float, eps: float):
         self.coefficients = coefficients
         self.dt, self.eps = dt, eps
         self._desire_k = coefficients.desire * coefficients.trigger
-        self._self_by_mode = {m: self_coefficients(coefficients, m)
+        self._self_by_mode = {m: self_coefficients(coefficients, m).tolist()
                               for m in [None, *range(len(coefficients.intention_self))]}
-        self._self_d = coefficients.desire_self
-        self._ground_k = coefficients.ground
+        self._self_d = coefficients.desire_self.tolist()
+        self._ground_k = coefficients.ground.tolist()
         self._key = b""
         self._drive_i = self._drive_d = None
 
-    def _belief_drives(self, state: CognitiveState) -> tuple[np.ndarray, np.ndarray]:
+    def _belief_drives(self, state: CognitiveState) -> tuple[list, list]:
         key = state.beliefs.tobytes()
         if key != self._key:
             k = self.coefficients
             bracket = belief_factor(k, state.beliefs_bar)
             self._drive_i = ((k.belief * bracket) @ state.beliefs
-                             + (k.belief_bar * bracket) @ state.beliefs_bar)
-            self._drive_d = k.belief_bar_desire @ state.beliefs_bar
+                             + (k.belief_bar * bracket) @ state.beliefs_bar).tolist()
+            self._drive_d = (k.belief_bar_desire @ state.beliefs_bar).tolist()
             self._key = key
         return self._drive_i, self._drive_d
 
@@ -147,16 +150,28 @@ class CognitiveSystem:
         """One forward-Euler step in `mode`, in place, then the clip; equals `reference_step`."""
         drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
-        magnitude = np.abs(i)
-        pf = 1.0 - magnitude / (magnitude.sum() + self.eps)               # eq. 3
+        # Per intention a (zip over tasks): its self term s_a (+ c_a in its own mode), sum_b
+        # sigma_ab I_b (sigma_aa = 0), sum_d k_ad t_ad D_d, the belief drives, g_a G_a.
+        sigma_i = (self.coefficients.sigma @ i).tolist()
+        desire_drive = (self._desire_k @ d).tolist()
+        I, D = i.tolist(), d.tolist()
+        total = sum([abs(x) for x in I]) + self.eps                       # eq. 3's sum
         self_i = self._self_by_mode[mode if mode is not None and mode >= 0 else None]
-        di = (self_i * i + pf * (self.coefficients.sigma @ i)       # eq. 2
-              + self._desire_k @ d + drive_i + self._ground_k * state.ground)
-        dd = self._self_d * d + drive_d
-        i += self.dt * di
-        d += self.dt * dd
-        _clip(i, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=i)
-        _clip(d, -ACTIVATION_BOUND, ACTIVATION_BOUND, out=d)
+        dt, bound = self.dt, ACTIVATION_BOUND
+        new_i = [_bounded(I_a + dt * (s_a * I_a + (1.0 - abs(I_a) / total) * sig_a  # eqs. 2-3
+                                      + des_a + bel_a + g_a * G_a), bound)
+                 for I_a, s_a, sig_a, des_a, bel_a, g_a, G_a in zip(
+                     I, self_i, sigma_i, desire_drive, drive_i, self._ground_k,
+                     state.ground.tolist())]
+        new_d = [_bounded(D_d + dt * (s_d * D_d + q_d), bound)
+                 for D_d, s_d, q_d in zip(D, self._self_d, drive_d)]
+        i[:] = new_i
+        d[:] = new_d
+
+
+def _bounded(x: float, bound: float) -> float:
+    """x clipped to [-bound, bound]; NaN stays NaN (as np.clip), so a failing run shows it."""
+    return bound if x > bound else (-bound if x < -bound else x)
 
 
 def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from math import asin, atan2, copysign, cos, exp, hypot, sin, tanh
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -65,6 +66,10 @@ class SpeedParams:
     stop_distance: float      # m, s_stop
     braking_time: float       # s, tau
     reverse_speed: float      # m/s, v_reverse
+
+
+_EDGE_CELL = 0.5       # m, cell size of `HallwayGraph.locate`'s candidate blocks
+_EDGE_CELL_INV = 1.0 / _EDGE_CELL
 
 
 class HallwayGraph:
@@ -108,13 +113,63 @@ class HallwayGraph:
         self._a = self.nodes[self.edges[:, 0]]
         self._ab = self.nodes[self.edges[:, 1]] - self._a
         self._len2 = np.einsum("ij,ij->i", self._ab, self._ab)
+        self._build_edge_cells()
+        self._goals: dict = {}
 
     def locate(self, point: np.ndarray) -> tuple[int, np.ndarray]:
-        """The hallway block nearest to `point` and the point's projection onto it."""
+        """The hallway block nearest to `point` and the point's projection onto it.
+
+        `locate_all`'s arithmetic in plain floats over the blocks that can be nearest
+        anywhere in the point's cell (`_edge_cells`); the same block and projection to the
+        last bit (tests/test_navigation.py checks it)."""
+        x, y = float(point[0]), float(point[1])
+        ox, oy, nx, ny = self._cell_grid
+        fx, fy = (x - ox) * _EDGE_CELL_INV, (y - oy) * _EDGE_CELL_INV
+        if not (0.0 <= fx < nx and 0.0 <= fy < ny):         # off the grid (or NaN)
+            return self.locate_all(np.asarray(point, dtype=float))
+        best = best_e = best_p = None
+        for e, ax, ay, abx, aby, len2 in self._edge_cells[int(fx)][int(fy)]:
+            t = ((x - ax) * abx + (y - ay) * aby) / len2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            px, py = ax + t * abx, ay + t * aby
+            d2 = (px - x) * (px - x) + (py - y) * (py - y)
+            if best is None or d2 < best:
+                best, best_e, best_p = d2, e, (px, py)
+        return best_e, np.array(best_p)
+
+    def locate_all(self, point: np.ndarray) -> tuple[int, np.ndarray]:
+        """`locate` over every hallway block, vectorised (the reference form)."""
         t = np.clip(np.einsum("ij,ij->i", point - self._a, self._ab) / self._len2, 0.0, 1.0)
         proj = self._a + t[:, None] * self._ab
         e = int(np.argmin(np.einsum("ij,ij->i", proj - point, proj - point)))
         return e, proj[e]
+
+    def _build_edge_cells(self) -> None:
+        """Per _EDGE_CELL square over the graph's extent (1 m beyond it), the blocks that can
+        be nearest to some point of the square, in block order: for a square of centre c and
+        half-diagonal h, no point of it is nearer to block e than dist(c, e) - h nor farther
+        than its largest corner distance (distance to a segment is convex); a block whose
+        least exceeds the smallest largest is never nearest there."""
+        lo = self.nodes.min(axis=0) - 1.0
+        count = np.ceil((self.nodes.max(axis=0) + 1.0 - lo) / _EDGE_CELL).astype(int)
+        self._cell_grid = (float(lo[0]), float(lo[1]), int(count[0]), int(count[1]))
+
+        def dist(points):                                   # (..., 2) -> (..., E)
+            p = points[..., None, :]
+            t = np.clip(np.einsum("...ij,ij->...i", p - self._a, self._ab) / self._len2, 0, 1)
+            return np.linalg.norm(self._a + t[..., None] * self._ab - p, axis=-1)
+
+        ix, iy = np.meshgrid(np.arange(count[0]), np.arange(count[1]), indexing="ij")
+        corner = np.stack([ix, iy], axis=-1) * _EDGE_CELL + lo            # (nx, ny, 2)
+        half = _EDGE_CELL / 2
+        near = dist(corner + half) - half * math.sqrt(2.0)
+        far = np.max([dist(corner + (u, v)) for u in (0, _EDGE_CELL) for v in (0, _EDGE_CELL)],
+                     axis=0)
+        keep = near <= far.min(axis=-1, keepdims=True) + 1e-9
+        rows = [(e, *self._a[e].tolist(), *self._ab[e].tolist(), float(self._len2[e]))
+                for e in range(len(self.edges))]
+        self._edge_cells = [[[rows[e] for e in np.flatnonzero(keep[i, j])]
+                             for j in range(count[1])] for i in range(count[0])]
 
     def visible(self, a: Sequence[float], b: Sequence[float]) -> bool:
         """Whether the straight segment from a to b (m) misses every box (slab test)."""
@@ -147,18 +202,30 @@ class HallwayGraph:
     def route(self, start: np.ndarray, goal: np.ndarray) -> tuple[float, list[np.ndarray]]:
         """Path length (m) and waypoints (intersections then `goal`) from start to goal."""
         es, ps = self.locate(np.asarray(start, dtype=float))
-        eg, pg = self.locate(np.asarray(goal, dtype=float))
+        eg, pg, to_goal = self._goal_side(goal)
         if es == eg:
             return float(np.linalg.norm(pg - ps)), [pg]
         best, best_pair = np.inf, None
         for a in self.edges[es]:
+            from_start = np.linalg.norm(ps - self.nodes[a])
             for b in self.edges[eg]:
-                length = (np.linalg.norm(ps - self.nodes[a]) + self.dist[a, b]
-                          + np.linalg.norm(self.nodes[b] - pg))
+                length = from_start + self.dist[a, b] + to_goal[b]
                 if length < best:
                     best, best_pair = length, (a, b)
         waypoints = [self.nodes[n] for n in self.node_path(*best_pair)] + [pg]
         return float(best), waypoints
+
+    def _goal_side(self, goal) -> tuple[int, np.ndarray, dict]:
+        """The goal's hallway block, its projection and the distance from each end of the
+        block to it; kept per goal (a courier plans to the same goal many times)."""
+        key = (float(goal[0]), float(goal[1]))
+        side = self._goals.get(key)
+        if side is None:
+            eg, pg = self.locate(np.asarray(goal, dtype=float))
+            pg.setflags(write=False)       # shared by every route to this goal
+            side = self._goals[key] = (eg, pg, {b: np.linalg.norm(self.nodes[b] - pg)
+                                                for b in self.edges[eg]})
+        return side
 
 
 def route_length(position: np.ndarray, waypoints: list[np.ndarray]) -> float:
@@ -237,39 +304,38 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     # cos(phi - psi_i) <= cos(max(0, |yaw - psi_i| - reach)) for |phi - yaw| <= reach; the
     # 1e-6 covers rounding, so a dropped repeller would have been skipped at every sub-step.
     reach = p.max_turn_rate * dt
-    c, s = math.cos(yaw), math.sin(yaw)
+    c, s = cos(yaw), sin(yaw)
     world = []
     for x, y in obstacles_local.tolist():
-        r = math.hypot(x, y)
-        d = max(r, floor)
-        bound = (r / d) * math.cos(max(0.0, abs(math.atan2(y, x)) - reach))
-        if h1 * (bound - math.cos(2.0 * math.asin(radius / d) + margin)) < -4.0 - 1e-6:
-            continue
-        world.append((c * x - s * y, s * x + c * y))
-    psi_tar = math.atan2(waypoint[1] - position[1], waypoint[0] - position[0])
+        r = hypot(x, y)
+        d = r if r > floor else floor
+        bound = (r / d) * cos(max(0.0, abs(atan2(y, x)) - reach))
+        if h1 * (bound - cos(2.0 * asin(radius / d) + margin)) >= -4.0 - 1e-6:
+            world.append((c * x - s * y, s * x + c * y))
+    psi_tar = atan2(waypoint[1] - position[1], waypoint[0] - position[0])
     attract = -target_weight * p.attractor_strength
     gain, w_obs, top = p.heading_gain, p.repeller_weight, p.max_turn_rate
     phi = yaw
     for _ in range(substeps):
         # turn_rate(phi, ...) on the obstacles seen from phi.
         delta_tar = phi - psi_tar
-        sin_tar = math.sin(delta_tar)
-        if math.cos(delta_tar) < 0.0:
-            sin_tar = math.copysign(1.0, sin_tar)
+        sin_tar = sin(delta_tar)
+        if cos(delta_tar) < 0.0:
+            sin_tar = copysign(1.0, sin_tar)
         f_tar = attract * sin_tar
         f_obs = 0.0
-        c, s = math.cos(phi), math.sin(phi)
+        c, s = cos(phi), sin(phi)
         for wx, wy in world:
             x, y = c * wx + s * wy, -s * wx + c * wy
-            d = max(math.hypot(x, y), floor)
-            dpsi = math.asin(radius / d)
-            window_arg = h1 * (x / d - math.cos(2.0 * dpsi + margin))
+            d = max(hypot(x, y), floor)
+            dpsi = asin(radius / d)
+            window_arg = h1 * (x / d - cos(2.0 * dpsi + margin))
             if window_arg < -4.0:
                 continue
-            delta = -math.atan2(y, x)
-            repel = (delta / dpsi) * math.exp(1.0 - abs(delta) / dpsi)
-            window = 0.5 * (math.tanh(window_arg) + 1.0)
-            f_obs += repel * window * math.exp(-(d - radius) / d0)
+            delta = -atan2(y, x)
+            f_obs += ((delta / dpsi) * exp(1.0 - abs(delta) / dpsi)        # R_i
+                      * (0.5 * (tanh(window_arg) + 1.0))                  # W_i
+                      * exp(-(d - radius) / d0))                          # D_i
         rate = gain * (f_tar + w_obs * f_obs)
         phi += h * min(top, max(-top, rate))
     return (phi - yaw) / dt

@@ -248,6 +248,57 @@ def _ray_to_rounded_boxes(x, y, ux, uy, boxes, r, limit):
     return best
 
 
+def _rays_both_ways(x, y, ux, uy, boxes, r, limit):
+    """(ahead, behind): `_ray_to_rounded_boxes` along (ux, uy) and along (-ux, -uy), in one
+    pass over the boxes, to the last bit the same numbers: reversing the ray negates each
+    slab's entry and exit parameters and the circle term b exactly (IEEE negation), so the
+    backward ray's arithmetic is the forward one's with signs flipped; each direction keeps
+    its own `best` and its own pruning, as two calls would."""
+    ahead = behind = limit
+    rr = r * r
+    for lx, ly, hx, hy, _ in boxes:
+        dx = lx - x if x < lx else (x - hx if x > hx else 0.0)
+        dy = ly - y if y < ly else (y - hy if y > hy else 0.0)
+        if dx * dx + dy * dy <= rr:
+            return 0.0, 0.0
+        fwd = not (dx > r + ahead or dy > r + ahead)
+        bwd = not (dx > r + behind or dy > r + behind)
+        if not (fwd or bwd):
+            continue
+        for ax0, ay0, ax1, ay1 in ((lx - r, ly, hx + r, hy), (lx, ly - r, hx, hy + r)):
+            # Per axis the forward entry/exit [a, b]; backward it is [-b, -a].
+            lo_f, hi_f, lo_b, hi_b, hit = 0.0, ahead, 0.0, behind, True
+            for p, u, lo, hi in ((x, ux, ax0, ax1), (y, uy, ay0, ay1)):
+                if u == 0.0:
+                    if not lo <= p <= hi:
+                        hit = False
+                        break
+                    continue
+                a, b = (lo - p) / u, (hi - p) / u
+                if a > b:
+                    a, b = b, a
+                lo_f, hi_f = max(lo_f, a), min(hi_f, b)
+                lo_b, hi_b = max(lo_b, -b), min(hi_b, -a)
+            if hit:
+                if fwd and lo_f <= hi_f:
+                    ahead = lo_f
+                if bwd and lo_b <= hi_b:
+                    behind = lo_b
+        for cx, cy in ((lx, ly), (lx, hy), (hx, ly), (hx, hy)):
+            ox, oy = x - cx, y - cy
+            b = ox * ux + oy * uy
+            disc = b * b - (ox * ox + oy * oy - rr)
+            if disc >= 0.0:
+                root = math.sqrt(disc)
+                t = -b - root
+                if fwd and 0.0 <= t < ahead:
+                    ahead = t
+                t = b - root
+                if bwd and 0.0 <= t < behind:
+                    behind = t
+    return ahead, behind
+
+
 def _sqnorm(v):
     """Squared norm over the last axis."""
     return np.vecdot(v, v) if hasattr(np, "vecdot") else np.einsum("...i,...i->...", v, v)
@@ -272,6 +323,7 @@ class Physics(mujoco.Physics):
         self._qpos_view, self._sensor_view, self._ctrl_view = (
             self._d.qpos, self._d.sensordata, self._d.ctrl)
         self._rk4 = m.opt.integrator == mj.mjtIntegrator.mjINT_RK4
+        self._timestep = m.opt.timestep        # read once: `m.opt` builds a wrapper per access
 
         def oid(objtype, name):
             i = mj.mj_name2id(m, objtype, name)
@@ -491,7 +543,7 @@ class Physics(mujoco.Physics):
     def step_time(self):
         """Simulated time from the number of physics steps taken (MuJoCo's `time` adds the
         timestep at every step, so it drifts: 33.19999999999853 for 33.2)."""
-        dt = self._m.opt.timestep
+        dt = self._timestep
         return round(round(self._d.time / dt) * dt, 9)
 
     def _nearest_offsets(self, x, y, c, s, k_nearest):
@@ -541,8 +593,7 @@ class Physics(mujoco.Physics):
         boxes = (self._ahead_cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
                  else self._box_tuples or [])
         r = self.footprint_radius
-        return [_ray_to_rounded_boxes(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE),
-                _ray_to_rounded_boxes(x, y, -c, -s, boxes, r, FREE_DISTANCE_RANGE)]
+        return _rays_both_ways(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE)
 
     def _cells_within(self, reach):
         """cells[ix][iy]: the boxes within `reach` of some point of that cell."""
