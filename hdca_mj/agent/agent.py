@@ -107,11 +107,11 @@ class HDCAAgent:
         self.finish_time: float | None = None
         self.navigator.reset()
         self._interrupted: str | None = None
-        self._position = np.zeros(2)
+        self._position = [0.0, 0.0]
         self._trace_t: list[float] = []
         self._trace_x: list[np.ndarray] = []
         self._trace_mode: list[int] = []
-        self._trace_pos: list[np.ndarray] = []
+        self._trace_pos: list[list[float]] = []
 
     @property
     def finished(self) -> bool:
@@ -142,7 +142,7 @@ class HDCAAgent:
         k = self.courier
         pose = observation["pose"][k]
         self.time = float(observation["time"][0])
-        self._position = pose[:2]
+        self._position = pose[:2].tolist()
         distances = self.perceive(observation)
         if self.hebbian_c1 is not None:
             learning.hebbian_update(self.coefficients.sigma, self.state.ground, self.hebbian_c1)
@@ -231,4 +231,4 @@ class HDCAAgent:
         self._trace_t.append(self.time)
         self._trace_x.append(s.vector())
         self._trace_mode.append(-2 if self.mode is None else self.mode)
-        self._trace_pos.append(self._position.copy())
+        self._trace_pos.append(self._position)

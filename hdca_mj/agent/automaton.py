@@ -53,7 +53,7 @@ def completed_guard(serviced: np.ndarray, beliefs: np.ndarray, n_completed: int
     """The *completed* guard: the tasks the world reports serviced (serviced > 0.5) that
     the agent does not yet believe done (beliefs "task done" not positive). `n_completed`
     (tasks already reset) makes the usual case, nothing new, a single count."""
-    if int(np.count_nonzero(serviced > 0.5)) == n_completed:
+    if sum([v > 0.5 for v in serviced.tolist()]) == n_completed:
         return _NONE
     return np.flatnonzero((serviced > 0.5) & ~(beliefs > 0))
 
@@ -78,10 +78,12 @@ def continuous_guard(intentions: np.ndarray, mode: int, remaining: np.ndarray) -
     """The cause of a transition after the cognitive step, or None: *dropped* (the current
     intention is no longer positive) or *overtaken* (a remaining task's intention rose
     above the current one). `remaining`: indices of the tasks not done."""
-    current = intentions[mode]
+    values = intentions.tolist()
+    current = values[mode]
     if current <= 0.0:
         return "dropped"
-    if intentions[remaining].max() > current:
+    others = [values[a] for a in remaining.tolist()]
+    if max(others) > current and all(v == v for v in others):   # NaN: no maximum (NumPy's)
         return "overtaken"
     return None
 

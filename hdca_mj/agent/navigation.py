@@ -37,6 +37,7 @@ turn the courier in place until the way ahead is free.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from math import asin, atan2, copysign, cos, exp, hypot, sin, tanh
 from typing import Mapping, Sequence
@@ -72,6 +73,72 @@ _EDGE_CELL = 0.5       # m, cell size of `HallwayGraph.locate`'s candidate block
 _EDGE_CELL_INV = 1.0 / _EDGE_CELL
 
 
+@functools.lru_cache(maxsize=8)
+def _graph_tables(intersections: tuple, pitch: float, boxes: tuple) -> dict:
+    """`HallwayGraph`'s tables for a map (hashable arguments): nodes, edges, all-pairs
+    distances and next hops (Floyd-Warshall), the boxes, and `locate`'s per-cell candidate
+    blocks. Arrays are read-only and cells tuples: graphs share them, no run can change them."""
+    names = [name for name, _ in intersections]
+    nodes = np.array([xy for _, xy in intersections], dtype=float)
+    n = len(names)
+    dist = np.full((n, n), np.inf)
+    np.fill_diagonal(dist, 0.0)
+    edges = []
+    for a in range(n):
+        for b in range(a + 1, n):
+            delta = np.abs(nodes[a] - nodes[b])
+            if np.isclose(delta.max(), pitch) and np.isclose(delta.min(), 0.0):
+                dist[a, b] = dist[b, a] = pitch
+                edges.append((a, b))
+    if not edges:
+        raise ValueError("office map: no hallway blocks between intersections at the pitch")
+    edges = np.array(edges)
+    nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
+    for k in range(n):  # Floyd-Warshall with next hops
+        via = dist[:, k:k + 1] + dist[k:k + 1, :]
+        better = via < dist
+        dist = np.where(better, via, dist)
+        nxt = np.where(better, nxt[:, k:k + 1], nxt)
+    a_end = nodes[edges[:, 0]]
+    ab = nodes[edges[:, 1]] - a_end
+    tables = {"names": names, "nodes": nodes, "edges": edges, "dist": dist, "_next": nxt,
+              "_boxes": [(cx - hx, cy - hy, cx + hx, cy + hy) for (cx, cy), (hx, hy) in boxes],
+              "_a": a_end, "_ab": ab, "_len2": np.einsum("ij,ij->i", ab, ab)}
+    tables.update(_edge_cells(a_end, ab, tables["_len2"], nodes))
+    for value in tables.values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    tables["names"], tables["_boxes"] = tuple(names), tuple(tables["_boxes"])
+    return tables
+
+
+def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.ndarray) -> dict:
+    """Per _EDGE_CELL square over the graph's extent (1 m beyond it), the blocks that can
+    be nearest to some point of the square, in block order: for a square of centre c and
+    half-diagonal h, no point of it is nearer to block e than dist(c, e) - h nor farther
+    than its largest corner distance (distance to a segment is convex); a block whose
+    least exceeds the smallest largest is never nearest there."""
+    lo = nodes.min(axis=0) - 1.0
+    count = np.ceil((nodes.max(axis=0) + 1.0 - lo) / _EDGE_CELL).astype(int)
+
+    def dist(points):                                   # (..., 2) -> (..., E)
+        p = points[..., None, :]
+        t = np.clip(np.einsum("...ij,ij->...i", p - a_end, ab) / len2, 0, 1)
+        return np.linalg.norm(a_end + t[..., None] * ab - p, axis=-1)
+
+    ix, iy = np.meshgrid(np.arange(count[0]), np.arange(count[1]), indexing="ij")
+    corner = np.stack([ix, iy], axis=-1) * _EDGE_CELL + lo            # (nx, ny, 2)
+    half = _EDGE_CELL / 2
+    near = dist(corner + half) - half * math.sqrt(2.0)
+    far = np.max([dist(corner + (u, v)) for u in (0, _EDGE_CELL) for v in (0, _EDGE_CELL)],
+                 axis=0)
+    keep = near <= far.min(axis=-1, keepdims=True) + 1e-9
+    rows = [(e, *a_end[e].tolist(), *ab[e].tolist(), float(len2[e])) for e in range(len(ab))]
+    return {"_cell_grid": (float(lo[0]), float(lo[1]), int(count[0]), int(count[1])),
+            "_edge_cells": tuple(tuple(tuple(rows[e] for e in np.flatnonzero(keep[i, j]))
+                                       for j in range(count[1])) for i in range(count[0]))}
+
+
 class HallwayGraph:
     """Shortest paths through the hallway intersections of an office map.
 
@@ -85,35 +152,13 @@ class HallwayGraph:
 
     def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float,
                  boxes: Sequence[Mapping] = ()):
-        self.names = list(intersections)
-        self.nodes = np.array([intersections[n] for n in self.names], dtype=float)
-        n = len(self.names)
-        dist = np.full((n, n), np.inf)
-        np.fill_diagonal(dist, 0.0)
-        edges = []
-        for a in range(n):
-            for b in range(a + 1, n):
-                delta = np.abs(self.nodes[a] - self.nodes[b])
-                if np.isclose(delta.max(), pitch) and np.isclose(delta.min(), 0.0):
-                    dist[a, b] = dist[b, a] = pitch
-                    edges.append((a, b))
-        if not edges:
-            raise ValueError("office map: no hallway blocks between intersections at the pitch")
-        self.edges = np.array(edges)
-        nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
-        for k in range(n):  # Floyd-Warshall with next hops
-            via = dist[:, k:k + 1] + dist[k:k + 1, :]
-            better = via < dist
-            dist = np.where(better, via, dist)
-            nxt = np.where(better, nxt[:, k:k + 1], nxt)
-        self.dist, self._next = dist, nxt
-        self._boxes = [(b["center"][0] - b["half_size"][0], b["center"][1] - b["half_size"][1],
-                        b["center"][0] + b["half_size"][0], b["center"][1] + b["half_size"][1])
-                       for b in boxes]
-        self._a = self.nodes[self.edges[:, 0]]
-        self._ab = self.nodes[self.edges[:, 1]] - self._a
-        self._len2 = np.einsum("ij,ij->i", self._ab, self._ab)
-        self._build_edge_cells()
+        key = (tuple((name, tuple(float(v) for v in xy)) for name, xy in intersections.items()),
+               float(pitch),
+               tuple((tuple(float(v) for v in b["center"]), tuple(float(v) for v in b["half_size"]))
+                     for b in boxes))
+        # Shortest paths and the per-cell candidate blocks cost more than a twentieth of a
+        # run to build: built once per process for each map, read-only, shared.
+        self.__dict__.update(_graph_tables(*key))
         self._goals: dict = {}
 
     def locate(self, point: np.ndarray) -> tuple[int, np.ndarray]:
@@ -143,33 +188,6 @@ class HallwayGraph:
         proj = self._a + t[:, None] * self._ab
         e = int(np.argmin(np.einsum("ij,ij->i", proj - point, proj - point)))
         return e, proj[e]
-
-    def _build_edge_cells(self) -> None:
-        """Per _EDGE_CELL square over the graph's extent (1 m beyond it), the blocks that can
-        be nearest to some point of the square, in block order: for a square of centre c and
-        half-diagonal h, no point of it is nearer to block e than dist(c, e) - h nor farther
-        than its largest corner distance (distance to a segment is convex); a block whose
-        least exceeds the smallest largest is never nearest there."""
-        lo = self.nodes.min(axis=0) - 1.0
-        count = np.ceil((self.nodes.max(axis=0) + 1.0 - lo) / _EDGE_CELL).astype(int)
-        self._cell_grid = (float(lo[0]), float(lo[1]), int(count[0]), int(count[1]))
-
-        def dist(points):                                   # (..., 2) -> (..., E)
-            p = points[..., None, :]
-            t = np.clip(np.einsum("...ij,ij->...i", p - self._a, self._ab) / self._len2, 0, 1)
-            return np.linalg.norm(self._a + t[..., None] * self._ab - p, axis=-1)
-
-        ix, iy = np.meshgrid(np.arange(count[0]), np.arange(count[1]), indexing="ij")
-        corner = np.stack([ix, iy], axis=-1) * _EDGE_CELL + lo            # (nx, ny, 2)
-        half = _EDGE_CELL / 2
-        near = dist(corner + half) - half * math.sqrt(2.0)
-        far = np.max([dist(corner + (u, v)) for u in (0, _EDGE_CELL) for v in (0, _EDGE_CELL)],
-                     axis=0)
-        keep = near <= far.min(axis=-1, keepdims=True) + 1e-9
-        rows = [(e, *self._a[e].tolist(), *self._ab[e].tolist(), float(self._len2[e]))
-                for e in range(len(self.edges))]
-        self._edge_cells = [[[rows[e] for e in np.flatnonzero(keep[i, j])]
-                             for j in range(count[1])] for i in range(count[0])]
 
     def visible(self, a: Sequence[float], b: Sequence[float]) -> bool:
         """Whether the straight segment from a to b (m) misses every box (slab test)."""
@@ -422,7 +440,8 @@ class Navigator:
           free: (2,) free distance ahead and behind (m).
           goal: (2,) world frame (m).
         """
-        position, yaw = pose[:2], float(pose[2])
+        x, y, yaw = pose.tolist()
+        position = (x, y)
         self._ticks += 1
         goal_key = (float(goal[0]), float(goal[1]))
         if not self.route or goal_key != self.goal:
@@ -436,12 +455,11 @@ class Navigator:
             if (length < route_length(position, self.route) - self.hysteresis
                     or not self.graph.visible(position, self.route[0])):
                 self.route = route
-        x, y = float(position[0]), float(position[1])
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
             route.pop(0)
-        v = forward_speed(float(free[0]), float(free[1]), self.speed)
+        v = forward_speed(*free.tolist(), self.speed)
         if v < self.speed.speed:
             self.braking_ticks += 1
         omega = heading_command(yaw, position, route[0], obstacles, self.heading, self.dt,

@@ -79,6 +79,7 @@ _K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
 FREE_DISTANCE_RANGE = 1.0
 _CELL = 0.5            # cell size (m) of the nearest-box candidate lists
 _CELL_INV = 1.0 / _CELL
+_CELL_TABLES: dict = {}  # (boxes, what) -> per-cell box lists; see Physics._shared_cells
 # The courier centre within this distance of a target site can be serviced there (> the 1.0 m
 # from an approach point to its site).
 _DEFAULT_SERVICE_RADIUS = 1.2
@@ -261,8 +262,19 @@ def _rays_both_ways(x, y, ux, uy, boxes, r, limit):
         dy = ly - y if y < ly else (y - hy if y > hy else 0.0)
         if dx * dx + dy * dy <= rr:
             return 0.0, 0.0
-        fwd = not (dx > r + ahead or dy > r + ahead)
-        bwd = not (dx > r + behind or dy > r + behind)
+        # The box's extent across and along the ray's line (box centre offset (ex, ey), half
+        # sizes (wx, wy)): the centre's path meets the box grown by r only where |across| <= r,
+        # at t within [along - spread - r, along + spread + r]. Boxes that cannot give a t in
+        # [0, best) are skipped (1e-9: rounding), which changes no result.
+        ex, ey = 0.5 * (lx + hx) - x, 0.5 * (ly + hy) - y
+        wx, wy = 0.5 * (hx - lx), 0.5 * (hy - ly)
+        if abs(ex * uy - ey * ux) - (wx * abs(uy) + wy * abs(ux)) > r + 1e-9:
+            continue
+        along, spread = ex * ux + ey * uy, wx * abs(ux) + wy * abs(uy) + r + 1e-9
+        fwd = (not (dx > r + ahead or dy > r + ahead)
+               and along + spread >= 0.0 and along - spread <= ahead)
+        bwd = (not (dx > r + behind or dy > r + behind)
+               and spread - along >= 0.0 and -along - spread <= behind)
         if not (fwd or bwd):
             continue
         for ax0, ay0, ax1, ay1 in ((lx - r, ly, hx + r, hy), (lx, ly - r, hx, hy + r)):
@@ -394,6 +406,8 @@ class Physics(mujoco.Physics):
             [tuple(lo) + tuple(hi) + (i,) for i, (lo, hi) in
              enumerate(zip(self._box_lo.tolist(), self._box_hi.tolist()))]
             if self._boxes_axis_aligned else None)
+        self._box_key = (tuple(self._box_tuples) if self._box_tuples is not None else None,
+                         _CELL)
         self._cell_origin = self._box_lo.min(axis=0).tolist()
         self._cell_count = np.ceil((self._box_hi.max(axis=0) - self._box_lo.min(axis=0))
                                    / _CELL).astype(int).tolist()
@@ -560,7 +574,8 @@ class Physics(mujoco.Physics):
         else:
             cells = self._candidates.get(k_nearest)
             if cells is None:
-                cells = self._candidates[k_nearest] = self._candidate_cells(k_nearest)
+                cells = self._candidates[k_nearest] = self._shared_cells(
+                    ("nearest", k_nearest), lambda: self._candidate_cells(k_nearest))
             fx = (x - self._cell_origin[0]) * _CELL_INV
             fy = (y - self._cell_origin[1]) * _CELL_INV
             nx, ny = self._cell_count
@@ -586,7 +601,9 @@ class Physics(mujoco.Physics):
         rounded box: two grown rectangles and four corner circles).
         """
         if self._ahead_cells is None:
-            self._ahead_cells = self._cells_within(FREE_DISTANCE_RANGE + self.footprint_radius)
+            reach = FREE_DISTANCE_RANGE + self.footprint_radius
+            self._ahead_cells = self._shared_cells(("within", reach),
+                                                   lambda: self._cells_within(reach))
         fx = (x - self._cell_origin[0]) * _CELL_INV
         fy = (y - self._cell_origin[1]) * _CELL_INV
         nx, ny = self._cell_count
@@ -594,6 +611,18 @@ class Physics(mujoco.Physics):
                  else self._box_tuples or [])
         r = self.footprint_radius
         return _rays_both_ways(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE)
+
+    def _shared_cells(self, what, build):
+        """Per-cell box lists, built once per process for each office (its boxes) and `what`:
+        building them costs more than a tenth of a run, and every episode of every run in
+        the same office needs the same ones. Immutable (tuples), so nothing is shared that a
+        run could change."""
+        key = (self._box_key, what)
+        cells = _CELL_TABLES.get(key)
+        if cells is None:
+            cells = _CELL_TABLES[key] = tuple(tuple(tuple(cell) for cell in column)
+                                              for column in build())
+        return cells
 
     def _cells_within(self, reach):
         """cells[ix][iy]: the boxes within `reach` of some point of that cell."""
