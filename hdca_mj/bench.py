@@ -3,16 +3,24 @@
 These machines are shared and noisy, so every cost is compared with raw MuJoCo physics
 measured in the same run, on the same states: a closed-loop run's controls are recorded and
 replayed open-loop with `mujoco.mj_step` from the same initial state (the replay reproduces
-the trajectory exactly). Best-of-N timings on both sides.
+the trajectory exactly). Best-of-N timings on both sides, the two sides taken in turns so
+that both see the same load.
 
 Figures (name, unit, goal):
-  suite_step_ratio  suite env.step / raw mj_step, same physics steps        <= 1.3
-  rollout_ratio     closed-loop AR errand run / raw physics of its steps     <= 2.0
-  reproduce_wall_s  `hdca reproduce` without video, 2 workers                 <= 60 s
-  video_fps         three-agent video, render + panel + encode, 640x480      >= 60 fps
+  suite_step_ratio        suite env.step / raw mj_step, same physics steps         <= 1.3
+  rollout_ratio           closed-loop AR errand run / raw physics of its steps      <= 1.3
+  physics_us_per_step     raw mj_step of the office, 1 and 3 couriers (the anchor)  reported
+  agent_us_per_tick       HDCAAgent.step per control tick, in the closed loop       reported
+  observation_us_per_tick the suite's observation per control tick, closed loop     reported
+  video_memory_ratio      peak resident memory, 120 s over 30 s three-courier video <= 1.1
+  reproduce_wall_s        `hdca reproduce` without video, 2 workers                  <= 60 s
+  video_fps               three-agent video, render + panel + encode, 640x480      >= 60 fps
 """
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -73,34 +81,118 @@ def suite_step_ratio(repeats: int = 5, steps: int = 300, n_robots: int = 1) -> d
             "raw_us": raw / steps * 1e6}
 
 
-def rollout_ratio(repeats: int = 3, start: str = "I12") -> dict:
-    """A closed-loop AR errand run (agent + suite + rollout) against raw physics."""
+def _recorded_run(kinds: list[str], start: str = "I12"):
+    """A closed-loop run of `kinds` (one per courier): its environment, initial state and
+    the controls of each control step (for the raw replay)."""
     domain = load_domain()
-    env = rollout.make_env(start, 1, rollout.DEFAULT_TIME_LIMIT,
+    env = rollout.make_env(start, len(kinds), rollout.DEFAULT_TIME_LIMIT,
                            control_timestep=domain.param("cognition", "dt"))
-    n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
-    best = np.inf
-    for _ in range(repeats):
-        agent = rollout.make_agent(domain, "AR", env.physics.office_map())
-        t0 = time.perf_counter()
-        rollout.rollout(env, [agent])
-        best = min(best, time.perf_counter() - t0)
-    # Record the run's controls and its initial state (untimed), then replay them.
-    agent = rollout.make_agent(domain, "AR", env.physics.office_map())
-    recorded = []
+    office_map = env.physics.office_map()
+    agents = [rollout.make_agent(domain, kind, office_map, courier=k)
+              for k, kind in enumerate(kinds)]
+    recorded, initial_box = [], [None]
 
-    def keep(env_, timestep, agents):
+    def keep(env_, timestep, agents_):
         if initial_box[0] is None:
             initial_box[0] = mujoco.MjData(env_.physics.model.ptr)
             mujoco.mj_copyData(initial_box[0], env_.physics.model.ptr, env_.physics.data.ptr)
         else:
             recorded.append(env_.physics.data.ctrl.copy())
 
-    initial_box = [None]
-    rollout.rollout(env, [agent], on_step=keep)
-    controls, initial = recorded, initial_box[0]
-    raw = _replay_cost(env, initial, controls, n_sub, repeats)
+    rollout.rollout(env, agents, on_step=keep)
+    return domain, env, initial_box[0], recorded
+
+
+def rollout_ratio(repeats: int = 3, start: str = "I12") -> dict:
+    """A closed-loop AR errand run (agent + suite + rollout) against raw physics of the same
+    steps; closed loop and replay in turns, best of `repeats` each."""
+    domain, env, initial, controls = _recorded_run(["AR"], start)
+    n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
+    office_map = env.physics.office_map()
+    best = raw = np.inf
+    for _ in range(repeats):
+        agent = rollout.make_agent(domain, "AR", office_map)
+        t0 = time.perf_counter()
+        rollout.rollout(env, [agent])
+        best = min(best, time.perf_counter() - t0)
+        raw = min(raw, _replay_cost(env, initial, controls, n_sub, 1))
     return {"ratio": best / raw, "steps": len(controls) * n_sub, "run_s": best, "raw_s": raw}
+
+
+def physics_us_per_step(n_robots: int, repeats: int = 3) -> float:
+    """Raw mj_step of the office with `n_robots` couriers (us per physics step), on the
+    controls of a closed-loop errand run (AR, then ANR)."""
+    kinds = ["AR", "ANR", "ANR"][:n_robots]
+    _, env, initial, controls = _recorded_run(kinds)
+    n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
+    raw = _replay_cost(env, initial, controls, n_sub, repeats)
+    return raw / (len(controls) * n_sub) * 1e6
+
+
+def tick_costs(repeats: int = 3, start: str = "I12") -> dict:
+    """Per control tick of a closed-loop AR run: the agent's step and the suite's observation
+    (us, best run of `repeats`), each timed where the rollout calls it."""
+    domain = load_domain()
+    env = rollout.make_env(start, 1, rollout.DEFAULT_TIME_LIMIT,
+                           control_timestep=domain.param("cognition", "dt"))
+    task = env.task
+    best_agent = best_obs = np.inf
+    for _ in range(repeats):
+        agent = rollout.make_agent(domain, "AR", env.physics.office_map())
+        spent = {"agent": 0.0, "obs": 0.0, "ticks": 0, "observations": 0}
+        step, observe = agent.step, task.get_observation
+
+        def timed_step(observation):
+            t0 = time.perf_counter()
+            out = step(observation)
+            spent["agent"] += time.perf_counter() - t0
+            spent["ticks"] += 1
+            return out
+
+        def timed_observation(physics):
+            t0 = time.perf_counter()
+            out = observe(physics)
+            spent["obs"] += time.perf_counter() - t0
+            spent["observations"] += 1
+            return out
+
+        agent.step, task.get_observation = timed_step, timed_observation
+        try:
+            rollout.rollout(env, [agent])
+        finally:
+            del task.get_observation          # back to the class's method
+        best_agent = min(best_agent, spent["agent"] / spent["ticks"])
+        best_obs = min(best_obs, spent["obs"] / spent["observations"])
+    return {"agent_us": best_agent * 1e6, "observation_us": best_obs * 1e6}
+
+
+def _video_peak_rss(seconds: float, fps: float) -> dict:
+    """Records a three-courier video (AR, ANR, ANR from I12, time limit `seconds`) in a
+    fresh Python process; its peak resident memory (MB, getrusage ru_maxrss) and length."""
+    code = ("import json, resource, sys, tempfile, pathlib\n"
+            "from hdca_mj import video\n"
+            "from hdca_mj.agent.domain import load_domain\n"
+            "with tempfile.TemporaryDirectory() as d:\n"
+            "    results, st = video._record(load_domain(), ['AR', 'ANR', 'ANR'], 'I12',\n"
+            "        pathlib.Path(d) / 'm.mp4', None, float(sys.argv[1]), float(sys.argv[2]),\n"
+            "        640, 480, 0)\n"
+            "print(json.dumps({'rss_kb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,\n"
+            "    'frames': st['frames'],\n"
+            "    'sim_s': max(float(r.trace['time'][-1]) for r in results)}))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(seconds), str(fps)],
+                         capture_output=True, text=True, check=True)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    # ru_maxrss is in kilobytes on Linux (bytes on macOS).
+    scale = 1.0 / 1024 if sys.platform != "darwin" else 1.0 / 2 ** 20
+    return {"rss_mb": result["rss_kb"] * scale, "frames": result["frames"],
+            "sim_s": result["sim_s"]}
+
+
+def video_memory_ratio(long_s: float = 120.0, short_s: float = 30.0, fps: float = 20) -> dict:
+    """Peak resident memory of a `long_s` three-courier video over a `short_s` one, each in
+    a fresh process: a writer that streams frames keeps it near 1."""
+    long, short = _video_peak_rss(long_s, fps), _video_peak_rss(short_s, fps)
+    return {"ratio": long["rss_mb"] / short["rss_mb"], "long": long, "short": short}
 
 
 def reproduce_wall(workers: int = 2) -> float:
@@ -130,9 +222,27 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print)
     add("suite_step_ratio_3_couriers", s3["ratio"], "x", "(reported)",
         f"3 couriers: env.step {s3['env_us']:.0f} us vs raw {s3['raw_us']:.0f} us")
     progress("closed-loop rollout cost ...")
-    r = rollout_ratio(2 if quick else 3)
-    add("rollout_ratio", r["ratio"], "x", "<= 2.0",
-        f"AR from I12: {r['run_s']:.2f} s vs raw physics {r['raw_s']:.2f} s ({r['steps']} steps)")
+    r = rollout_ratio(2 if quick else 5)
+    add("rollout_ratio", r["ratio"], "x", "<= 1.3",
+        f"AR from I12: {r['run_s']:.3f} s vs raw physics {r['raw_s']:.3f} s ({r['steps']} steps)")
+    progress("physics, agent and observation per step ...")
+    for n in (1, 3):
+        add(f"physics_us_per_step_{n}_courier{'s' if n > 1 else ''}",
+            physics_us_per_step(n, 2 if quick else 3), "us", "(reported)",
+            f"raw mj_step of the office, {n} courier{'s' if n > 1 else ''}, errand-run controls")
+    t = tick_costs(1 if quick else 3)
+    add("agent_us_per_tick", t["agent_us"], "us", "(reported)",
+        "HDCAAgent.step of AR from I12, per 0.1 s control tick, in the closed loop")
+    add("observation_us_per_tick", t["observation_us"], "us", "(reported)",
+        "the suite's observation (pose, sensors, obstacle offsets, free distance) per tick")
+    progress("video memory (two videos, each in a fresh process) ...")
+    long_s, short_s, fps = (20.0, 5.0, 5) if quick else (120.0, 30.0, 20)
+    vm = video_memory_ratio(long_s, short_s, fps)
+    add("video_memory_ratio", vm["ratio"], "x", "<= 1.1",
+        f"peak RSS {vm['long']['rss_mb']:.0f} MB ({vm['long']['frames']} frames, "
+        f"{vm['long']['sim_s']:.1f} s simulated; time limit {long_s:g} s) over "
+        f"{vm['short']['rss_mb']:.0f} MB ({vm['short']['frames']} frames, "
+        f"{vm['short']['sim_s']:.1f} s; {short_s:g} s), three couriers, {fps} fps")
     progress("video throughput ...")
     v = video.measure_fps(640, 480, seconds=5.0 if quick else 10.0)
     add("video_fps", v["video_fps"], "frames/s", ">= 60",
