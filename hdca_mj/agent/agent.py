@@ -175,7 +175,7 @@ class HDCAAgent:
         return self.drive_to(observation, self._approach[self.mode],
                              service=distances[self.mode] < self._service_radius)
 
-    def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+    def perceive(self, observation: Mapping[str, np.ndarray]) -> list[float]:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
         (m) from the courier to each task's target, a list of T floats."""
         offsets = observation["target_offset"][self.courier]
