@@ -3,8 +3,10 @@
 These machines are shared and noisy, so every cost is compared with raw MuJoCo physics
 measured in the same run, on the same states: a closed-loop run's controls are recorded and
 replayed open-loop with `mujoco.mj_step` from the same initial state (the replay reproduces
-the trajectory exactly). Best-of-N timings on both sides, the two sides taken in turns so
-that both see the same load.
+the trajectory exactly). Both sides are timed per control step, over N repeats taken in
+turns; per step the best of the N is kept and the bests are summed (a step is shorter than a
+scheduler time slice, so the best is one that no other process interrupted; see
+`_per_tick_best`).
 
 Figures (name, unit, goal):
   suite_step_ratio        suite env.step / raw mj_step, same physics steps         <= 1.3
@@ -34,20 +36,39 @@ from hdca_mj.agent.domain import load_domain
 from hdca_mj.atomic import write_json_atomic
 
 
-def _replay_cost(env, initial: mujoco.MjData, controls: list[np.ndarray], n_sub: int,
-                 repeats: int) -> float:
-    """Best wall time of replaying `controls` (one per control step) with raw mj_step."""
+def _replay_ticks(env, initial: mujoco.MjData, controls: list[np.ndarray], n_sub: int
+                  ) -> np.ndarray:
+    """Wall time (s) of each control step of replaying `controls` with raw mj_step."""
     m = env.physics.model.ptr
     d = mujoco.MjData(m)
-    best = np.inf
-    for _ in range(repeats):
-        mujoco.mj_copyData(d, m, initial)
-        t0 = time.perf_counter()
-        for ctrl in controls:
-            d.ctrl[:] = ctrl
-            mujoco.mj_step(m, d, n_sub)
-        best = min(best, time.perf_counter() - t0)
-    return best
+    mujoco.mj_copyData(d, m, initial)
+    out = np.empty(len(controls))
+    clock = time.perf_counter
+    for i, ctrl in enumerate(controls):
+        t0 = clock()
+        d.ctrl[:] = ctrl
+        mujoco.mj_step(m, d, n_sub)
+        out[i] = clock() - t0
+    return out
+
+
+def _replay_cost(env, initial: mujoco.MjData, controls: list[np.ndarray], n_sub: int,
+                 repeats: int) -> float:
+    """Wall time of replaying `controls` with raw mj_step: per control step the best of
+    `repeats` replays, summed (see `_per_tick_best`)."""
+    return float(np.min([_replay_ticks(env, initial, controls, n_sub)
+                         for _ in range(repeats)], axis=0).sum())
+
+
+# Timing on a loaded machine. A whole run (a few tenths of a second) is preempted many times
+# when other processes share the cores, so best-of-N over whole runs still mixes in their
+# time. A control step takes well under a millisecond, less than a scheduler time slice: so
+# every side is timed per control step, each step's best over the repeats is kept (the runs
+# are deterministic, so step i is the same work in every repeat), and the bests are summed.
+# Both sides of every ratio are measured the same way, in turns.
+def _per_tick_best(samples: list[np.ndarray]) -> np.ndarray:
+    n = min(len(x) for x in samples)
+    return np.min([x[:n] for x in samples], axis=0)
 
 
 def suite_step_ratio(repeats: int = 5, steps: int = 300, n_robots: int = 1) -> dict:
@@ -69,14 +90,19 @@ def suite_step_ratio(repeats: int = 5, steps: int = 300, n_robots: int = 1) -> d
     for a in actions:
         env.step(a)
         controls.append(env.physics.data.ctrl.copy())
-    best_env = np.inf
+    clock = time.perf_counter
+    env_ticks, raw_ticks = [], []
     for _ in range(repeats):
         env.reset()
-        t0 = time.perf_counter()
-        for a in actions:
+        ticks = np.empty(steps)
+        for i, a in enumerate(actions):
+            t0 = clock()
             env.step(a)
-        best_env = min(best_env, time.perf_counter() - t0)
-    raw = _replay_cost(env, initial, controls, n_sub, repeats)
+            ticks[i] = clock() - t0
+        env_ticks.append(ticks)
+        raw_ticks.append(_replay_ticks(env, initial, controls, n_sub))
+    best_env = _per_tick_best(env_ticks).sum()
+    raw = _per_tick_best(raw_ticks).sum()
     return {"ratio": best_env / raw, "env_us": best_env / steps * 1e6,
             "raw_us": raw / steps * 1e6}
 
@@ -103,20 +129,33 @@ def _recorded_run(kinds: list[str], start: str = "I12"):
     return domain, env, initial_box[0], recorded
 
 
-def rollout_ratio(repeats: int = 3, start: str = "I12") -> dict:
+def _closed_loop_ticks(env, agents) -> tuple[np.ndarray, float]:
+    """Wall time (s) of each control step of a closed-loop rollout (agents, suite, the
+    rollout's checks: from one on_step call to the next), and of the whole run."""
+    clock = time.perf_counter
+    marks = []
+    t0 = clock()
+    rollout.rollout(env, agents, on_step=lambda *_: marks.append(clock()))
+    total = clock() - t0
+    return np.diff(marks), total
+
+
+def rollout_ratio(repeats: int = 5, start: str = "I12") -> dict:
     """A closed-loop AR errand run (agent + suite + rollout) against raw physics of the same
-    steps; closed loop and replay in turns, best of `repeats` each."""
+    steps: per control step the best of `repeats` on each side (taken in turns), summed.
+    `run_s`/`raw_s` are those sums; `whole_run_s` the best whole closed-loop run."""
     domain, env, initial, controls = _recorded_run(["AR"], start)
     n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
     office_map = env.physics.office_map()
-    best = raw = np.inf
+    closed, raw, whole = [], [], np.inf
     for _ in range(repeats):
-        agent = rollout.make_agent(domain, "AR", office_map)
-        t0 = time.perf_counter()
-        rollout.rollout(env, [agent])
-        best = min(best, time.perf_counter() - t0)
-        raw = min(raw, _replay_cost(env, initial, controls, n_sub, 1))
-    return {"ratio": best / raw, "steps": len(controls) * n_sub, "run_s": best, "raw_s": raw}
+        ticks, total = _closed_loop_ticks(env, [rollout.make_agent(domain, "AR", office_map)])
+        closed.append(ticks)
+        whole = min(whole, total)
+        raw.append(_replay_ticks(env, initial, controls, n_sub))
+    run_s, raw_s = _per_tick_best(closed).sum(), _per_tick_best(raw).sum()
+    return {"ratio": run_s / raw_s, "steps": len(controls) * n_sub, "run_s": run_s,
+            "raw_s": raw_s, "whole_run_s": whole}
 
 
 def physics_us_per_step(n_robots: int, repeats: int = 3) -> float:
@@ -131,29 +170,29 @@ def physics_us_per_step(n_robots: int, repeats: int = 3) -> float:
 
 def tick_costs(repeats: int = 3, start: str = "I12") -> dict:
     """Per control tick of a closed-loop AR run: the agent's step and the suite's observation
-    (us, best run of `repeats`), each timed where the rollout calls it."""
+    (us; per tick the best of `repeats` runs, then the mean), each timed where the rollout
+    calls it."""
     domain = load_domain()
     env = rollout.make_env(start, 1, rollout.DEFAULT_TIME_LIMIT,
                            control_timestep=domain.param("cognition", "dt"))
     task = env.task
-    best_agent = best_obs = np.inf
+    clock = time.perf_counter
+    agent_ticks, obs_ticks = [], []
     for _ in range(repeats):
         agent = rollout.make_agent(domain, "AR", env.physics.office_map())
-        spent = {"agent": 0.0, "obs": 0.0, "ticks": 0, "observations": 0}
+        spent_agent, spent_obs = [], []
         step, observe = agent.step, task.get_observation
 
         def timed_step(observation):
-            t0 = time.perf_counter()
+            t0 = clock()
             out = step(observation)
-            spent["agent"] += time.perf_counter() - t0
-            spent["ticks"] += 1
+            spent_agent.append(clock() - t0)
             return out
 
         def timed_observation(physics):
-            t0 = time.perf_counter()
+            t0 = clock()
             out = observe(physics)
-            spent["obs"] += time.perf_counter() - t0
-            spent["observations"] += 1
+            spent_obs.append(clock() - t0)
             return out
 
         agent.step, task.get_observation = timed_step, timed_observation
@@ -161,9 +200,10 @@ def tick_costs(repeats: int = 3, start: str = "I12") -> dict:
             rollout.rollout(env, [agent])
         finally:
             del task.get_observation          # back to the class's method
-        best_agent = min(best_agent, spent["agent"] / spent["ticks"])
-        best_obs = min(best_obs, spent["obs"] / spent["observations"])
-    return {"agent_us": best_agent * 1e6, "observation_us": best_obs * 1e6}
+        agent_ticks.append(np.array(spent_agent))
+        obs_ticks.append(np.array(spent_obs))
+    return {"agent_us": _per_tick_best(agent_ticks).mean() * 1e6,
+            "observation_us": _per_tick_best(obs_ticks).mean() * 1e6}
 
 
 def _video_peak_rss(seconds: float, fps: float) -> dict:
@@ -224,7 +264,8 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print)
     progress("closed-loop rollout cost ...")
     r = rollout_ratio(2 if quick else 5)
     add("rollout_ratio", r["ratio"], "x", "<= 1.3",
-        f"AR from I12: {r['run_s']:.3f} s vs raw physics {r['raw_s']:.3f} s ({r['steps']} steps)")
+        f"AR from I12: {r['run_s']:.3f} s vs raw physics {r['raw_s']:.3f} s ({r['steps']} "
+        f"steps; best whole run {r['whole_run_s']:.3f} s)")
     progress("physics, agent and observation per step ...")
     for n in (1, 3):
         add(f"physics_us_per_step_{n}_courier{'s' if n > 1 else ''}",

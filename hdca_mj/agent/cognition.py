@@ -108,7 +108,7 @@ def update_ground(ground: np.ndarray, target_distances: np.ndarray, dt: float,
     """
     fall = dt * boost / decay_time
     ground[:] = [boost if r <= radius_of_perception else max(g - fall, 0.0)
-                 for g, r in zip(ground.tolist(), np.asarray(target_distances).tolist())]
+                 for g, r in zip(ground.tolist(), list(target_distances))]
 
 
 class CognitiveSystem:

@@ -248,8 +248,9 @@ class HallwayGraph:
 
 def route_length(position: np.ndarray, waypoints: list[np.ndarray]) -> float:
     """Length (m) of the polyline from `position` through `waypoints`."""
-    points = np.vstack([position, *waypoints])
-    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+    points = np.array([position, *waypoints], dtype=float)
+    step = points[1:] - points[:-1]
+    return float(np.hypot(step[:, 0], step[:, 1]).sum())
 
 
 def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
@@ -321,15 +322,21 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     # Obstacle points fixed in the world; the ones that can enter their window this tick.
     # cos(phi - psi_i) <= cos(max(0, |yaw - psi_i| - reach)) for |phi - yaw| <= reach; the
     # 1e-6 covers rounding, so a dropped repeller would have been skipped at every sub-step.
+    # The window's cos(2 dpsi + sigma) is at most cos(sigma), so only a point whose bound is
+    # below cos(sigma) - 4 / h1 can be dropped: one ahead of the courier (x >= 0) never is.
     reach = p.max_turn_rate * dt
+    droppable = cos(margin) - 4.0 / h1
     c, s = cos(yaw), sin(yaw)
     world = []
     for x, y in obstacles_local.tolist():
-        r = hypot(x, y)
-        d = r if r > floor else floor
-        bound = (r / d) * cos(max(0.0, abs(atan2(y, x)) - reach))
-        if h1 * (bound - cos(2.0 * asin(radius / d) + margin)) >= -4.0 - 1e-6:
-            world.append((c * x - s * y, s * x + c * y))
+        if x < 0.0:
+            r = hypot(x, y)
+            d = r if r > floor else floor
+            bound = (r / d) * cos(max(0.0, abs(atan2(y, x)) - reach))
+            if (bound < droppable
+                    and h1 * (bound - cos(2.0 * asin(radius / d) + margin)) < -4.0 - 1e-6):
+                continue
+        world.append((c * x - s * y, s * x + c * y))
     psi_tar = atan2(waypoint[1] - position[1], waypoint[0] - position[0])
     attract = -target_weight * p.attractor_strength
     gain, w_obs, top = p.heading_gain, p.repeller_weight, p.max_turn_rate
