@@ -81,6 +81,7 @@ class HDCAAgent:
         self._target_rows = None if rows == list(range(len(targets))) else np.array(rows)
         self._approach = np.array([office_map["targets"][t]["approach"]
                                    for t in domain.targets], dtype=float)
+        self._approach_xy = [tuple(xy) for xy in self._approach.tolist()]
         self.navigator = make_navigator(domain, office_map)
         self.graph = self.navigator.graph
         self.deliberation = deliberation.DeliberationParams(
@@ -172,7 +173,7 @@ class HDCAAgent:
         self._record()
         if self.finished:
             return np.zeros(3)
-        return self.drive_to(observation, self._approach[self.mode],
+        return self.drive_to(observation, self._approach_xy[self.mode],
                              service=distances[self.mode] < self._service_radius)
 
     def perceive(self, observation: Mapping[str, np.ndarray]) -> list[float]:

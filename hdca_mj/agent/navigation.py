@@ -411,6 +411,11 @@ def wheel_speeds(speed: float, omega: float, p: HeadingParams) -> tuple[float, f
     return left, right
 
 
+def _points(waypoints: list[np.ndarray]) -> list[tuple[float, float]]:
+    """Waypoints as (x, y) float pairs: the per-tick arithmetic on them is then plain floats."""
+    return [tuple(w.tolist()) for w in waypoints]
+
+
 class Navigator:
     """The deliberative path planner and the reactive heading and speed control, per tick.
 
@@ -428,7 +433,7 @@ class Navigator:
         self.reset()
 
     def reset(self) -> None:
-        self.route: list[np.ndarray] = []
+        self.route: list[tuple[float, float]] = []
         self.goal: tuple[float, float] | None = None
         self._ticks = 0
         self.braking_ticks = 0   # ticks below the free speed (the speed bound acting)
@@ -452,7 +457,7 @@ class Navigator:
         self._ticks += 1
         goal_key = (float(goal[0]), float(goal[1]))
         if not self.route or goal_key != self.goal:
-            self.route = self.graph.route(position, goal)[1]
+            self.route = _points(self.graph.route(position, goal)[1])
             self.goal = goal_key
         elif self._ticks % self.replan_every == 0:
             # Re-plan from where the courier is, but keep the route it follows unless the new
@@ -461,7 +466,7 @@ class Navigator:
             length, route = self.graph.route(position, goal)
             if (length < route_length(position, self.route) - self.hysteresis
                     or not self.graph.visible(position, self.route[0])):
-                self.route = route
+                self.route = _points(route)
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
