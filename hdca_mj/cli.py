@@ -215,7 +215,9 @@ def cmd_stress(args) -> None:
     def progress(done, total):
         if done % step == 0 or done == total:
             _print(f"stress: {done}/{total} cases, {time.perf_counter() - t0:.0f} s")
-    results = stress.run_stress(cases, args.domain, min(args.workers, len(cases)), progress)
+    from hdca_mj.experiments import worker_count
+    results = stress.run_stress(cases, args.domain, worker_count(args.workers, len(cases)),
+                                progress)
     summary = stress.summarise(results)
     write_json_atomic(out / "stress.json", {"seed": args.seed, "summary": summary,
                                             "cases": results})
@@ -243,7 +245,32 @@ def cmd_view(args) -> None:
 
 def cmd_bench(args) -> None:
     from hdca_mj import bench
-    bench.run(Path(args.out), quick=args.quick, progress=_print)
+    bench.run(Path(args.out), quick=args.quick, progress=_print, sweep=args.sweep)
+
+
+def cmd_sweep(args) -> None:
+    from hdca_mj import sweep
+    sweep.run_sweep(args.file, Path(args.out), workers=args.workers, address=args.address,
+                    resume=args.resume, serial=args.serial, say=_print)
+
+
+def cmd_sensitivity(args) -> None:
+    from hdca_mj import sensitivity
+    sensitivity.run(Path(args.out), all_experiments=args.all, workers=args.workers,
+                    address=args.address, resume=args.resume, serial=args.serial, say=_print)
+
+
+def _engine_options(sp) -> None:
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--address", default=None,
+                    help="a Ray cluster to attach to ('auto', HOST:PORT; default: RAY_ADDRESS, "
+                         "else a local Ray instance)")
+    sp.add_argument("--workers", type=_positive_int, default=2,
+                    help="CPUs of the local Ray instance (ignored on a cluster)")
+    sp.add_argument("--resume", action="store_true",
+                    help="skip points already written with the same configuration")
+    sp.add_argument("--serial", action="store_true",
+                    help="run every task in this process, without Ray (same results)")
 
 
 def cmd_params(args) -> None:
@@ -380,7 +407,20 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("bench", help="speed figures as ratios measured in one run")
     sp.add_argument("--out", required=True, help="folder for bench.json")
     sp.add_argument("--quick", action="store_true", help="fewer repetitions")
+    sp.add_argument("--sweep", action="store_true",
+                    help="also the sweep figures on Ray (about 2 minutes; the sweep extra)")
     sp.set_defaults(func=cmd_bench)
+
+    sp = sub.add_parser("sweep", help="a parameter sweep (sweep file) on Ray")
+    sp.add_argument("file", help="a sweep file (TOML), or anbi, gamma (experiments/sweeps/)")
+    _engine_options(sp)
+    sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("sensitivity", help="the atlas: every reconstructed parameter x0.8, "
+                        "x1.25 against the claims")
+    sp.add_argument("--all", action="store_true", help="5.1 and 5.2 too (default: 5.3)")
+    _engine_options(sp)
+    sp.set_defaults(func=cmd_sensitivity)
 
     sp = sub.add_parser("params", help="every reconstructed parameter as a Markdown table")
     sp.add_argument("--domain", default=None)
@@ -388,8 +428,22 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+_SIGNALLED: list[int] = []
+
+
+def _on_signal(signum, frame):
+    """SIGINT and SIGTERM end the command with one line (exit 130 / 143), whatever handler
+    the command was started with (a shell starts background jobs with SIGINT ignored)."""
+    _SIGNALLED.append(signum)
+    raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+
+
+def _signal_exit(command: str) -> int:
+    if _SIGNALLED and _SIGNALLED[0] == signal.SIGINT:
+        print(f"hdca {command}: interrupted", file=sys.stderr)
+        return 130
+    print(f"hdca {command}: terminated", file=sys.stderr)
+    return 143
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -399,10 +453,13 @@ def main(argv: list[str] | None = None) -> int:
         args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or an argparse error already printed
         return 0 if e.code is None else e.code if isinstance(e.code, int) else 2
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    _SIGNALLED.clear()
     try:
         args.func(args)
     except (UsageError, DomainError, ValueError, OutputError) as e:
+        if _SIGNALLED:   # e.g. ffmpeg, in the same process group, died of the signal first
+            return _signal_exit(args.command)
         print(f"hdca {args.command}: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # stdout closed early (`hdca params | head`): not an error of ours
@@ -416,13 +473,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hdca {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"hdca {args.command}: interrupted", file=sys.stderr)
-        return 130
+        _SIGNALLED.append(signal.SIGINT)
+        return _signal_exit(args.command)
     except Terminated:
-        print(f"hdca {args.command}: terminated", file=sys.stderr)
-        return 143
+        _SIGNALLED.append(signal.SIGTERM)
+        return _signal_exit(args.command)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
 
 

@@ -129,6 +129,64 @@ def test_a_small_stress_run_never_pins_times_out_or_touches():
     assert stress.run_case(DOMAIN, cases[0]) == results[0]
 
 
+# ------------------------- near-equal priorities: the overtaken-by-the-wall task switch
+NEAR_EQUAL = {"MailLetter": 5.2, "RetrieveCheck": 4.9, "GetPensFromAO": 5.1,
+              "GetPensFromSC": 5.0, "GetChild": 4.8}
+
+
+def test_hbi_trained_al_with_near_equal_priorities_recovers_after_its_task_switch(tmp_path):
+    """AL completes GetPensFromAO, turns to GetPensFromSC and is overtaken by RetrieveCheck
+    next to the west wall: the U-turn there used to pin it against the wall."""
+    from hdca_mj import experiments
+    from hdca_mj.resources import data_dir
+    text = (data_dir("experiments") / "hbi.toml").read_text()
+    text = text.replace('extra_starts = "midpoints"', "extra_starts = []")
+    text += "\n[domain.initial.intentions]\n" + "".join(
+        f'{k} = {{ value = {v}, unit = "activation", why = "near-equal" }}\n'
+        for k, v in NEAR_EQUAL.items())
+    path = tmp_path / "near_equal.toml"
+    path.write_text(text)
+    exp = experiments.load_experiment(path)
+    learned = experiments.train(exp)
+    assert learned["training"]["runs"][-1]["criterion_met"]
+    braked = 0
+    for start in ("I00", "I20", "I23", "I31"):
+        env = rollout.make_env(start, 1, 150.0, 0.0, DT)
+        result, _ = rollout.run_errands(exp.domain, "AL", start, learned=learned, env=env)
+        r = result.record
+        switches = [t for t in r["transitions"]
+                    if t["cause"] == "overtaken" and t["from"] == "GetPensFromSC"]
+        assert switches, (start, r["transitions"])
+        assert r["status"] == "completed" and r["wall_contact_steps"] == 0, (start, r["reason"])
+        braked += r["braking_ticks"] > 0
+    assert braked >= 1      # the speed bound acted where the constant speed pinned couriers
+
+
+def test_free_distance_of_a_rotated_box_in_its_own_frame():
+    """The rotated-box path gives the axis-aligned path's values for boxes turned by 90
+    degrees (the same boxes), at random poses."""
+    env = rollout.make_env("I00", 1, 10.0, 0.0, DT)
+    physics = env.physics
+    rng = np.random.default_rng(5)
+    points = [stress.free_point(rng, physics) for _ in range(60)]
+    yaws = rng.uniform(-math.pi, math.pi, size=60)
+    aligned = [physics._free_distances(x, y, math.cos(a), math.sin(a))  # pylint: disable=protected-access
+               for (x, y), a in zip(points, yaws)]
+    turn = np.array([[0.0, -1.0], [1.0, 0.0]])
+    physics._box_rot = np.tile(turn, (len(physics._box_half), 1, 1))  # pylint: disable=protected-access
+    physics._box_half = physics._box_half[:, ::-1].copy()             # pylint: disable=protected-access
+    physics._box_tuples = None                                         # pylint: disable=protected-access
+    rotated = [physics._free_distances(x, y, math.cos(a), math.sin(a))  # pylint: disable=protected-access
+               for (x, y), a in zip(points, yaws)]
+    np.testing.assert_allclose(rotated, aligned, atol=1e-9)
+    assert sum(a < 1.0 for a, _ in aligned) > 5
+
+
+def test_stress_on_two_workers_equals_serial():
+    cases = stress.make_cases(4, 0, 2, DOMAIN)
+    assert stress.run_stress(cases, workers=2) == stress.run_stress(cases)
+
+
 class _Wander:
     """Random wheel speeds (seeded), held for a few ticks: grazes, hits and leaves walls."""
     finished = False
