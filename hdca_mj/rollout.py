@@ -108,10 +108,11 @@ def check_domain_world(domain: Domain, office_map: Mapping | None = None) -> Non
 # the step's collision detection ran on (`Physics.step` ends with mj_step1): the distance in
 # space between any courier geom and any static box is at least that. MuJoCo makes a contact
 # only between geoms nearer than their margin (0 in the office; `Physics.contact_margin`), so
-# none is possible while the clearance exceeds the margin. The 2 cm added to it cover the
-# footprint's projection on the floor when the chassis tilts (under 1 mm at the few mrad the
-# couriers pitch) and rounding, with room to spare; tests/test_recovery.py checks runs with
-# contacts give the same counts as a check at every tick.
+# none is possible while the clearance exceeds the margin. The 2 cm added to it cover how far
+# the collision geoms (all within 0.15 m of the floor) move out of the footprint when the
+# courier tilts: under 1 mm at the 3 mrad of an errand run, 7 mm at the 43 mrad of a courier
+# driven into walls at full wheel speed; tests/test_recovery.py checks that such runs give
+# the same contacts as a look-up at every tick.
 CONTACT_CHECK_MARGIN = 0.02
 
 
