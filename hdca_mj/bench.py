@@ -210,13 +210,14 @@ def tick_costs(repeats: int = 3, start: str = "I12") -> dict:
 
 
 def _video_peak_rss(seconds: float, fps: float) -> dict:
-    """Records a three-courier video (AR, ANR, ANR from I12, time limit `seconds`) in a
-    fresh Python process; its peak resident memory (MB, getrusage ru_maxrss) and length."""
+    """Records a three-courier video (AR, ANR, ANR from I00, the start where ANR takes
+    longest, 89 s; time limit `seconds`) in a fresh Python process; its peak resident memory
+    (MB, getrusage ru_maxrss) and length."""
     code = ("import json, resource, sys, tempfile, pathlib\n"
             "from hdca_mj import video\n"
             "from hdca_mj.agent.domain import load_domain\n"
             "with tempfile.TemporaryDirectory() as d:\n"
-            "    results, st = video._record(load_domain(), ['AR', 'ANR', 'ANR'], 'I12',\n"
+            "    results, st = video._record(load_domain(), ['AR', 'ANR', 'ANR'], 'I00',\n"
             "        pathlib.Path(d) / 'm.mp4', None, float(sys.argv[1]), float(sys.argv[2]),\n"
             "        640, 480, 0)\n"
             "print(json.dumps({'rss_kb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,\n"

@@ -321,6 +321,7 @@ class _MapOverlay:
         self.trail_w = max(2, int(round(2 * scale)))
         self.trail_offset = self.trail_w + max(1, int(round(scale)))
         self.trail_idx = [np.zeros(0, dtype=np.intp) for _ in range(3)]
+        self.trail_seen = [np.zeros(side * side, dtype=bool) for _ in range(3)]
         self.trail_last = [None, None, None]
 
     def to_px(self, xy) -> np.ndarray:
@@ -363,7 +364,12 @@ class _MapOverlay:
         us = (us[:, None, None] + np.arange(w)[None, :, None]).ravel()
         vs = (vs[:, None, None] + np.arange(w)[None, None, :]).ravel()
         ok = (us >= 0) & (us < self.side) & (vs >= 0) & (vs < self.side)
-        self.trail_idx[k] = np.concatenate([self.trail_idx[k], vs[ok] * self.side + us[ok]])
+        # Only pixels not yet on the trail are kept: the trail is at most the map's pixels,
+        # however long the video (its memory stays flat).
+        idx = np.unique(vs[ok] * self.side + us[ok])
+        idx = idx[~self.trail_seen[k][idx]]
+        self.trail_seen[k][idx] = True
+        self.trail_idx[k] = np.concatenate([self.trail_idx[k], idx])
 
     def draw(self, img: np.ndarray, poses, names) -> None:
         if not self.ok:
