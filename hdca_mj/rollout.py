@@ -182,8 +182,9 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
             failure = f"physics: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
             break
         clearance = clearances(timestep.observation)
-        min_clearance = [min(a, b) for a, b in zip(min_clearance, clearance)]
-        if min(clearance) < check_below or any(in_contact):
+        # (as np.minimum: a NaN clearance, of a pose gone non-finite, is kept, and looked at)
+        min_clearance = [b if b < a or b != b else a for a, b in zip(min_clearance, clearance)]
+        if any(not c >= check_below for c in clearance) or any(in_contact):
             touching = physics.wall_contacts().tolist()
             now = float(timestep.observation["time"][0])
             for k in ks:
