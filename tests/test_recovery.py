@@ -54,6 +54,26 @@ def test_free_distance_matches_a_marched_reference():
     assert near > 20          # the sample hits boxes often enough to mean something
 
 
+def test_both_rays_in_one_pass_equal_two_single_rays():
+    """The sensor's one-pass form against `_ray_to_rounded_boxes` forward and back, to the
+    last bit, at random points (free, touching, inside boxes) and axis-parallel headings."""
+    from hdca_mj.suite import office as office_module
+    env = rollout.make_env("I00", 1, 10.0, 0.0, DT)
+    physics = env.physics
+    boxes = physics._box_tuples  # pylint: disable=protected-access
+    r = physics.footprint_radius
+    rng = np.random.default_rng(11)
+    for i in range(3000):
+        x, y = rng.uniform(-1.5, 19.5, 2)
+        yaw = (float(rng.uniform(-math.pi, math.pi)) if i % 4
+               else float(rng.integers(-2, 3)) * math.pi / 2)
+        c, s = math.cos(yaw), math.sin(yaw)
+        both = office_module._rays_both_ways(x, y, c, s, boxes, r, 1.0)
+        single = (office_module._ray_to_rounded_boxes(x, y, c, s, boxes, r, 1.0),
+                  office_module._ray_to_rounded_boxes(x, y, -c, -s, boxes, r, 1.0))
+        assert both == single, (x, y, yaw)
+
+
 # ------------------------------------------------ starts and headings that used to pin
 @pytest.mark.parametrize("start,yaw_deg", [((-0.34, 13.53), None),   # --seed 5, 110 degrees
                                            ((8.09, -0.43), -78.0),
@@ -165,3 +185,34 @@ def test_free_distance_of_a_rotated_box_in_its_own_frame():
 def test_stress_on_two_workers_equals_serial():
     cases = stress.make_cases(4, 0, 2, DOMAIN)
     assert stress.run_stress(cases, workers=2) == stress.run_stress(cases)
+
+
+class _Wander:
+    """Random wheel speeds (seeded), held for a few ticks: grazes, hits and leaves walls."""
+    finished = False
+
+    def __init__(self, seed):
+        self.rng = np.random.default_rng(seed)
+        self.ticks, self.wheels = 0, (0.0, 0.0)
+
+    def step(self, observation):
+        if self.ticks % 5 == 0:
+            self.wheels = tuple(self.rng.uniform(-25.0, 25.0, 2))
+        self.ticks += 1
+        return np.array([*self.wheels, 0.0])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_contacts_looked_up_only_near_the_office_are_every_contact(seed, monkeypatch):
+    """Contacts are looked up only when a footprint is within CONTACT_CHECK_MARGIN of the
+    office; looking them up at every tick finds the same ones (a wandering courier in a
+    corridor corner touches walls many times)."""
+    def outcome():
+        env = rollout.make_env((0.0, 13.5), 1, 30.0, 0.3, DT)
+        return rollout.rollout(env, [_Wander(seed)])
+    gated = outcome()
+    monkeypatch.setattr(rollout, "CONTACT_CHECK_MARGIN", math.inf)
+    every = outcome()
+    assert every["wall_contacts"][0] > 0
+    assert gated["wall_contacts"].tolist() == every["wall_contacts"].tolist()
+    assert gated["contact_intervals"] == every["contact_intervals"]

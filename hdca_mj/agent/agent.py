@@ -17,6 +17,7 @@ its courier's row of `pose`, `target_offset`, `obstacle_offset`, `serviced` and 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Mapping
 
 import numpy as np
@@ -82,6 +83,7 @@ class HDCAAgent:
         self._target_rows = None if rows == list(range(len(targets))) else np.array(rows)
         self._approach = np.array([office_map["targets"][t]["approach"]
                                    for t in domain.targets], dtype=float)
+        self._approach_xy = [tuple(xy) for xy in self._approach.tolist()]
         self.navigator = make_navigator(domain, office_map)
         self.graph = self.navigator.graph
         self.deliberation = deliberation.DeliberationParams(
@@ -114,11 +116,11 @@ class HDCAAgent:
         self.finish_time: float | None = None
         self.navigator.reset()
         self._interrupted: str | None = None
-        self._position = np.zeros(2)
+        self._position = [0.0, 0.0]
         self._trace_t: list[float] = []
         self._trace_x: list[np.ndarray] = []
         self._trace_mode: list[int] = []
-        self._trace_pos: list[np.ndarray] = []
+        self._trace_pos: list[list[float]] = []
 
     @property
     def finished(self) -> bool:
@@ -149,7 +151,7 @@ class HDCAAgent:
         k = self.courier
         pose = observation["pose"][k]
         self.time = float(observation["time"][0])
-        self._position = pose[:2]
+        self._position = pose[:2].tolist()
         distances = self.perceive(observation)
         if self.hebbian_c1 is not None:
             learning.hebbian_update(self.coefficients.sigma, self.state.ground, self.hebbian_c1)
@@ -179,16 +181,16 @@ class HDCAAgent:
         self._record()
         if self.finished:
             return np.zeros(3)
-        return self.drive_to(observation, self._approach[self.mode],
+        return self.drive_to(observation, self._approach_xy[self.mode],
                              service=distances[self.mode] < self._service_radius)
 
-    def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+    def perceive(self, observation: Mapping[str, np.ndarray]) -> list[float]:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
-        (m) from the courier to each task's target, shape (T,)."""
+        (m) from the courier to each task's target, a list of T floats."""
         offsets = observation["target_offset"][self.courier]
         if self._target_rows is not None:
             offsets = offsets[self._target_rows]
-        distances = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
+        distances = [math.sqrt(x * x + y * y) for x, y in offsets.tolist()]
         cognition.update_ground(self.state.ground, distances, self._dt, *self._ground)
         return distances
 
@@ -240,4 +242,4 @@ class HDCAAgent:
         self._trace_t.append(self.time)
         self._trace_x.append(s.vector())
         self._trace_mode.append(-2 if self.mode is None else self.mode)
-        self._trace_pos.append(self._position.copy())
+        self._trace_pos.append(self._position)

@@ -37,7 +37,9 @@ turn the courier in place until the way ahead is free.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from math import asin, atan2, copysign, cos, exp, hypot, sin, tanh
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -67,6 +69,76 @@ class SpeedParams:
     reverse_speed: float      # m/s, v_reverse
 
 
+_EDGE_CELL = 0.5       # m, cell size of `HallwayGraph.locate`'s candidate blocks
+_EDGE_CELL_INV = 1.0 / _EDGE_CELL
+
+
+@functools.lru_cache(maxsize=8)
+def _graph_tables(intersections: tuple, pitch: float, boxes: tuple) -> dict:
+    """`HallwayGraph`'s tables for a map (hashable arguments): nodes, edges, all-pairs
+    distances and next hops (Floyd-Warshall), the boxes, and `locate`'s per-cell candidate
+    blocks. Arrays are read-only and cells tuples: graphs share them, no run can change them."""
+    names = [name for name, _ in intersections]
+    nodes = np.array([xy for _, xy in intersections], dtype=float)
+    n = len(names)
+    dist = np.full((n, n), np.inf)
+    np.fill_diagonal(dist, 0.0)
+    edges = []
+    for a in range(n):
+        for b in range(a + 1, n):
+            delta = np.abs(nodes[a] - nodes[b])
+            if np.isclose(delta.max(), pitch) and np.isclose(delta.min(), 0.0):
+                dist[a, b] = dist[b, a] = pitch
+                edges.append((a, b))
+    if not edges:
+        raise ValueError("office map: no hallway blocks between intersections at the pitch")
+    edges = np.array(edges)
+    nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
+    for k in range(n):  # Floyd-Warshall with next hops
+        via = dist[:, k:k + 1] + dist[k:k + 1, :]
+        better = via < dist
+        dist = np.where(better, via, dist)
+        nxt = np.where(better, nxt[:, k:k + 1], nxt)
+    a_end = nodes[edges[:, 0]]
+    ab = nodes[edges[:, 1]] - a_end
+    tables = {"names": names, "nodes": nodes, "edges": edges, "dist": dist, "_next": nxt,
+              "_boxes": [(cx - hx, cy - hy, cx + hx, cy + hy) for (cx, cy), (hx, hy) in boxes],
+              "_a": a_end, "_ab": ab, "_len2": np.einsum("ij,ij->i", ab, ab)}
+    tables.update(_edge_cells(a_end, ab, tables["_len2"], nodes))
+    for value in tables.values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    tables["names"], tables["_boxes"] = tuple(names), tuple(tables["_boxes"])
+    return tables
+
+
+def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.ndarray) -> dict:
+    """Per _EDGE_CELL square over the graph's extent (1 m beyond it), the blocks that can
+    be nearest to some point of the square, in block order: for a square of centre c and
+    half-diagonal h, no point of it is nearer to block e than dist(c, e) - h nor farther
+    than its largest corner distance (distance to a segment is convex); a block whose
+    least exceeds the smallest largest is never nearest there."""
+    lo = nodes.min(axis=0) - 1.0
+    count = np.ceil((nodes.max(axis=0) + 1.0 - lo) / _EDGE_CELL).astype(int)
+
+    def dist(points):                                   # (..., 2) -> (..., E)
+        p = points[..., None, :]
+        t = np.clip(np.einsum("...ij,ij->...i", p - a_end, ab) / len2, 0, 1)
+        return np.linalg.norm(a_end + t[..., None] * ab - p, axis=-1)
+
+    ix, iy = np.meshgrid(np.arange(count[0]), np.arange(count[1]), indexing="ij")
+    corner = np.stack([ix, iy], axis=-1) * _EDGE_CELL + lo            # (nx, ny, 2)
+    half = _EDGE_CELL / 2
+    near = dist(corner + half) - half * math.sqrt(2.0)
+    far = np.max([dist(corner + (u, v)) for u in (0, _EDGE_CELL) for v in (0, _EDGE_CELL)],
+                 axis=0)
+    keep = near <= far.min(axis=-1, keepdims=True) + 1e-9
+    rows = [(e, *a_end[e].tolist(), *ab[e].tolist(), float(len2[e])) for e in range(len(ab))]
+    return {"_cell_grid": (float(lo[0]), float(lo[1]), int(count[0]), int(count[1])),
+            "_edge_cells": tuple(tuple(tuple(rows[e] for e in np.flatnonzero(keep[i, j]))
+                                       for j in range(count[1])) for i in range(count[0]))}
+
+
 class HallwayGraph:
     """Shortest paths through the hallway intersections of an office map.
 
@@ -80,37 +152,38 @@ class HallwayGraph:
 
     def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float,
                  boxes: Sequence[Mapping] = ()):
-        self.names = list(intersections)
-        self.nodes = np.array([intersections[n] for n in self.names], dtype=float)
-        n = len(self.names)
-        dist = np.full((n, n), np.inf)
-        np.fill_diagonal(dist, 0.0)
-        edges = []
-        for a in range(n):
-            for b in range(a + 1, n):
-                delta = np.abs(self.nodes[a] - self.nodes[b])
-                if np.isclose(delta.max(), pitch) and np.isclose(delta.min(), 0.0):
-                    dist[a, b] = dist[b, a] = pitch
-                    edges.append((a, b))
-        if not edges:
-            raise ValueError("office map: no hallway blocks between intersections at the pitch")
-        self.edges = np.array(edges)
-        nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
-        for k in range(n):  # Floyd-Warshall with next hops
-            via = dist[:, k:k + 1] + dist[k:k + 1, :]
-            better = via < dist
-            dist = np.where(better, via, dist)
-            nxt = np.where(better, nxt[:, k:k + 1], nxt)
-        self.dist, self._next = dist, nxt
-        self._boxes = [(b["center"][0] - b["half_size"][0], b["center"][1] - b["half_size"][1],
-                        b["center"][0] + b["half_size"][0], b["center"][1] + b["half_size"][1])
-                       for b in boxes]
-        self._a = self.nodes[self.edges[:, 0]]
-        self._ab = self.nodes[self.edges[:, 1]] - self._a
-        self._len2 = np.einsum("ij,ij->i", self._ab, self._ab)
+        key = (tuple((name, tuple(float(v) for v in xy)) for name, xy in intersections.items()),
+               float(pitch),
+               tuple((tuple(float(v) for v in b["center"]), tuple(float(v) for v in b["half_size"]))
+                     for b in boxes))
+        # Shortest paths and the per-cell candidate blocks cost more than a twentieth of a
+        # run to build: built once per process for each map, read-only, shared.
+        self.__dict__.update(_graph_tables(*key))
+        self._goals: dict = {}
 
     def locate(self, point: np.ndarray) -> tuple[int, np.ndarray]:
-        """The hallway block nearest to `point` and the point's projection onto it."""
+        """The hallway block nearest to `point` and the point's projection onto it.
+
+        `locate_all`'s arithmetic in plain floats over the blocks that can be nearest
+        anywhere in the point's cell (`_edge_cells`); the same block and projection to the
+        last bit (tests/test_navigation.py checks it)."""
+        x, y = float(point[0]), float(point[1])
+        ox, oy, nx, ny = self._cell_grid
+        fx, fy = (x - ox) * _EDGE_CELL_INV, (y - oy) * _EDGE_CELL_INV
+        if not (0.0 <= fx < nx and 0.0 <= fy < ny):         # off the grid (or NaN)
+            return self.locate_all(np.asarray(point, dtype=float))
+        best = best_e = best_p = None
+        for e, ax, ay, abx, aby, len2 in self._edge_cells[int(fx)][int(fy)]:
+            t = ((x - ax) * abx + (y - ay) * aby) / len2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            px, py = ax + t * abx, ay + t * aby
+            d2 = (px - x) * (px - x) + (py - y) * (py - y)
+            if best is None or d2 < best:
+                best, best_e, best_p = d2, e, (px, py)
+        return best_e, np.array(best_p)
+
+    def locate_all(self, point: np.ndarray) -> tuple[int, np.ndarray]:
+        """`locate` over every hallway block, vectorised (the reference form)."""
         t = np.clip(np.einsum("ij,ij->i", point - self._a, self._ab) / self._len2, 0.0, 1.0)
         proj = self._a + t[:, None] * self._ab
         e = int(np.argmin(np.einsum("ij,ij->i", proj - point, proj - point)))
@@ -147,24 +220,37 @@ class HallwayGraph:
     def route(self, start: np.ndarray, goal: np.ndarray) -> tuple[float, list[np.ndarray]]:
         """Path length (m) and waypoints (intersections then `goal`) from start to goal."""
         es, ps = self.locate(np.asarray(start, dtype=float))
-        eg, pg = self.locate(np.asarray(goal, dtype=float))
+        eg, pg, to_goal = self._goal_side(goal)
         if es == eg:
             return float(np.linalg.norm(pg - ps)), [pg]
         best, best_pair = np.inf, None
         for a in self.edges[es]:
+            from_start = np.linalg.norm(ps - self.nodes[a])
             for b in self.edges[eg]:
-                length = (np.linalg.norm(ps - self.nodes[a]) + self.dist[a, b]
-                          + np.linalg.norm(self.nodes[b] - pg))
+                length = from_start + self.dist[a, b] + to_goal[b]
                 if length < best:
                     best, best_pair = length, (a, b)
         waypoints = [self.nodes[n] for n in self.node_path(*best_pair)] + [pg]
         return float(best), waypoints
 
+    def _goal_side(self, goal) -> tuple[int, np.ndarray, dict]:
+        """The goal's hallway block, its projection and the distance from each end of the
+        block to it; kept per goal (a courier plans to the same goal many times)."""
+        key = (float(goal[0]), float(goal[1]))
+        side = self._goals.get(key)
+        if side is None:
+            eg, pg = self.locate(np.asarray(goal, dtype=float))
+            pg.setflags(write=False)       # shared by every route to this goal
+            side = self._goals[key] = (eg, pg, {b: np.linalg.norm(self.nodes[b] - pg)
+                                                for b in self.edges[eg]})
+        return side
+
 
 def route_length(position: np.ndarray, waypoints: list[np.ndarray]) -> float:
     """Length (m) of the polyline from `position` through `waypoints`."""
-    points = np.vstack([position, *waypoints])
-    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+    points = np.array([position, *waypoints], dtype=float)
+    step = points[1:] - points[:-1]
+    return float(np.hypot(step[:, 0], step[:, 1]).sum())
 
 
 def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
@@ -215,18 +301,81 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
                     substeps: int, target_weight: float = 1.0) -> float:
     """The turn rate (rad/s) to hold for one control tick of `dt` seconds.
 
-    The heading dynamics are integrated from the measured yaw over the tick in `substeps`
-    Euler steps (obstacle and waypoint bearings held fixed in the world frame), and the
-    command is the mean rate: a long control tick then follows the same dynamics as a short
-    one, where a single step of steep repellers would overshoot.
+    The heading dynamics (`turn_rate`) are integrated from the measured yaw over the tick in
+    `substeps` Euler steps (obstacle and waypoint bearings held fixed in the world frame), and
+    the command is the mean rate: a long control tick then follows the same dynamics as a
+    short one, where a single step of steep repellers would overshoot.
+
+    `turn_rate`'s arithmetic, operation for operation, inlined into the sub-steps
+    (`reference_heading_command` calls `turn_rate` per sub-step; tests/test_navigation.py
+    checks the two agree to the last bit), with one saving: the heading moves at most
+    max_turn_rate * dt over the tick, so a repeller whose angular window is below the cut
+    (window argument < -4, W_i < 3e-4, where `turn_rate` skips it) for every heading within
+    that reach adds nothing at any sub-step and is dropped once, before them.
     """
     if substeps <= 1:
         return turn_rate(yaw, position, waypoint, obstacles_local, p, target_weight)
     h = dt / substeps
+    radius = p.robot_radius
+    floor = radius * 1.001
+    h1, margin, d0 = p.repeller_window, p.repeller_window_margin, p.repeller_range
+    # Obstacle points fixed in the world; the ones that can enter their window this tick.
+    # cos(phi - psi_i) <= cos(max(0, |yaw - psi_i| - reach)) for |phi - yaw| <= reach; the
+    # 1e-6 covers rounding, so a dropped repeller would have been skipped at every sub-step.
+    # The window's cos(2 dpsi + sigma) is at most cos(sigma), so only a point whose bound is
+    # below cos(sigma) - 4 / h1 can be dropped: one ahead of the courier (x >= 0) never is.
+    reach = p.max_turn_rate * dt
+    droppable = cos(margin) - 4.0 / h1
+    c, s = cos(yaw), sin(yaw)
+    world = []
+    for x, y in obstacles_local.tolist():
+        if x < 0.0:
+            r = hypot(x, y)
+            d = r if r > floor else floor
+            bound = (r / d) * cos(max(0.0, abs(atan2(y, x)) - reach))
+            if (bound < droppable
+                    and h1 * (bound - cos(2.0 * asin(radius / d) + margin)) < -4.0 - 1e-6):
+                continue
+        world.append((c * x - s * y, s * x + c * y))
+    psi_tar = atan2(waypoint[1] - position[1], waypoint[0] - position[0])
+    attract = -target_weight * p.attractor_strength
+    gain, w_obs, top = p.heading_gain, p.repeller_weight, p.max_turn_rate
     phi = yaw
-    # Obstacle points fixed in the world, seen from the integrated heading.
+    for _ in range(substeps):
+        # turn_rate(phi, ...) on the obstacles seen from phi.
+        delta_tar = phi - psi_tar
+        sin_tar = sin(delta_tar)
+        if cos(delta_tar) < 0.0:
+            sin_tar = copysign(1.0, sin_tar)
+        f_tar = attract * sin_tar
+        f_obs = 0.0
+        c, s = cos(phi), sin(phi)
+        for wx, wy in world:
+            x, y = c * wx + s * wy, -s * wx + c * wy
+            d = max(hypot(x, y), floor)
+            dpsi = asin(radius / d)
+            window_arg = h1 * (x / d - cos(2.0 * dpsi + margin))
+            if window_arg < -4.0:
+                continue
+            delta = -atan2(y, x)
+            f_obs += ((delta / dpsi) * exp(1.0 - abs(delta) / dpsi)        # R_i
+                      * (0.5 * (tanh(window_arg) + 1.0))                  # W_i
+                      * exp(-(d - radius) / d0))                          # D_i
+        rate = gain * (f_tar + w_obs * f_obs)
+        phi += h * min(top, max(-top, rate))
+    return (phi - yaw) / dt
+
+
+def reference_heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
+                              obstacles_local: np.ndarray, p: HeadingParams, dt: float,
+                              substeps: int, target_weight: float = 1.0) -> float:
+    """`heading_command` the plain way (slow; the tests check the fast one against it):
+    each sub-step rotates the world-fixed obstacle points into the integrated heading's frame
+    and evaluates `turn_rate` there."""
+    h = dt / substeps
+    phi = yaw
     c, s = math.cos(yaw), math.sin(yaw)
-    world = [(c * x - s * y, s * x + c * y) for x, y in obstacles_local.tolist()]
+    world = [(c * x - s * y, s * x + c * y) for x, y in np.asarray(obstacles_local).tolist()]
     for _ in range(substeps):
         c, s = math.cos(phi), math.sin(phi)
         local = [(c * x + s * y, -s * x + c * y) for x, y in world]
@@ -262,6 +411,11 @@ def wheel_speeds(speed: float, omega: float, p: HeadingParams) -> tuple[float, f
     return left, right
 
 
+def _points(waypoints: list[np.ndarray]) -> list[tuple[float, float]]:
+    """Waypoints as (x, y) float pairs: the per-tick arithmetic on them is then plain floats."""
+    return [tuple(w.tolist()) for w in waypoints]
+
+
 class Navigator:
     """The deliberative path planner and the reactive heading and speed control, per tick.
 
@@ -279,7 +433,7 @@ class Navigator:
         self.reset()
 
     def reset(self) -> None:
-        self.route: list[np.ndarray] = []
+        self.route: list[tuple[float, float]] = []
         self.goal: tuple[float, float] | None = None
         self._ticks = 0
         self.braking_ticks = 0   # ticks below the free speed (the speed bound acting)
@@ -298,11 +452,12 @@ class Navigator:
           free: (2,) free distance ahead and behind (m).
           goal: (2,) world frame (m).
         """
-        position, yaw = pose[:2], float(pose[2])
+        x, y, yaw = pose.tolist()
+        position = (x, y)
         self._ticks += 1
         goal_key = (float(goal[0]), float(goal[1]))
         if not self.route or goal_key != self.goal:
-            self.route = self.graph.route(position, goal)[1]
+            self.route = _points(self.graph.route(position, goal)[1])
             self.goal = goal_key
         elif self._ticks % self.replan_every == 0:
             # Re-plan from where the courier is, but keep the route it follows unless the new
@@ -311,13 +466,12 @@ class Navigator:
             length, route = self.graph.route(position, goal)
             if (length < route_length(position, self.route) - self.hysteresis
                     or not self.graph.visible(position, self.route[0])):
-                self.route = route
-        x, y = float(position[0]), float(position[1])
+                self.route = _points(route)
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
             route.pop(0)
-        v = forward_speed(float(free[0]), float(free[1]), self.speed)
+        v = forward_speed(*free.tolist(), self.speed)
         if v < self.speed.speed:
             self.braking_ticks += 1
         omega = heading_command(yaw, position, route[0], obstacles, self.heading, self.dt,

@@ -79,6 +79,7 @@ _K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
 FREE_DISTANCE_RANGE = 1.0
 _CELL = 0.5            # cell size (m) of the nearest-box candidate lists
 _CELL_INV = 1.0 / _CELL
+_CELL_TABLES: dict = {}  # (boxes, what) -> per-cell box lists; see Physics._shared_cells
 # The courier centre within this distance of a target site can be serviced there (> the 1.0 m
 # from an approach point to its site).
 _DEFAULT_SERVICE_RADIUS = 1.2
@@ -248,6 +249,68 @@ def _ray_to_rounded_boxes(x, y, ux, uy, boxes, r, limit):
     return best
 
 
+def _rays_both_ways(x, y, ux, uy, boxes, r, limit):
+    """(ahead, behind): `_ray_to_rounded_boxes` along (ux, uy) and along (-ux, -uy), in one
+    pass over the boxes, to the last bit the same numbers: reversing the ray negates each
+    slab's entry and exit parameters and the circle term b exactly (IEEE negation), so the
+    backward ray's arithmetic is the forward one's with signs flipped; each direction keeps
+    its own `best` and its own pruning, as two calls would."""
+    ahead = behind = limit
+    rr = r * r
+    for lx, ly, hx, hy, _ in boxes:
+        dx = lx - x if x < lx else (x - hx if x > hx else 0.0)
+        dy = ly - y if y < ly else (y - hy if y > hy else 0.0)
+        if dx * dx + dy * dy <= rr:
+            return 0.0, 0.0
+        # The box's extent across and along the ray's line (box centre offset (ex, ey), half
+        # sizes (wx, wy)): the centre's path meets the box grown by r only where |across| <= r,
+        # at t within [along - spread - r, along + spread + r]. Boxes that cannot give a t in
+        # [0, best) are skipped (1e-9: rounding), which changes no result.
+        ex, ey = 0.5 * (lx + hx) - x, 0.5 * (ly + hy) - y
+        wx, wy = 0.5 * (hx - lx), 0.5 * (hy - ly)
+        if abs(ex * uy - ey * ux) - (wx * abs(uy) + wy * abs(ux)) > r + 1e-9:
+            continue
+        along, spread = ex * ux + ey * uy, wx * abs(ux) + wy * abs(uy) + r + 1e-9
+        fwd = (not (dx > r + ahead or dy > r + ahead)
+               and along + spread >= 0.0 and along - spread <= ahead)
+        bwd = (not (dx > r + behind or dy > r + behind)
+               and spread - along >= 0.0 and -along - spread <= behind)
+        if not (fwd or bwd):
+            continue
+        for ax0, ay0, ax1, ay1 in ((lx - r, ly, hx + r, hy), (lx, ly - r, hx, hy + r)):
+            # Per axis the forward entry/exit [a, b]; backward it is [-b, -a].
+            lo_f, hi_f, lo_b, hi_b, hit = 0.0, ahead, 0.0, behind, True
+            for p, u, lo, hi in ((x, ux, ax0, ax1), (y, uy, ay0, ay1)):
+                if u == 0.0:
+                    if not lo <= p <= hi:
+                        hit = False
+                        break
+                    continue
+                a, b = (lo - p) / u, (hi - p) / u
+                if a > b:
+                    a, b = b, a
+                lo_f, hi_f = max(lo_f, a), min(hi_f, b)
+                lo_b, hi_b = max(lo_b, -b), min(hi_b, -a)
+            if hit:
+                if fwd and lo_f <= hi_f:
+                    ahead = lo_f
+                if bwd and lo_b <= hi_b:
+                    behind = lo_b
+        for cx, cy in ((lx, ly), (lx, hy), (hx, ly), (hx, hy)):
+            ox, oy = x - cx, y - cy
+            b = ox * ux + oy * uy
+            disc = b * b - (ox * ox + oy * oy - rr)
+            if disc >= 0.0:
+                root = math.sqrt(disc)
+                t = -b - root
+                if fwd and 0.0 <= t < ahead:
+                    ahead = t
+                t = b - root
+                if bwd and 0.0 <= t < behind:
+                    behind = t
+    return ahead, behind
+
+
 def _sqnorm(v):
     """Squared norm over the last axis."""
     return np.vecdot(v, v) if hasattr(np, "vecdot") else np.einsum("...i,...i->...", v, v)
@@ -272,6 +335,7 @@ class Physics(mujoco.Physics):
         self._qpos_view, self._sensor_view, self._ctrl_view = (
             self._d.qpos, self._d.sensordata, self._d.ctrl)
         self._rk4 = m.opt.integrator == mj.mjtIntegrator.mjINT_RK4
+        self._timestep = m.opt.timestep        # read once: `m.opt` builds a wrapper per access
 
         def oid(objtype, name):
             i = mj.mj_name2id(m, objtype, name)
@@ -342,6 +406,8 @@ class Physics(mujoco.Physics):
             [tuple(lo) + tuple(hi) + (i,) for i, (lo, hi) in
              enumerate(zip(self._box_lo.tolist(), self._box_hi.tolist()))]
             if self._boxes_axis_aligned else None)
+        self._box_key = (tuple(self._box_tuples) if self._box_tuples is not None else None,
+                         _CELL)
         self._cell_origin = self._box_lo.min(axis=0).tolist()
         self._cell_count = np.ceil((self._box_hi.max(axis=0) - self._box_lo.min(axis=0))
                                    / _CELL).astype(int).tolist()
@@ -491,7 +557,7 @@ class Physics(mujoco.Physics):
     def step_time(self):
         """Simulated time from the number of physics steps taken (MuJoCo's `time` adds the
         timestep at every step, so it drifts: 33.19999999999853 for 33.2)."""
-        dt = self._m.opt.timestep
+        dt = self._timestep
         return round(round(self._d.time / dt) * dt, 9)
 
     def _nearest_offsets(self, x, y, c, s, k_nearest):
@@ -508,7 +574,8 @@ class Physics(mujoco.Physics):
         else:
             cells = self._candidates.get(k_nearest)
             if cells is None:
-                cells = self._candidates[k_nearest] = self._candidate_cells(k_nearest)
+                cells = self._candidates[k_nearest] = self._shared_cells(
+                    ("nearest", k_nearest), lambda: self._candidate_cells(k_nearest))
             fx = (x - self._cell_origin[0]) * _CELL_INV
             fy = (y - self._cell_origin[1]) * _CELL_INV
             nx, ny = self._cell_count
@@ -547,14 +614,27 @@ class Physics(mujoco.Physics):
                        min(out[1], _ray_to_rounded_boxes(px, py, -ux, -uy, box, r, out[1]))]
             return out
         if self._ahead_cells is None:
-            self._ahead_cells = self._cells_within(FREE_DISTANCE_RANGE + self.footprint_radius)
+            reach = FREE_DISTANCE_RANGE + self.footprint_radius
+            self._ahead_cells = self._shared_cells(("within", reach),
+                                                   lambda: self._cells_within(reach))
         fx = (x - self._cell_origin[0]) * _CELL_INV
         fy = (y - self._cell_origin[1]) * _CELL_INV
         nx, ny = self._cell_count
         boxes = (self._ahead_cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
                  else self._box_tuples)
-        return [_ray_to_rounded_boxes(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE),
-                _ray_to_rounded_boxes(x, y, -c, -s, boxes, r, FREE_DISTANCE_RANGE)]
+        return _rays_both_ways(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE)
+
+    def _shared_cells(self, what, build):
+        """Per-cell box lists, built once per process for each office (its boxes) and `what`:
+        building them costs more than a tenth of a run, and every episode of every run in
+        the same office needs the same ones. Immutable (tuples), so nothing is shared that a
+        run could change."""
+        key = (self._box_key, what)
+        cells = _CELL_TABLES.get(key)
+        if cells is None:
+            cells = _CELL_TABLES[key] = tuple(tuple(tuple(cell) for cell in column)
+                                              for column in build())
+        return cells
 
     def _cells_within(self, reach):
         """cells[ix][iy]: the boxes within `reach` of some point of that cell."""
@@ -618,6 +698,11 @@ class Physics(mujoco.Physics):
         hits = np.concatenate([owner[:, 0][static[:, 1] & (owner[:, 0] >= 0)],
                                owner[:, 1][static[:, 0] & (owner[:, 1] >= 0)]])
         return np.bincount(hits, minlength=self._n)
+
+    def contact_margin(self):
+        """The largest geom margin of the model (m): MuJoCo makes a contact between two geoms
+        only when they are nearer than their margin (the larger of the two)."""
+        return float(self._m.geom_margin.max(initial=0.0))
 
     def time(self):
         return self._d.time
