@@ -345,24 +345,21 @@ def cmd_params(args) -> None:
         _print(f"| `{p.name}` | {p.value:g} | {p.unit} | {p.why} |")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 1") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 1")
-    return v
+def _whole_number(minimum: int):
+    """An argparse type: a whole number >= `minimum`."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            v = None
+        if v is None or v < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= {minimum}")
+        return v
+    return parse
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 0") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 0")
-    return v
+_positive_int = _whole_number(1)
+_non_negative_int = _whole_number(0)
 
 
 def _positive_float(text: str) -> float:

@@ -500,6 +500,18 @@ class _Runner:
             self.pool.close()
             self.pool.join()
 
+    def drain(self) -> None:
+        """Polls until every submitted job (and any job an `on_done` submits) is done, then
+        closes the pool; on any exception the workers are stopped first."""
+        try:
+            while self.pending:
+                if not self.poll():
+                    time.sleep(0.02)
+            self.close()
+        except BaseException:
+            self.terminate()
+            raise
+
     def terminate(self) -> None:
         if self.pool is not None:
             self.pool.terminate()
@@ -642,10 +654,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
             progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
             runner.submit(_train_job, str(exp.path),
                           lambda learned, exp=exp, p=coeff_path: trained(learned, exp, p))
-        while runner.pending:
-            if not runner.poll():
-                time.sleep(0.02)
-        runner.close()
+        runner.drain()
     except BaseException:
         runner.terminate()
         raise

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import time
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -176,13 +175,10 @@ def run_stress(cases: list[Case], domain_path: str | None = None, workers: int =
     try:
         for i, case in enumerate(cases):
             runner.submit(_case_job, (domain_path, case), lambda r, i=i: store(r, i))
-        while runner.pending:
-            if not runner.poll():
-                time.sleep(0.02)
-        runner.close()
     except BaseException:
         runner.terminate()
         raise
+    runner.drain()
     return results
 
 
