@@ -235,15 +235,21 @@ def _cpu_seconds() -> float:
     return t.user + t.system + t.children_user + t.children_system
 
 
-def cmd_video(args) -> None:
-    from hdca_mj import video
-    _suffix(args.out, ".mp4", "--out")
-    domain = _domain(args)
+def _couriers(args, domain) -> list[str]:
+    """--agents as one to three agent kinds of the domain (one per courier)."""
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
     if not 1 <= len(agents) <= 3:
         raise UsageError(f"--agents {args.agents!r}: one to three agent kinds, e.g. AR,ANR,AL")
     for a in agents:
         domain.agent(a)
+    return agents
+
+
+def cmd_video(args) -> None:
+    from hdca_mj import video
+    _suffix(args.out, ".mp4", "--out")
+    domain = _domain(args)
+    agents = _couriers(args, domain)
     from hdca_mj.rollout import make_env
     make_env(args.start, len(agents))           # a bad start fails before any training
     learned = _learned_per_agent(args, domain, agents)
@@ -289,16 +295,14 @@ def cmd_stress(args) -> None:
     write_text_atomic(out / "stress.md", text)
     _print(text.rstrip())
     _print(f"wrote {out / 'stress.json'}, {out / 'stress.md'}")
+
+
 def cmd_view(args) -> None:
     from hdca_mj import view
     from hdca_mj.experiments import start_yaw
     from hdca_mj.rollout import make_env
     domain = _domain(args)
-    agents = [a.strip() for a in args.agents.split(",") if a.strip()]
-    if not 1 <= len(agents) <= 3:
-        raise UsageError(f"--agents {args.agents!r}: one to three agent kinds, e.g. AR,ANR,AL")
-    for a in agents:
-        domain.agent(a)
+    agents = _couriers(args, domain)
     make_env(args.start, len(agents))           # a bad start fails before any training
     view.check_display()
     learned = _learned_per_agent(args, domain, agents)
