@@ -78,7 +78,7 @@ def suite_step_ratio(repeats: int = 5, steps: int = 300, n_robots: int = 1) -> d
     """env.step against raw mj_step for the same physics steps (pseudo-random wheels)."""
     # At 0.05 s (10 physics steps per env.step), not the suite's default 0.1 s: the stricter
     # measure of the suite's own cost per control step, as the goal was set.
-    env = rollout.make_env("I12", n_robots, 1000.0, control_timestep=0.05)
+    env = rollout.make_env(_showcase(), n_robots, 1000.0, control_timestep=0.05)
     n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
     rng = np.random.default_rng(0)
     spec = env.action_spec()
@@ -110,10 +110,18 @@ def suite_step_ratio(repeats: int = 5, steps: int = 300, n_robots: int = 1) -> d
             "raw_us": raw / steps * 1e6}
 
 
-def _recorded_run(kinds: list[str], start: str = "I12"):
+def _showcase() -> str:
+    """The office's showcase start (the paper's section-1 example), where the figures are
+    measured."""
+    from hdca_mj.suite.world import load_world
+    return load_world().showcase_start
+
+
+def _recorded_run(kinds: list[str], start: str | None = None):
     """A closed-loop run of `kinds` (one per courier): its environment, initial state and
     the controls of each control step (for the raw replay)."""
     domain = load_domain()
+    start = start or _showcase()
     env = rollout.make_env(start, len(kinds), rollout.DEFAULT_TIME_LIMIT,
                            control_timestep=domain.param("cognition", "dt"))
     office_map = env.physics.office_map()
@@ -143,7 +151,7 @@ def _closed_loop_ticks(env, agents) -> tuple[np.ndarray, float]:
     return np.diff(marks), total
 
 
-def rollout_ratio(repeats: int = 5, start: str = "I12") -> dict:
+def rollout_ratio(repeats: int = 5, start: str | None = None) -> dict:
     """A closed-loop AR errand run (agent + suite + rollout) against raw physics of the same
     steps: per control step the best of `repeats` on each side (taken in turns), summed.
     `run_s`/`raw_s` are those sums; `whole_run_s` the best whole closed-loop run."""
@@ -171,11 +179,12 @@ def physics_us_per_step(n_robots: int, repeats: int = 3) -> float:
     return raw / (len(controls) * n_sub) * 1e6
 
 
-def tick_costs(repeats: int = 3, start: str = "I12") -> dict:
+def tick_costs(repeats: int = 3, start: str | None = None) -> dict:
     """Per control tick of a closed-loop AR run: the agent's step and the suite's observation
     (us; per tick the best of `repeats` runs, then the mean), each timed where the rollout
     calls it."""
     domain = load_domain()
+    start = start or _showcase()
     env = rollout.make_env(start, 1, rollout.DEFAULT_TIME_LIMIT,
                            control_timestep=domain.param("cognition", "dt"))
     task = env.task
@@ -217,7 +226,7 @@ def _video_peak_rss(seconds: float, fps: float) -> dict:
             "from hdca_mj import video\n"
             "from hdca_mj.agent.domain import load_domain\n"
             "with tempfile.TemporaryDirectory() as d:\n"
-            "    results, st = video._record(load_domain(), ['AR', 'ANR', 'ANR'], 'I00',\n"
+            "    results, st = video._record(load_domain(), ['AR', 'ANR', 'ANR'], None,\n"
             "        pathlib.Path(d) / 'm.mp4', None, float(sys.argv[1]), float(sys.argv[2]),\n"
             "        640, 480, 0)\n"
             "print(json.dumps({'rss_kb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,\n"

@@ -34,7 +34,6 @@ from hdca_mj.resources import data_dir
 from hdca_mj.schema import Strict, parse
 
 METHODS = ("hebbian", "bi", "hbi")
-INTERSECTIONS = tuple(f"I{r}{c}" for r in range(4) for c in range(4))
 
 
 @dataclasses.dataclass
@@ -59,6 +58,8 @@ class Experiment:
     domain: Domain
     claims: tuple = ()            # ClaimSpec, in file order (hdca_mj.claims)
     sources: tuple = ()           # the experiment file, then its bases (provenance)
+    world: str | None = None      # the world's manifest (None: the paper's office)
+    domain_path: str | None = None  # the domain file (None: tasks/office_errands.toml)
 
 
 def experiment_path(name_or_path: str | Path) -> Path:
@@ -79,6 +80,10 @@ class _ExperimentTable(Strict):
     description: str = ""
     learner: str
     agents: list[str] = Field(min_length=1)
+    # The world (a shipped world's name or a manifest / MJCF path relative to this file) and
+    # the domain file (a name in tasks/ or a path relative to this file); default: the office.
+    world: str | None = None
+    domain: str | None = None
 
 
 class _TrainingTable(Strict):
@@ -105,52 +110,71 @@ class _ExperimentFile(Strict):
     claims: list[ClaimSpec] = Field(default_factory=list)
 
 
-def _start(s: Any, field: str, path: Path) -> Any:
+def _start(s: Any, field: str, path: Path, world) -> Any:
     """One start or route point: an intersection name or an [x, y] point in a hallway."""
-    if isinstance(s, str) and s in INTERSECTIONS:
+    names = world.start_names()
+    if isinstance(s, str) and s in world.intersections:
         return s
     if (isinstance(s, list) and len(s) == 2
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in s)):
         point = (float(s[0]), float(s[1]))
         try:
-            rollout.check_start(point)
+            rollout.check_start(point, world.manifest)
         except ValueError:
             raise DomainError(f"{path}: {field}: {s!r}: not in a hallway (inside a block, "
-                              "a wall or outside the office); valid choices are I00..I33 "
+                              f"a wall or outside the {world.name}); valid choices are {names} "
                               "or an [x, y] point in a hallway") from None
         return point
-    raise DomainError(f"{path}: {field}: {s!r}: valid choices are I00..I33 or [x, y]")
+    raise DomainError(f"{path}: {field}: {s!r}: valid choices are {names} or [x, y]")
 
 
-def _starts(value: Any, field: str, path: Path, allow_empty: bool = False) -> tuple:
+def _starts(value: Any, field: str, path: Path, world, allow_empty: bool = False) -> tuple:
     if value == "intersections":
-        return INTERSECTIONS
+        return tuple(world.intersections)
     if value == "midpoints":
-        return hallway_midpoints()
+        return world.midpoints()
     if not isinstance(value, list):
         raise DomainError(f"{path}: {field}: a list of starts, 'intersections' or 'midpoints'")
     if not value and not allow_empty:
         raise DomainError(f"{path}: {field}: []: at least one start is needed "
-                          "(I00..I33, [x, y], 'intersections' or 'midpoints')")
-    return tuple(_start(s, f"{field}[{i}]", path) for i, s in enumerate(value))
+                          f"({world.start_names()}, [x, y], 'intersections' or 'midpoints')")
+    return tuple(_start(s, f"{field}[{i}]", path, world) for i, s in enumerate(value))
 
 
-def hallway_midpoints() -> tuple:
-    """The midpoint of every hallway block between two neighbouring intersections."""
-    from hdca_mj.suite.office import INTERSECTIONS as XY, PITCH
-    pts = []
-    names = list(XY)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            (xa, ya), (xb, yb) = XY[a], XY[b]
-            if np.isclose(abs(xa - xb) + abs(ya - yb), PITCH):
-                pts.append(((xa + xb) / 2, (ya + yb) / 2))
-    return tuple(pts)
+def hallway_midpoints(world: Any = None) -> tuple:
+    """The midpoint of every hallway segment of `world` (default: the office)."""
+    from hdca_mj.suite.world import load_world
+    return load_world(world).midpoints()
 
 
-def load_experiment(name_or_path: str | Path) -> Experiment:
+def _relative(value: str | None, path: Path, kind: str) -> str | None:
+    """A world or domain named in an experiment file: a path relative to the file if one
+    is there, else as given (a shipped name or a path)."""
+    if value is None:
+        return None
+    candidate = path.parent / value
+    return str(candidate.resolve()) if candidate.is_file() else value
+
+
+def domain_file(value: str | None) -> Path | None:
+    """A domain given by name (a file tasks/NAME.toml) or path; None: the default."""
+    if value is None:
+        return None
+    p = Path(value)
+    if p.suffix != ".toml" and not p.exists():
+        p = data_dir("tasks") / f"{value}.toml"
+    if not p.is_file():
+        names = sorted(q.stem for q in data_dir("tasks").glob("*.toml"))
+        raise DomainError(f"domain {value!r}: valid choices are {', '.join(names)} or a path "
+                          "to a .toml file")
+    return p
+
+
+def load_experiment(name_or_path: str | Path, world: str | None = None,
+                    domain_path: str | None = None) -> Experiment:
     """Loads and validates an experiment file in full (every key, every start against the
-    world, the domain with its overrides); errors name the file and the field."""
+    world, the domain with its overrides); errors name the file and the field. `world` and
+    `domain_path` (the command line's --world, --domain) replace the file's own."""
     path = experiment_path(name_or_path)
     if not path.is_file():
         raise DomainError(f"experiment {str(name_or_path)!r}: valid choices are "
@@ -159,10 +183,21 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     raw = _with_base(read_toml(path, "experiment file"), path, sources=sources)
     spec = parse(_ExperimentFile, raw, str(path), DomainError)
     exp, train, test = spec.experiment, spec.training, spec.testing
-    overrides = raw.get("domain", {})
-    domain = load_domain(overrides=overrides, overrides_source=f"{path} [domain]")
+    from hdca_mj.suite.world import WorldError, load_world
+    world = world if world is not None else _relative(exp.world, path, "world")
+    domain_path = (domain_path if domain_path is not None
+                   else _relative(exp.domain, path, "domain"))
     try:
-        rollout.check_domain_world(domain)
+        world_spec = load_world(world)
+    except WorldError as e:
+        raise DomainError(f"{path}: experiment.world: {e}") from None
+    world = str(world_spec.manifest)
+    dpath = domain_file(domain_path)
+    domain_path = None if dpath is None else str(dpath)
+    overrides = raw.get("domain", {})
+    domain = load_domain(dpath, overrides=overrides, overrides_source=f"{path} [domain]")
+    try:
+        rollout.check_domain_world(domain, world=world)
     except DomainError as e:
         raise DomainError(f"{path}: {e}") from None
     agents = tuple(exp.agents)
@@ -189,17 +224,19 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
         if not isinstance(route, list) or not route:
             raise DomainError(f"{path}: training.route: the Hebbian route is a list of "
                               "intersection names or [x, y] points")
-        route = list(_starts(route, "training.route", path))
+        route = list(_starts(route, "training.route", path, world_spec))
     elif route is not None:
         raise DomainError(f"{path}: training.route: only the hebbian method drives a route")
     if isinstance(train.start, list):
-        train_start = _start(train.start, "training.start", path)
-    elif train.start in INTERSECTIONS:
+        train_start = _start(train.start, "training.start", path, world_spec)
+    elif train.start in world_spec.intersections:
         train_start = train.start
     else:
-        raise DomainError(f"{path}: training.start: {train.start!r}: I00..I33 or [x, y]")
-    test_starts = _starts(test.starts, "testing.starts", path)
-    extra_starts = _starts(test.extra_starts, "testing.extra_starts", path, allow_empty=True)
+        raise DomainError(f"{path}: training.start: {train.start!r}: "
+                          f"{world_spec.start_names()} or [x, y]")
+    test_starts = _starts(test.starts, "testing.starts", path, world_spec)
+    extra_starts = _starts(test.extra_starts, "testing.extra_starts", path, world_spec,
+                           allow_empty=True)
     seen: dict[str, str] = {}
     for field, starts in (("testing.starts", test_starts),
                           ("testing.extra_starts", extra_starts)):
@@ -229,7 +266,7 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
         time_limit=float(test.time_limit),
         domain_overrides=overrides, domain=domain,
         claims=tuple(claims_module.with_default(spec.claims, bool(extra_starts))),
-        sources=tuple(sources))
+        sources=tuple(sources), world=world, domain_path=domain_path)
 
 
 def _deep_merge(base: Mapping, over: Mapping) -> dict:
@@ -269,7 +306,7 @@ def _with_base(raw: dict, path: Path, depth: int = 0, sources: list | None = Non
 
 def training_hash(exp: Experiment) -> str:
     """The hash of everything that determines an experiment's learned coefficients."""
-    return digest("training", exp.domain.fingerprint, world_version(), code_version(),
+    return digest("training", exp.domain.fingerprint, world_version(exp.world), code_version(),
                   exp.method, exp.learner, _jsonable(exp.train_start),
                   [_jsonable(p) for p in exp.route or []], exp.max_training_runs,
                   exp.time_limit)
@@ -283,7 +320,7 @@ def learned_hash(learned: Mapping) -> str:
 def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mapping) -> str:
     """The hash of everything that determines one test run's record."""
     uses = exp.domain.agent(agent).learning
-    return digest("run", exp.domain.fingerprint, world_version(), code_version(), agent,
+    return digest("run", exp.domain.fingerprint, world_version(exp.world), code_version(), agent,
                   _jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None)
 
 
@@ -305,7 +342,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
                            "runs": []}
     if exp.method == "hebbian":
         env = rollout.make_env(exp.train_start, 1, exp.time_limit,
-                               control_timestep=domain.param("cognition", "dt"))
+                               control_timestep=domain.param("cognition", "dt"), world=exp.world)
         trainer = HebbianRouteTrainer(domain, env.physics.office_map(), _route_points(exp, env),
                                       c1)
         outcome = rollout.rollout(env, [trainer])
@@ -326,7 +363,8 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
     for i in range(exp.max_training_runs):
         result, agent = rollout.run_errands(
             domain, exp.learner, exp.train_start, time_limit=exp.time_limit,
-            hebbian_c1=c1 if hebbian else None, coefficients=coefficients.copy())
+            hebbian_c1=c1 if hebbian else None, coefficients=coefficients.copy(),
+            world=exp.world)
         rec = result.record
         t = rec["completion_time_s"]
         if hebbian:
@@ -377,10 +415,10 @@ def _test_job(args) -> tuple[str, dict, dict]:
     The path (for the trajectory maps, `path_summary`) holds the whole activation trace
     too when `with_trace`."""
     (domain_overrides, agent, start, seed, learned, time_limit, with_trace, key,
-     config_hash) = args
-    domain = load_domain(overrides=domain_overrides)
+     config_hash, domain_path, world) = args
+    domain = load_domain(domain_path, overrides=domain_overrides)
     env = rollout.make_env(start, 1, time_limit, start_yaw(seed),
-                           domain.param("cognition", "dt"))
+                           domain.param("cognition", "dt"), world=world)
     result, _ = rollout.run_errands(domain, agent, start, learned=learned,
                                     time_limit=time_limit, env=env)
     result.record["seed"] = seed
@@ -411,14 +449,17 @@ def path_summary(record: Mapping, trace: Mapping) -> dict:
                             if tr.get("deliberated")]}
 
 
-def _train_job(path: str) -> dict:
-    return train(load_experiment(path))
+def _train_job(args) -> dict:
+    path, world, domain_path = args if isinstance(args, tuple) else (args, None, None)
+    return train(load_experiment(path, world, domain_path))
 
 
 def trace_start(exp: Experiment):
-    """The start whose activation traces the report shows: I12 (the paper's section-1
-    example) where it is a test start, else the first test start."""
-    return "I12" if "I12" in exp.test_starts else exp.test_starts[0]
+    """The start whose activation traces the report shows: the world's showcase start (in
+    the office the paper's section-1 example) where it is a test start, else the first."""
+    from hdca_mj.suite.world import load_world
+    showcase = load_world(exp.world).showcase_start
+    return showcase if showcase in exp.test_starts else exp.test_starts[0]
 
 
 def _test_jobs(exp: Experiment, learned: Mapping) -> list[tuple]:
@@ -427,7 +468,7 @@ def _test_jobs(exp: Experiment, learned: Mapping) -> list[tuple]:
              + [(s, seed) for s in exp.extra_starts for seed in exp.extra_seeds])
     return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit,
              start == trace_start(exp) and seed == first_seed, _run_key(agent, start, seed),
-             run_hash(exp, agent, start, seed, learned))
+             run_hash(exp, agent, start, seed, learned), exp.domain_path, exp.world)
             for agent in exp.agents for start, seed in pairs]
 
 
@@ -566,7 +607,8 @@ def _check_space(out_dir: Path, n_jobs: int, resume: bool) -> None:
 
 def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int = 1,
                     resume: bool = False, progress: Callable[[str], None] = lambda s: None,
-                    learned_paths: Mapping[str, str | Path] | None = None) -> list[dict]:
+                    learned_paths: Mapping[str, str | Path] | None = None,
+                    world: str | None = None, domain_path: str | None = None) -> list[dict]:
     """Trains and tests every named experiment, sharing one pool of up to `workers`
     processes (capped at the number of runs and of CPUs).
 
@@ -579,7 +621,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     write that fails raises `OutputError` (naming the file) after stopping the workers.
     """
     out_dir = Path(out_dir)
-    exps = [load_experiment(n) for n in names]
+    exps = [load_experiment(n, world, domain_path) for n in names]
     learned_paths = dict(learned_paths or {})
     given = {e.name: load_learned(learned_paths[e.name], e.domain)
              for e in exps if e.name in learned_paths}
@@ -652,7 +694,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
                 progress(f"{exp.name}: training in {coeff_path} discarded (made with other "
                          "settings or unreadable)")
             progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
-            runner.submit(_train_job, str(exp.path),
+            runner.submit(_train_job, (str(exp.path), world, domain_path),
                           lambda learned, exp=exp, p=coeff_path: trained(learned, exp, p))
         runner.drain()
     except BaseException:
@@ -718,11 +760,13 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
 
 def run_experiment(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
                    resume: bool = False, progress: Callable[[str], None] = lambda s: None,
-                   learned_path: str | Path | None = None) -> dict:
+                   learned_path: str | Path | None = None, world: str | None = None,
+                   domain_path: str | None = None) -> dict:
     """One experiment (see `run_experiments`); `learned_path` skips training."""
-    exp = load_experiment(name_or_path)
+    exp = load_experiment(name_or_path, world, domain_path)
     paths = {exp.name: learned_path} if learned_path is not None else None
-    return run_experiments([name_or_path], out_dir, workers, resume, progress, paths)[0]
+    return run_experiments([name_or_path], out_dir, workers, resume, progress, paths,
+                           world, domain_path)[0]
 
 
 def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
@@ -737,7 +781,9 @@ def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
     name = f"{exp.name}.map.png"
     plots.trajectory_map(runs, list(exp.agents), out_dir / name,
                          title=f"{exp.name} (paper section {exp.section}): every test run, "
-                               "one panel per agent")
+                               "one panel per agent",
+                         office_map=rollout.world_physics(exp.world).office_map(),
+                         domain=exp.domain)
     pictures["trajectory map"] = name
     if exp.method != "hebbian":
         name = f"{exp.name}.training.png"

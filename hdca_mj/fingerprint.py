@@ -2,7 +2,7 @@
 
 A saved test run or learned-coefficients file carries `config_hash`, the hash of its inputs:
 the resolved domain (file plus experiment overrides), the experiment settings that affect
-it, the world (assets/office.xml) and the code version (the package version and the source
+it, the world (its manifest, MJCF and the courier template) and the code version (the package version and the source
 of every module that a run executes). `--resume` reuses a saved result only when its hash
 equals the one the current inputs give; anything else is discarded and run again.
 """
@@ -57,6 +57,7 @@ def file_digest(path: str | Path, full: bool = False) -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def world_version() -> str:
-    """A hash of the world file (assets/office.xml)."""
-    return file_digest(data_dir("assets") / "office.xml")
+def world_version(world: str | None = None) -> str:
+    """A hash of the world's files (manifest, MJCF, courier template; default: the office)."""
+    from hdca_mj.suite.world import load_world
+    return load_world(world).digest()

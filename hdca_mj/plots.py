@@ -167,17 +167,6 @@ def learning_curve(training_log: Mapping, path) -> None:
 # Agent colours: the video's courier colours for AR, ANR, AL (its courier order), then others.
 AGENT_COLORS = {"AR": "#d91a1a", "ANR": "#1a40e6", "AL": "#1ab326", "AH": "#8e44ad",
                 "ANH": "#e67e22", "ABI": "#8b5a2b", "ANBI": "#16a5a5"}
-_TARGET_SHORT = {"mail_room": "mail room (ML)", "payroll": "payroll (RC)",
-                 "supply_cabinet": "supply cabinet (SC)", "admin_office": "admin office (AO)",
-                 "child_pickup": "child pickup (GC)"}
-# Where each target's label goes (m): on an office block near it, off the hallways.
-_LABEL_AT = {"mail_room": (14.6, 3.0), "payroll": (3.0, 15.0), "supply_cabinet": (3.0, 3.5),
-             "admin_office": (3.0, 8.3), "child_pickup": (15.0, 15.0)}
-_TASK_TARGET = {"MailLetter": "mail_room", "RetrieveCheck": "payroll",
-                "GetPensFromSC": "supply_cabinet", "GetPensFromAO": "admin_office",
-                "GetChild": "child_pickup"}
-
-
 def _office_map():
     import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco)
     from hdca_mj import suite
@@ -197,25 +186,28 @@ def _draw_office(ax, office_map, served_counts=None, n_runs=None):
         ax.add_patch(Rectangle((sx - 0.3, sy - 0.3), 0.6, 0.6, facecolor="gold",
                                edgecolor="black", lw=1.0, zorder=5))
         ax_, ay = t["approach"]
-        label = _TARGET_SHORT.get(target, target)
+        label = t.get("map_label") or target
         if served_counts is not None:
             label += f"\nserved {served_counts.get(target, 0)}/{n_runs}"
         # Labels on a block near the target (off the hallways the paths use).
-        lx, ly = _LABEL_AT.get(target, (sx, sy))
+        lx, ly = t.get("label_at") or (sx, sy)
         ax.annotate(label, (sx, sy), xytext=(lx, ly), fontsize=8, ha="center", va="center",
                     zorder=7, fontweight="bold",
                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.4", alpha=0.9),
                     arrowprops=dict(arrowstyle="-", color="0.3", lw=0.8))
-    ax.set_xlim(-1.6, 19.6)
-    ax.set_ylim(-1.6, 19.6)
+    (xlo, ylo), (xhi, yhi) = office_map["interior"]
+    ax.set_xlim(xlo - 0.6, xhi + 0.6)
+    ax.set_ylim(ylo - 0.6, yhi + 0.6)
     ax.set_aspect("equal")
     ax.set_facecolor("#efede8")
-    ax.set_xticks(range(0, 19, 6))
-    ax.set_yticks(range(0, 19, 6))
+    xs = sorted({round(v[0], 6) for v in office_map["intersections"].values()})
+    ys = sorted({round(v[1], 6) for v in office_map["intersections"].values()})
+    ax.set_xticks(xs)
+    ax.set_yticks(ys)
     ax.tick_params(labelsize=7)
 
 
-def trajectory_map(runs, agents, path, title: str = "", office_map=None) -> None:
+def trajectory_map(runs, agents, path, title: str = "", office_map=None, domain=None) -> None:
     """The office from above, one panel per agent: every run's path in the agent's colour
     from its start (hollow circle), where it was serviced (filled dots; per target the number
     of runs served there) and where it deliberated (black x). A PNG of 6 x 6.6 inches per
@@ -225,9 +217,15 @@ def trajectory_map(runs, agents, path, title: str = "", office_map=None) -> None
       runs: (agent, run record, path summary or None) triples (`experiments.path_summary`);
         runs without a path are counted in the panel title but not drawn.
       agents: the panel order.
+      office_map: the world's (default: the office); domain: the tasks' targets (default:
+        the default domain's).
     """
     plt = _plt()
     office_map = office_map or _office_map()
+    if domain is None:
+        from hdca_mj.agent.domain import load_domain
+        domain = load_domain()
+    task_target = dict(zip(domain.tasks, domain.targets))
     n = max(1, len(agents))
     fig, axes = plt.subplots(1, n, figsize=(6.0 * n, 6.6), dpi=DPI, squeeze=False)
     for ax, agent in zip(axes[0], agents):
@@ -235,7 +233,7 @@ def trajectory_map(runs, agents, path, title: str = "", office_map=None) -> None
         counts: dict[str, int] = {}
         for rec, _ in mine:
             for task in set(rec["sequence"]):
-                target = _TASK_TARGET.get(task)
+                target = task_target.get(task)
                 if target:
                     counts[target] = counts.get(target, 0) + 1
         _draw_office(ax, office_map, counts, len(mine))

@@ -58,8 +58,10 @@ def _environment() -> dict:
             "platform": platform.platform()}
 
 
-def world_file() -> Path:
-    return data_dir("assets") / "office.xml"
+def world_file(world=None) -> list[Path]:
+    """The world's files (manifest, MJCF, courier template; default: the office)."""
+    from hdca_mj.suite.world import load_world
+    return list(load_world(world).files())
 
 
 def record(inputs: Mapping[str, Path | str | Iterable]) -> dict:
@@ -77,7 +79,7 @@ def record(inputs: Mapping[str, Path | str | Iterable]) -> dict:
 def experiment_inputs(exp) -> dict:
     """The input files of an experiment: the domain, the experiment file and its bases, the
     world."""
-    return {"domain": exp.domain.path, "experiment": list(exp.sources), "world": world_file()}
+    return {"domain": exp.domain.path, "experiment": list(exp.sources), "world": world_file(exp.world)}
 
 
 def markdown_footer(prov: Mapping) -> str:

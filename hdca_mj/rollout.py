@@ -37,8 +37,8 @@ def start_value(start: Any) -> Any:
         try:
             return tuple(float(v) for v in start.split(","))
         except ValueError:
-            raise ValueError(f"start {start!r}: an intersection name (I00..I33) or 'x,y' in "
-                             "metres") from None
+            raise ValueError(f"start {start!r}: an intersection name of the world or 'x,y' "
+                             "in metres") from None
     if isinstance(start, (list, tuple)):
         return tuple(float(v) for v in start)
     return start
@@ -57,8 +57,9 @@ def check_control_step(env, domain: Domain) -> None:
 
 def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIMIT,
              start_yaw: float = 0.0, control_timestep: float | None = None,
-             domain: Domain | None = None):
-    """The office errands environment for agent rollouts (the agent decides when it is done).
+             domain: Domain | None = None, world: Any = None):
+    """The errands environment for agent rollouts (the agent decides when it is done), in
+    `world` (a name or path of a world manifest or MJCF; None: the paper's office).
 
     `control_timestep` must equal the agent's cognitive step (domain `cognition.dt`); by
     default it is the domain's (with `domain`) or the suite's (the same 0.1 s). With `domain`,
@@ -70,29 +71,43 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
                       task_kwargs={"start": start_value(start), "n_robots": n_robots,
                                    "time_limit": time_limit, "start_yaw": start_yaw,
                                    "control_timestep": control_timestep,
-                                   "terminate_when_done": False})
+                                   "terminate_when_done": False, "world": world})
     if domain is not None:
         check_control_step(env, domain)
     return env
 
 
-@functools.lru_cache(maxsize=1)
-def _world():
-    """One office (built once per process) to check starts and the domain against."""
-    return make_env("I00").physics
+def world_physics(world: Any = None):
+    """One environment's physics of `world` (built once per process and world file) to
+    check starts and domains against."""
+    from hdca_mj.suite.world import manifest_path
+    return _world(str(manifest_path(world)))
 
 
-def check_start(start: Any) -> Any:
+@functools.lru_cache(maxsize=4)
+def _world(manifest: str):
+    from hdca_mj.suite.world import load_world
+    return make_env(load_world(manifest).default_start, world=manifest).physics
+
+
+def check_start(start: Any, world: Any = None) -> Any:
     """`start` (a name or an (x, y) point) if it is an intersection or a point in free
-    hallway space; a ValueError naming the valid choices otherwise."""
+    hallway space of `world`; a ValueError naming the valid choices otherwise."""
     from hdca_mj.suite import office
-    return office.check_start(start_value(start), _world())
+    return office.check_start(start_value(start), world_physics(world))
 
 
-def check_domain_world(domain: Domain, office_map: Mapping | None = None) -> None:
-    """The domain's navigation against the world's couriers: the wheels must reach the
-    cruise speed (speed <= wheel_speed_limit * wheel_radius). DomainError otherwise."""
-    m = office_map or _world().office_map()
+def check_domain_world(domain: Domain, office_map: Mapping | None = None,
+                       world: Any = None) -> None:
+    """The domain against the world: every task's target is a target of the world, and the
+    world's couriers' wheels reach the cruise speed (speed <= wheel_speed_limit *
+    wheel_radius). DomainError otherwise."""
+    m = office_map or world_physics(world).office_map()
+    targets = list(m["targets"])
+    for task, target in zip(domain.tasks, domain.targets):
+        if target not in targets:
+            raise DomainError(f"tasks.{task}.target: {target!r} is not a target of the world "
+                              f"{m.get('name', '')!r}; valid choices are {', '.join(targets)}")
     speed = domain.param("navigation", "speed")
     top = m["wheel_speed_limit"] * m["wheel_radius"]
     if speed > top:
@@ -272,11 +287,12 @@ def make_agent(domain: Domain, kind_name: str, office_map: Mapping,
 
 def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | None = None,
                 time_limit: float = DEFAULT_TIME_LIMIT, hebbian_c1: float | None = None,
-                coefficients=None, env=None) -> tuple[RunResult, HDCAAgent]:
-    """One agent's errand run from `start`. Returns the result and the agent (whose
-    coefficients, after a run with `hebbian_c1`, carry what Hebbian learning changed)."""
+                coefficients=None, env=None, world: Any = None) -> tuple[RunResult, HDCAAgent]:
+    """One agent's errand run from `start` in `world`. Returns the result and the agent
+    (whose coefficients, after a run with `hebbian_c1`, carry what Hebbian learning
+    changed)."""
     env = env or make_env(start, 1, time_limit,
-                          control_timestep=domain.param("cognition", "dt"))
+                          control_timestep=domain.param("cognition", "dt"), world=world)
     agent = make_agent(domain, kind_name, env.physics.office_map(), learned,
                        hebbian_c1=hebbian_c1, coefficients=coefficients)
     outcome = rollout(env, [agent])
@@ -285,13 +301,14 @@ def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | N
 
 def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
                  learned: Mapping | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
-                 on_step: Callable | None = None, start_yaw: float = 0.0) -> list[RunResult]:
+                 on_step: Callable | None = None, start_yaw: float = 0.0,
+                 world: Any = None) -> list[RunResult]:
     """Several agents as couriers of one scene from the same start (they do not interact).
 
     `learned`: one learned-coefficients dict for every agent, or a list of them (or None),
     one per agent."""
     env = make_env(start, len(kind_names), time_limit, start_yaw=start_yaw,
-                   control_timestep=domain.param("cognition", "dt"))
+                   control_timestep=domain.param("cognition", "dt"), world=world)
     office_map = env.physics.office_map()
     per_agent = (list(learned) if isinstance(learned, (list, tuple))
                  else [learned] * len(kind_names))

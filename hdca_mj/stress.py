@@ -58,7 +58,7 @@ def make_cases(n_navigation: int, n_errands: int, seed: int, domain: Domain,
                agents: tuple[str, ...] = ()) -> list[Case]:
     """The cases of a stress run: `n_navigation` goal-switch cases, then `n_errands` errand
     cases for each agent kind in `agents`, all drawn from `seed`."""
-    env = rollout.make_env("I00", 1, 10.0, control_timestep=domain.param("cognition", "dt"))
+    env = rollout.make_env(None, 1, 10.0, control_timestep=domain.param("cognition", "dt"))
     physics = env.physics
     targets = list(physics.office_map()["targets"])
     speed = domain.param("navigation", "speed")
@@ -123,7 +123,7 @@ def run_case(domain: Domain, case: Case) -> dict:
                 "time_s": r["completion_time_s"], "min_clearance_m": r["min_clearance_m"],
                 "contact_steps": r["wall_contact_steps"], "braking_ticks": r["braking_ticks"],
                 "contact_intervals_s": r["contact_intervals_s"]}
-    office_map = rollout.make_env("I00", 1, 10.0, 0.0, dt).physics.office_map()
+    office_map = rollout.make_env(None, 1, 10.0, 0.0, dt).physics.office_map()
     navigator = make_navigator(domain, office_map)
     targets = office_map["targets"]
     speed = domain.param("navigation", "speed")

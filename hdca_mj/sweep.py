@@ -343,7 +343,7 @@ def build_experiment(cell: Cell, overrides_source: str = "sweep point"):
     """The experiment of a cell: its file, with the point's overrides and fields applied."""
     exp = experiments.load_experiment(cell.experiment)
     merged = merge_overrides(exp.domain_overrides, cell.overrides)
-    domain = load_domain(overrides=merged, overrides_source=overrides_source)
+    domain = load_domain(exp.domain_path, overrides=merged, overrides_source=overrides_source)
     changes = {"domain_overrides": merged, "domain": domain}
     for name, v in cell.fields.items():
         attr = EXPERIMENT_FIELDS[name]

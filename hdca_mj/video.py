@@ -285,11 +285,6 @@ class _Panel:
 
 
 # --------------------------------------------------------------------------------- map overlay
-_TARGET_LABELS = {"mail_room": "mail room", "payroll": "payroll",
-                  "supply_cabinet": "supply cab.", "admin_office": "admin office",
-                  "child_pickup": "child"}
-
-
 class _MapOverlay:
     """Courier trails, target labels and courier rings/tags over the top view (NumPy only).
 
@@ -332,13 +327,14 @@ class _MapOverlay:
         return np.c_[u, v]
 
     def draw_static(self, img: np.ndarray, targets, target_xy) -> None:
-        """Places the target labels once (pixel boxes); `draw` blits them every frame."""
+        """Places the target labels once (pixel boxes); `draw` blits them every frame.
+        `targets`: the labels (the world manifest's `label` of each target)."""
         self.jobs = []
         if not self.ok:
             return
         uv = self.to_px(target_xy)
         for name, (u, v) in zip(targets, uv):
-            label = _TARGET_LABELS.get(name, name)
+            label = name
             m = self.text.mask(label, self.fs, True)
             h, w = m.shape[:2]
             # Put the label towards the map centre from the target, clamped inside the map.
@@ -474,8 +470,7 @@ class _Recorder:
         self.physics = physics
         self.overlay = _MapOverlay(model, physics.data.ptr, self.camera, side,
                                    self.panel.text, self.panel.s)
-        from hdca_mj.suite.office import TARGETS
-        self.overlay.draw_static(self.map_buf, TARGETS, physics.target_positions())
+        self.overlay.draw_static(self.map_buf, physics.world.labels, physics.target_positions())
 
     def _make_frame(self, t, agents):
         c0 = time.perf_counter()
@@ -604,7 +599,9 @@ def measure_fps(width: int = 640, height: int = 480, seconds: float = 10.0) -> d
     from hdca_mj.agent.domain import load_domain
     domain = load_domain()
     with tempfile.TemporaryDirectory() as d:
-        _, st = _record(domain, ["AR", "ANR", "ANR"], "I12", Path(d) / "fps.mp4", None,
+        from hdca_mj.suite.world import load_world
+        _, st = _record(domain, ["AR", "ANR", "ANR"], load_world().showcase_start,
+                        Path(d) / "fps.mp4", None,
                         float(seconds), 20, width, height, 0)
     n = max(1, st["frames"])
     rendered = n - 20 + 1       # the one-second hold writes one rendered frame 20 times

@@ -29,7 +29,8 @@ from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
 def make_navigator(domain: Domain, office_map: Mapping) -> navigation.Navigator:
     """The path planner and heading and speed control of the domain's `[navigation]`, on the
-    world's map (`Physics.office_map()`: intersections, pitch, courier geometry)."""
+    world's map (`Physics.office_map()`: intersections, hallway segments, courier
+    geometry)."""
     def nav(name):
         return domain.param("navigation", name)
     heading = navigation.HeadingParams(
@@ -43,8 +44,8 @@ def make_navigator(domain: Domain, office_map: Mapping) -> navigation.Navigator:
         **{k: nav(k) for k in ("speed", "stop_distance", "braking_time", "reverse_speed")})
     dt = domain.param("cognition", "dt")
     return navigation.Navigator(
-        navigation.HallwayGraph(office_map["intersections"], office_map["pitch"],
-                                office_map["obstacles"]), heading,
+        navigation.HallwayGraph(office_map["intersections"], office_map.get("pitch"),
+                                office_map["obstacles"], office_map.get("hallways")), heading,
         speed, dt, int(nav("heading_substeps")), nav("waypoint_radius"),
         max(1, int(round(nav("replan_period") / dt))), nav("replan_hysteresis"))
 

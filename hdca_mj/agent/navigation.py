@@ -74,7 +74,7 @@ _EDGE_CELL_INV = 1.0 / _EDGE_CELL
 
 
 @functools.lru_cache(maxsize=8)
-def _graph_tables(intersections: tuple, pitch: float, boxes: tuple) -> dict:
+def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple) -> dict:
     """`HallwayGraph`'s tables for a map (hashable arguments): nodes, edges, all-pairs
     distances and next hops (Floyd-Warshall), the boxes, and `locate`'s per-cell candidate
     blocks. Arrays are read-only and cells tuples: graphs share them, no run can change them."""
@@ -84,14 +84,20 @@ def _graph_tables(intersections: tuple, pitch: float, boxes: tuple) -> dict:
     dist = np.full((n, n), np.inf)
     np.fill_diagonal(dist, 0.0)
     edges = []
-    for a in range(n):
-        for b in range(a + 1, n):
-            delta = np.abs(nodes[a] - nodes[b])
-            if np.isclose(delta.max(), pitch) and np.isclose(delta.min(), 0.0):
-                dist[a, b] = dist[b, a] = pitch
-                edges.append((a, b))
+    if isinstance(segments, float):          # a uniform grid: neighbours at the pitch
+        pitch = segments
+        for a in range(n):
+            for b in range(a + 1, n):
+                delta = np.abs(nodes[a] - nodes[b])
+                if np.isclose(delta.max(), pitch) and np.isclose(delta.min(), 0.0):
+                    dist[a, b] = dist[b, a] = pitch
+                    edges.append((a, b))
+    else:
+        for a, b in segments:
+            dist[a, b] = dist[b, a] = float(np.hypot(*(nodes[a] - nodes[b])))
+            edges.append((a, b))
     if not edges:
-        raise ValueError("office map: no hallway blocks between intersections at the pitch")
+        raise ValueError("world map: no hallway segments between intersections")
     edges = np.array(edges)
     nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
     for k in range(n):  # Floyd-Warshall with next hops
@@ -140,20 +146,30 @@ def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.n
 
 
 class HallwayGraph:
-    """Shortest paths through the hallway intersections of an office map.
+    """Shortest paths through the hallway intersections of a world's map.
 
     Args:
       intersections: name -> (x, y) in metres.
-      pitch: distance between neighbouring intersections (m); neighbours are the pairs at
-        exactly this distance along x or y.
+      pitch: with no `hallways`, the distance between neighbouring intersections of a
+        uniform grid (m): neighbours are the pairs at exactly this distance along x or y.
       boxes: the world's static boxes, each {"center": (x, y), "half_size": (hx, hy)} in
         metres, axis-aligned (`visible` tests against them; none: everything is visible).
+      hallways: the hallway segments, pairs of intersection names (the world's
+        `office_map()["hallways"]`); each is a straight block of its Euclidean length.
     """
 
-    def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float,
-                 boxes: Sequence[Mapping] = ()):
+    def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float | None = None,
+                 boxes: Sequence[Mapping] = (), hallways: Sequence[Sequence[str]] | None = None):
+        names = list(intersections)
+        if hallways is not None:
+            segments = tuple(sorted(tuple(sorted((names.index(a), names.index(b))))
+                                    for a, b in hallways))
+        elif pitch is not None:
+            segments = None
+        else:
+            raise ValueError("hallway graph: the hallway segments or a grid pitch are needed")
         key = (tuple((name, tuple(float(v) for v in xy)) for name, xy in intersections.items()),
-               float(pitch),
+               segments if segments is not None else float(pitch),
                tuple((tuple(float(v) for v in b["center"]), tuple(float(v) for v in b["half_size"]))
                      for b in boxes))
         # Shortest paths and the per-cell candidate blocks cost more than a twentieth of a

@@ -1,11 +1,12 @@
-"""Office domain: up to 3 differential-drive couriers running errands in a grid-world office.
+"""Office domain: up to 3 differential-drive couriers running errands in a world of hallways.
 
-The office (assets/office.xml): a 4x4 grid of hallways (intersection I{r}{c} at x = 6c,
-y = 18 - 6r; row 0 north, column 0 west), 9 office blocks between them, 4 outer walls,
-3 hallway obstacles and 5 errand targets (on block faces, one on the west wall). Hallways are
-2 m wide, office blocks 4 m long, the outer walls' inner faces at x, y = -1 and 19; each target
-site is on its face, 1.0 m from its approach point on the hallway centre line. SI units
-throughout (m, rad, s).
+A world is data (hdca_mj/suite/world.py; the format: assets/README.md): its MJCF holds the
+geometry (blocks, walls, hallway obstacles, target sites) and its manifest the layout
+(intersections, hallway segments, targets with their approach points) and the errand
+catalogue (which target serves which errand, what a courier carries at the start and after
+a service). The default world is the paper's office (assets/office.xml with
+assets/office.world.toml): a 4x4 grid of 2 m hallways around 9 office blocks, 3 hallway
+obstacles, 5 targets. SI units throughout (m, rad, s).
 
 Only `Physics` knows MJCF names; the `Errands` task and the agent see arrays.
 """
@@ -16,7 +17,6 @@ import logging
 import math
 import numbers
 import operator
-import xml.etree.ElementTree as ET
 
 import mujoco as mj
 import numpy as np
@@ -26,50 +26,12 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from hdca_mj.resources import data_dir
+from hdca_mj.suite import world as world_module
+from hdca_mj.suite.world import World, WorldError, load_world
 
 SUITE = containers.TaggedTasks()
 
-# ---------------------------------------------------------------------------------------------
-# The office layout: stated here, once. (The geometry itself lives in assets/office.xml.)
-PITCH = 6.0            # intersection to intersection
-HALLWAY_WIDTH = 2.0    # = intersection length
-BLOCK_LENGTH = 4.0     # office block side
-GRID = 4               # 4 x 4 intersections
-INTERSECTIONS = collections.OrderedDict(
-    (f"I{r}{c}", (PITCH * c, PITCH * (GRID - 1) - PITCH * r))
-    for r in range(GRID) for c in range(GRID))
-# The office interior (inside the outer walls: their inner faces at -1 and 19 in x and y).
-_INTERIOR = (-HALLWAY_WIDTH / 2, PITCH * (GRID - 1) + HALLWAY_WIDTH / 2)
-
-# Canonical target order (observations, arrays, office_map).
-TARGETS = ("mail_room", "payroll", "supply_cabinet", "admin_office", "child_pickup")
-# The point on the hallway centre line in front of each target, 1.0 m from its site.
-APPROACH_POINTS = collections.OrderedDict([
-    ("mail_room", (18.0, 3.0)),
-    ("payroll", (3.0, 12.0)),
-    ("supply_cabinet", (0.0, 8.0)),
-    ("admin_office", (0.0, 10.0)),
-    ("child_pickup", (15.0, 18.0)),
-])
-# A courier's errand list, and what it carries (same order as the errands).
-ERRANDS = ("mail_letter", "retrieve_check", "get_pens", "get_child")
-CARRIED = ("letter", "check", "pens", "child")
-# The errand each target holds (both pen targets give pens).
-TARGET_ERRAND = collections.OrderedDict([
-    ("mail_room", "mail_letter"),
-    ("payroll", "retrieve_check"),
-    ("supply_cabinet", "get_pens"),
-    ("admin_office", "get_pens"),
-    ("child_pickup", "get_child"),
-])
-_TARGET_ERRAND_INDEX = np.array([ERRANDS.index(TARGET_ERRAND[t]) for t in TARGETS])
-# What a courier carries at the start of an episode: one letter to mail.
-_INITIAL_CARRYING = np.array([1.0, 0.0, 0.0, 0.0])
-
-MAX_ROBOTS = 3
-PHYSICS_TIMESTEP = 0.005  # must match <option timestep> in office.xml
-_STATIC_PREFIXES = ("block_", "wall_", "obstacle_")
+MAX_ROBOTS = world_module.MAX_ROBOTS
 
 _DEFAULT_TIME_LIMIT = 120.0
 _K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
@@ -89,31 +51,18 @@ DEFAULT_CONTROL_TIMESTEP = 0.1
 # A random start (start="random") keeps at least this clearance from every static box, m.
 _RANDOM_START_CLEARANCE = 0.1
 _TASK_KWARGS = ("start", "n_robots", "start_yaw", "control_timestep", "service_radius",
-                "terminate_when_done", "normalized_actions")
+                "terminate_when_done", "normalized_actions", "world")
 
 
-def _courier_prefix(name, k):
-    return name == f"courier{k}" or name.startswith(f"courier{k}_")
+def get_model_and_assets(n_robots=MAX_ROBOTS, world=None):
+    """The world's MJCF string with couriers 0..n_robots-1, and its assets dict.
 
-
-def get_model_and_assets(n_robots=MAX_ROBOTS):
-    """The office MJCF string with couriers 0..n_robots-1, and its assets dict.
-
-    Couriers k >= n_robots (their bodies with cameras and sites, actuators, sensors and
-    contact excludes) are removed from the XML.
+    `world`: a `World`, a shipped world's name, a manifest or MJCF path (None: the office).
+    The couriers (bodies with cameras and sites, contact excludes, actuators, sensors, one
+    proximity sensor per target) are made from the courier template for n_robots.
     """
     n_robots = _check_n_robots(n_robots)
-    xml = (data_dir("assets") / "office.xml").read_text()
-    if n_robots < MAX_ROBOTS:
-        root = ET.fromstring(xml)
-        drop = range(n_robots, MAX_ROBOTS)
-        for section in root:
-            for element in list(section):
-                name = element.get("name", "")
-                if any(_courier_prefix(name, k) for k in drop):
-                    section.remove(element)
-        xml = ET.tostring(root, encoding="unicode")
-    return xml, {}
+    return world_module.build_mjcf(load_world(world), n_robots), {}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -135,27 +84,29 @@ def _check_positive(name, value):
     return float(value)
 
 
-def _check_control_timestep(value):
+def _check_control_timestep(value, physics_timestep):
     message = (f"control_timestep {value!r}: valid range is a whole multiple of the physics "
-               f"timestep {PHYSICS_TIMESTEP} s (> 0)")
+               f"timestep {physics_timestep:g} s (> 0)")
     if not _is_real(value) or not math.isfinite(value) or value <= 0:
         raise ValueError(message)
-    n = value / PHYSICS_TIMESTEP
+    n = value / physics_timestep
     if n < 0.5 or abs(n - round(n)) > 1e-6:
         raise ValueError(message)
     return float(value)
 
 
 def check_start(start, physics):
-    """An (x, y) start point: an intersection name, or a point in free hallway space."""
-    message = (f"start {start!r}: valid choices are I00..I33, 'random' or an (x, y) point in "
-               "a hallway")
+    """An (x, y) start point: an intersection name of the world, or a point in free hallway
+    space."""
+    w = physics.world
+    message = (f"start {start!r}: valid choices are {w.start_names()}, 'random' or an (x, y) "
+               f"point in a hallway of the {w.name}")
     if isinstance(start, str) and start == "random":
         return None
     if isinstance(start, str):
-        if start not in INTERSECTIONS:
+        if start not in w.intersections:
             raise ValueError(message)
-        return INTERSECTIONS[start]
+        return w.intersections[start]
     try:
         point = tuple(start)
     except TypeError:
@@ -163,8 +114,8 @@ def check_start(start, physics):
     if len(point) != 2 or not all(_is_real(v) and math.isfinite(v) for v in point):
         raise ValueError(message)
     x, y = float(point[0]), float(point[1])
-    lo, hi = _INTERIOR
-    if not (lo < x < hi and lo < y < hi) or physics.clearance_at([[x, y]])[0] < 0.0:
+    (xlo, ylo), (xhi, yhi) = w.interior
+    if not (xlo < x < xhi and ylo < y < yhi) or physics.clearance_at([[x, y]])[0] < 0.0:
         raise ValueError(message)
     return x, y
 
@@ -175,9 +126,11 @@ def check_start(start, physics):
 @SUITE.add()
 def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
             **task_kwargs):
-    """The errands task: couriers start at `start` and serve the 5 office targets.
+    """The errands task: couriers start at `start` and serve the world's targets.
 
-    Task kwargs: start ('I00'..'I33', 'random' or an (x, y) hallway point, default 'I00'),
+    Task kwargs: world (a shipped world's name, a manifest or MJCF path, or a `World`;
+    default the paper's office), start (an intersection name, 'random' or an (x, y) hallway
+    point, default the world's `default_start`),
     n_robots (1..3, default 1), start_yaw (rad; default None: drawn from `random` each
     episode), control_timestep (s, default 0.1 = the HDCA domain's cognition.dt, a whole
     multiple of 0.005), service_radius (m, default 1.2), terminate_when_done (default True),
@@ -189,10 +142,14 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
         raise ValueError(f"task kwarg {unknown[0]!r}: valid choices are "
                          f"{', '.join(_TASK_KWARGS + ('time_limit', 'random'))}")
     time_limit = _check_positive("time_limit", time_limit)
-    control_timestep = _check_control_timestep(
-        task_kwargs.pop("control_timestep", DEFAULT_CONTROL_TIMESTEP))
     n_robots = _check_n_robots(task_kwargs.pop("n_robots", 1))
-    physics = Physics.from_xml_string(*get_model_and_assets(n_robots))
+    world = load_world(task_kwargs.pop("world", None))
+    physics = Physics.from_xml_string(*get_model_and_assets(n_robots, world))
+    control_timestep = _check_control_timestep(
+        task_kwargs.pop("control_timestep", DEFAULT_CONTROL_TIMESTEP),
+        float(physics.model.opt.timestep))
+    if task_kwargs.get("start") is None:
+        task_kwargs["start"] = world.default_start
     task = Errands(physics=physics, random=random, **task_kwargs)
     environment_kwargs = environment_kwargs or {}
     return control.Environment(physics, task, time_limit=time_limit,
@@ -316,6 +273,24 @@ def _sqnorm(v):
     return np.vecdot(v, v) if hasattr(np, "vecdot") else np.einsum("...i,...i->...", v, v)
 
 
+_WORLDS: dict = {}   # the manifest text of a model -> its World
+
+
+def _world_of(m):
+    """The `World` a compiled model was built for: its manifest, carried as the custom text
+    element `world.TEXT_NAME` (so a copied or reloaded Physics knows it too)."""
+    i = mj.mj_name2id(m, mj.mjtObj.mjOBJ_TEXT, world_module.TEXT_NAME)
+    if i < 0:
+        raise WorldError(f"model: no custom text {world_module.TEXT_NAME!r}: build the MJCF "
+                         "with hdca_mj.suite.world.build_mjcf (or office.get_model_and_assets)")
+    adr, size = int(m.text_adr[i]), int(m.text_size[i])
+    text = bytes(m.text_data[adr:adr + size - 1]).decode()
+    w = _WORLDS.get(text)
+    if w is None:
+        w = _WORLDS[text] = world_module.world_from_json(text)
+    return w
+
+
 # ---------------------------------------------------------------------------------------------
 class Physics(mujoco.Physics):
     """Physics of the office: the only code that knows MJCF names.
@@ -361,9 +336,11 @@ class Physics(mujoco.Physics):
             dtype=int).reshape(n, 2)
         self._ctrl_in_order = (m.nu == 2 * n
                                and np.array_equal(self._act_idx.ravel(), np.arange(2 * n)))
-        to_target = np.array([[oid(S, f"courier{k}_to_{t}") for t in TARGETS] for k in ks],
-                             dtype=int).reshape(n, len(TARGETS))
-        self._to_target_idx = m.sensor_adr[to_target][..., None] + np.arange(2)  # (n, 5, 2)
+        world = self.world = _world_of(m)
+        targets = world.targets
+        to_target = np.array([[oid(S, f"courier{k}_to_{t}") for t in targets] for k in ks],
+                             dtype=int).reshape(n, len(targets))
+        self._to_target_idx = m.sensor_adr[to_target][..., None] + np.arange(2)  # (n, T, 2)
         speed = np.array([[oid(S, f"courier{k}_{s}_speed") for s in ("left", "right")]
                           for k in ks], dtype=int).reshape(n, 2)
         self._wheel_sensor_idx = m.sensor_adr[speed]                           # (n, 2)
@@ -377,7 +354,7 @@ class Physics(mujoco.Physics):
         # Static geoms (all boxes) and who owns each geom.
         names = [mj.mj_id2name(m, G, i) or "" for i in range(m.ngeom)]
         self._static_ids = np.array([i for i, nm in enumerate(names)
-                                     if nm.startswith(_STATIC_PREFIXES)], dtype=int)
+                                     if world_module.is_static(nm)], dtype=int)
         self._static_names = tuple(names[i] for i in self._static_ids)
         if np.any(m.geom_type[self._static_ids] != mj.mjtGeom.mjGEOM_BOX):
             raise ValueError("office model: every block, wall and obstacle must be a box")
@@ -413,8 +390,8 @@ class Physics(mujoco.Physics):
                                    / _CELL).astype(int).tolist()
         self._candidates = {}
         self._ahead_cells = None
-        target_sites = [oid(mj.mjtObj.mjOBJ_SITE, f"target_{t}") for t in TARGETS]
-        self._target_xy = scratch.site_xpos[target_sites, :2].copy()               # (5, 2)
+        target_sites = [oid(mj.mjtObj.mjOBJ_SITE, f"target_{t}") for t in targets]
+        self._target_xy = scratch.site_xpos[target_sites, :2].copy()               # (T, 2)
 
         # Robot constants, read from the model.
         self.robot_radius = float(m.geom_size[oid(G, "courier0_chassis"), 0])
@@ -480,7 +457,7 @@ class Physics(mujoco.Physics):
         return self._sensor_view.take(self._wheel_sensor_idx)
 
     def target_offsets(self):
-        """(n, 5, 2) each target site in each courier's frame (proximity sensors), metres."""
+        """(n, T, 2) each target site in each courier's frame (proximity sensors), metres."""
         return self._sensor_view.take(self._to_target_idx)
 
     def _candidate_cells(self, k_nearest):
@@ -521,13 +498,16 @@ class Physics(mujoco.Physics):
         k = min(k_nearest, len(self._static_ids))          # K > the boxes: all of them
         values = self.observation_values(k)
         n = self._n
-        rows = np.array(values[:-1]).reshape(n, 17 + 2 * k)
-        return (rows[:, 0:3], rows[:, 3:5], rows[:, 5:15].reshape(n, len(TARGETS), 2),
-                rows[:, 15:15 + 2 * k].reshape(n, k, 2), rows[:, 15 + 2 * k:])
+        nt = len(self.world.targets)
+        e = 5 + 2 * nt
+        rows = np.array(values[:-1]).reshape(n, e + 2 + 2 * k)
+        return (rows[:, 0:3], rows[:, 3:5], rows[:, 5:e].reshape(n, nt, 2),
+                rows[:, e:e + 2 * k].reshape(n, k, 2), rows[:, e + 2 * k:])
 
     def observation_values(self, k_nearest=6, extra=None):
-        """The observation as one flat list of floats: per courier k, 17 + 2K + len(extra[k])
-        values [x, y, yaw, left and right wheel speed, the 5 target offsets (x, y), the K
+        """The observation as one flat list of floats: per courier k, 7 + 2T + 2K +
+        len(extra[k]) values [x, y, yaw, left and right wheel speed, the T target offsets
+        (x, y), the K
         obstacle offsets (x, y), the free distance ahead and behind, *extra[k]], then the
         time. Offsets in the courier frame;
         K <= the number of static boxes; `extra` (optional) holds a list per courier.
@@ -661,7 +641,7 @@ class Physics(mujoco.Physics):
         return self.observation_arrays(k_nearest)[3]
 
     def target_positions(self):
-        """(5, 2) target site positions in the world frame, canonical order."""
+        """(T, 2) target site positions in the world frame, canonical order."""
         return self._target_xy.copy()
 
     def _box_offsets(self, points):
@@ -739,15 +719,27 @@ class Physics(mujoco.Physics):
         for name, c, half in zip(self._static_names, self._box_center, self._box_half):
             obstacles.append({"name": name, "center": [float(c[0]), float(c[1])],
                               "half_size": [float(half[0]), float(half[1])]})
+        w = self.world
+        names = list(w.intersections)
         return {
-            "intersections": {k: [float(v[0]), float(v[1])] for k, v in INTERSECTIONS.items()},
+            "name": w.name,
+            "intersections": {k: [float(v[0]), float(v[1])] for k, v in w.intersections.items()},
+            # hallway segments between intersections: the path planner's graph
+            "hallways": [[names[a], names[b]] for a, b in w.hallways],
             "targets": {t: {"site": [float(v) for v in self._target_xy[i]],
-                            "approach": [float(v) for v in APPROACH_POINTS[t]]}
-                        for i, t in enumerate(TARGETS)},
-            "interior": [[_INTERIOR[0]] * 2, [_INTERIOR[1]] * 2],   # free floor's bounds
-            "hallway_width": HALLWAY_WIDTH,
-            "block_length": BLOCK_LENGTH,
-            "pitch": PITCH,
+                            "approach": [float(v) for v in w.approach[i]],
+                            "errand": w.errands[w.target_errand[i]],
+                            "label": w.labels[i], "map_label": w.map_labels[i],
+                            "label_at": None if w.label_at[i] is None else list(w.label_at[i])}
+                        for i, t in enumerate(w.targets)},
+            "errands": list(w.errands),
+            "items": list(w.items),
+            "interior": [list(w.interior[0]), list(w.interior[1])],   # free floor's bounds
+            "hallway_width": w.hallway_width,
+            "block_length": w.block_length,
+            "pitch": w.pitch,
+            "default_start": w.default_start,
+            "showcase_start": w.showcase_start,
             "robot_radius": self.robot_radius,
             "footprint_radius": self.footprint_radius,
             "axle_track": self.axle_track,
@@ -759,37 +751,25 @@ class Physics(mujoco.Physics):
 
 # ---------------------------------------------------------------------------------------------
 class Errands(base.Task):
-    """n couriers (1..3) running errands in the office. No courier interacts with another.
+    """n couriers (1..3) running errands in a world. No courier interacts with another.
 
-    Every courier starts at `start` with heading `start_yaw`, at rest, carrying one letter.
-    With `start="random"` every episode draws one free hallway point (at least 0.1 m of
-    clearance from every block, wall and obstacle) from the task's `random`; with
-    `start_yaw=None` (the default) every episode draws the heading, uniform in [-pi, pi).
-    Each of the 5 targets holds an errand; a courier is *serviced* at a target when its
-    service channel is > 0.5 while its centre is within `service_radius` (default 1.2 m) of the
-    target site (checked at the start of the control step, on the pose the agent observed). Each
-    target services each courier at most once per episode; service away from every target, or a
-    repeated request, does nothing.
+    Every courier starts at `start` with heading `start_yaw`, at rest, carrying what the
+    world's manifest says (`[carrying]`; in the office: one letter). With `start="random"`
+    every episode draws one free hallway point (at least 0.1 m of clearance from every block,
+    wall and obstacle) from the task's `random`; with `start_yaw=None` (the default) every
+    episode draws the heading, uniform in [-pi, pi). Each of the world's T targets holds an
+    errand; a courier is *serviced* at a target when its service channel is > 0.5 while its
+    centre is within `service_radius` (default 1.2 m) of the target site (checked at the start
+    of the control step, on the pose the agent observed). Each target services each courier at
+    most once per episode; service away from every target, or a repeated request, does
+    nothing. A service marks the target's errand done and changes what the courier carries as
+    the manifest's `[errands]` say (set an item to a count, or add to it); several targets may
+    serve the same errand.
 
-    Targets (canonical order) and their errands:
-
-        | # | target          | site (x, y)   | approach (x, y) | errand          | effect        |
-        |---|-----------------|---------------|-----------------|-----------------|---------------|
-        | 0 | mail_room       | (17.0, 3.0)   | (18, 3)         | mail_letter     | letter 1 -> 0 |
-        | 1 | payroll         | (3.0, 11.0)   | (3, 12)         | retrieve_check  | check 0 -> 1  |
-        | 2 | supply_cabinet  | (-1.0, 8.0)   | (0, 8)          | get_pens        | pens += 1     |
-        | 3 | admin_office    | (1.0, 10.0)   | (0, 10)         | get_pens        | pens += 1     |
-        | 4 | child_pickup    | (15.0, 17.0)  | (15, 18)        | get_child       | child 0 -> 1  |
-
-    Each site is on a face: mail_room the east face of block_22, payroll the north face of
-    block_10, supply_cabinet the west wall's inner face, admin_office the west face of block_10,
-    child_pickup the north face of block_02. Every approach point is 1.0 m from its site, inside
-    the default service radius of 1.2 m; the supply cabinet and the admin office face each other
-    across the west hallway, 2 m apart along it (no point is within 1.2 m of both).
-
-    Errand list (order of `errands_done`): mail_letter, retrieve_check, get_pens, get_child;
-    get_pens is done by either pen target. Carried items (order of `carrying`): letter, check,
-    pens, child.
+    The targets (observation order), their sites, approach points and errands, the E errands
+    and the C carried items are the world's: `Physics.office_map()` lists them, and the
+    office's are documented in assets/office.world.toml (every approach point 1.0 m from its
+    site, inside the default service radius of 1.2 m).
 
     ## Action space
 
@@ -827,17 +807,16 @@ class Errands(base.Task):
         |-----------------|----------|------------------------------------------------------|--------|
         | pose            | (n, 3)   | x, y, yaw in the world frame (x east, y north)       | m, rad |
         | wheel_speed     | (n, 2)   | left, right wheel joint speed                        | rad/s  |
-        | target_offset   | (n, 5, 2)| each target site in the courier frame (x fwd, y left)| m      |
+        | target_offset   | (n, T, 2)| each target site in the courier frame (x fwd, y left)| m      |
         | obstacle_offset | (n, 6, 2)| nearest point of the 6 nearest static boxes (blocks, | m      |
         |                 |          | walls, obstacles), courier frame, nearest first      |        |
         | free_distance   | (n, 2)   | how far the courier's footprint (radius              | m      |
         |                 |          | `footprint_radius`, wheels included) can drive       |        |
         |                 |          | straight ahead, and straight back, before it touches |        |
         |                 |          | a static box; 0 when touching, at most 1.0           |        |
-        | serviced        | (n, 5)   | 1.0 where serviced at that target (canonical order)  | -      |
-        | errands_done    | (n, 4)   | 1.0 per errand done (mail_letter, retrieve_check,    | -      |
-        |                 |          | get_pens, get_child)                                 |        |
-        | carrying        | (n, 4)   | counts of letter, check, pens, child                 | -      |
+        | serviced        | (n, T)   | 1.0 where serviced at that target (observation order)| -      |
+        | errands_done    | (n, E)   | 1.0 per errand done (the manifest's errand order)    | -      |
+        | carrying        | (n, C)   | counts of each carried item (the manifest's order)   | -      |
         | time            | (1,)     | simulated time since the episode start, from the     | s      |
         |                 |          | physics step count (no float drift: 33.2, not        |        |
         |                 |          | 33.19999999999853)                                   |        |
@@ -855,11 +834,11 @@ class Errands(base.Task):
 
     ## Reward
 
-    In [0, 1]: the mean over couriers of the fraction of its 4 errands done.
+    In [0, 1]: the mean over couriers of the fraction of its E errands done.
 
     ## Termination
 
-    Discount 0.0 (episode ends) when every courier has done all 4 errands, only if
+    Discount 0.0 (episode ends) when every courier has done all its errands, only if
     `terminate_when_done`; otherwise (and always) the episode ends at the time limit with
     discount 1.0.
 
@@ -872,11 +851,13 @@ class Errands(base.Task):
     constant-elements check skips them.
     """
 
-    def __init__(self, physics, start="I00", start_yaw=None,
+    def __init__(self, physics, start=None, start_yaw=None,
                  service_radius=_DEFAULT_SERVICE_RADIUS,
                  terminate_when_done=True, normalized_actions=False, random=None):
         """Checks the settings against the office in `physics` (ValueError when bad)."""
         self._n = physics.n_couriers()
+        if start is None:                                 # the world's default start
+            start = physics.world.default_start
         self._start = check_start(start, physics)         # None: drawn every episode
         if start_yaw is not None and (not _is_real(start_yaw) or not math.isfinite(start_yaw)):
             raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad, "
@@ -907,8 +888,9 @@ class Errands(base.Task):
         self.start_point = self._start          # this episode's start (x, y)
         self.start_heading = self._start_yaw    # this episode's start heading
         # Errand state: one array (copied into each observation) and views into it.
-        nt, ne = len(TARGETS), len(ERRANDS)
-        self._state = np.zeros((n, nt + ne + len(CARRIED)))
+        w = self._world = physics.world
+        nt, ne, ni = len(w.targets), len(w.errands), len(w.items)
+        self._state = np.zeros((n, nt + ne + ni))
         self._serviced, self._errands_done, self._carrying = (
             self._state[:, :nt], self._state[:, nt:nt + ne], self._state[:, nt + ne:])
         # One observation record per courier: Physics.observation_values, then the state.
@@ -920,7 +902,7 @@ class Errands(base.Task):
             ("free_distance", np.float64, (2,)),
             ("serviced", np.float64, (nt,)),
             ("errands_done", np.float64, (ne,)),
-            ("carrying", np.float64, (len(CARRIED),)),
+            ("carrying", np.float64, (ni,)),
         ])
         self._reset_errands()
         super().__init__(random=random)
@@ -928,7 +910,7 @@ class Errands(base.Task):
     def _reset_errands(self):
         self._serviced[:] = 0.0
         self._errands_done[:] = 0.0
-        self._carrying[:] = _INITIAL_CARRYING
+        self._carrying[:] = self._world.initial_carrying
         self._reward = 0.0          # cached: errands change only when serviced
         self._all_done = False
 
@@ -943,9 +925,9 @@ class Errands(base.Task):
 
     def _random_start(self, physics):
         """A free hallway point, uniform over the office interior (rejection sampling)."""
-        lo, hi = _INTERIOR
+        lo, hi = self._world.interior
         while True:
-            x, y = self.random.uniform(lo, hi, size=2)
+            x, y = self.random.uniform(lo, hi)
             if physics.clearance_at([[x, y]])[0] >= _RANDOM_START_CLEARANCE:
                 return float(x), float(y)
 
@@ -1001,17 +983,14 @@ class Errands(base.Task):
         hits = near & request[:, None] & (self._serviced == 0.0)
         for k, i in zip(*np.nonzero(hits)):
             self._serviced[k, i] = 1.0
-            errand = _TARGET_ERRAND_INDEX[i]
+            errand = self._world.target_errand[i]
             self._errands_done[k, errand] = 1.0
-            carrying = self._carrying[k]
-            if errand == 0:      # mail_letter: drop the letter
-                carrying[0] = 0.0
-            elif errand == 1:    # retrieve_check
-                carrying[1] = 1.0
-            elif errand == 2:    # get_pens
-                carrying[2] += 1.0
-            else:                # get_child
-                carrying[3] = 1.0
+            item = self._world.errand_item[errand]
+            effect, amount = self._world.errand_effect[errand]
+            if effect == "set":
+                self._carrying[k, item] = amount
+            else:
+                self._carrying[k, item] += amount
         self._reward = float(self._errands_done.mean())
         self._all_done = bool(self._errands_done.all())
 
