@@ -12,6 +12,8 @@ Predicates counted over the agent's runs (threshold: the fraction of runs, in [0
   completed            the run completed its errands without touching the office or timing
                        out (agent "*": every agent's runs)
   pen_tasks            the run did exactly `value` tasks of redundant pairs
+  each_set             the run did exactly `value` tasks of each redundancy set of the
+                       domain (`[redundancy] sets`)
   does                 the sequence contains every task of `tasks` and none of `without`
   next_tasks           the tasks at `position`.. of the sequence are `tasks` (in that order,
                        or in any order with `any_order = true`)
@@ -38,7 +40,7 @@ from pydantic import Field
 
 from hdca_mj.schema import Strict
 
-RUN_PREDICATES = ("completed", "pen_tasks", "does", "next_tasks")
+RUN_PREDICATES = ("completed", "pen_tasks", "each_set", "does", "next_tasks")
 PAIR_PREDICATES = ("faster_than", "slower_than", "same_sequence_as", "behind_by_less_than",
                    "same_start_as")
 VALUE_PREDICATES = ("mean_ratio", "training_runs")
@@ -96,7 +98,7 @@ def validate(specs: list[ClaimSpec], agents: tuple[str, ...], learner: str,
                                      f"{', '.join(tasks)}")
         if c.predicate in ("does", "next_tasks", "same_start_as") and not c.tasks:
             raise ValueError(f"{where}.tasks: {c.predicate} needs a list of tasks")
-        if c.predicate == "pen_tasks" and c.value is None:
+        if c.predicate in ("pen_tasks", "each_set") and c.value is None:
             raise ValueError(f"{where}.value: pen_tasks needs the count (a whole number)")
         if c.predicate == "behind_by_less_than" and c.seconds is None:
             raise ValueError(f"{where}.seconds: behind_by_less_than needs seconds > 0")
@@ -131,6 +133,8 @@ def _run_holds(c: ClaimSpec, r: Mapping, o: Mapping | None, tolerance: float) ->
         return r["status"] == "completed"
     if p == "pen_tasks":
         return r["pen_tasks"] == c.value
+    if p == "each_set":
+        return all(n == c.value for n in r["redundant_tasks"])
     if p == "does":
         return all(t in seq for t in c.tasks) and not any(t in seq for t in c.without)
     if p == "next_tasks":

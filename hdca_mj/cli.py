@@ -44,7 +44,22 @@ def _print(msg: str) -> None:
 
 def _domain(args):
     from hdca_mj.agent.domain import load_domain
-    return load_domain(args.domain)
+    from hdca_mj.experiments import domain_file
+    return load_domain(domain_file(args.domain))
+
+
+def _world(args):
+    """--world as the resolved manifest path (None: the office); bad: a one-line error."""
+    from hdca_mj.suite.world import load_world
+    return str(load_world(getattr(args, "world", None)).manifest)
+
+
+def _start(args, which: str = "default_start"):
+    """--start, or the world's default (or showcase) start."""
+    if args.start is not None:
+        return args.start
+    from hdca_mj.suite.world import load_world
+    return getattr(load_world(args.world), which)
 
 
 def _learned(args, domain):
@@ -64,6 +79,8 @@ def cmd_run(args) -> None:
     from hdca_mj.experiments import start_yaw
     domain = _domain(args)
     domain.agent(args.agent)
+    world = _world(args)
+    args.start = _start(args)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
@@ -73,7 +90,7 @@ def cmd_run(args) -> None:
         from hdca_mj import video
         video.check_options(args.fps, args.width, args.height)
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
-                           domain.param("cognition", "dt"))
+                           domain.param("cognition", "dt"), world=world)
     rollout.check_domain_world(domain, env.physics.office_map())
     learned = _learned_per_agent(args, domain, [args.agent])[0]
     paths = [out / "run.json", out / "trace.npz", out / "trace.png"]
@@ -88,14 +105,14 @@ def cmd_run(args) -> None:
             from hdca_mj import video
             results = video.record(domain, [args.agent], args.start, tmps[3], learned=learned,
                                    time_limit=args.time_limit, fps=args.fps, width=args.width,
-                                   height=args.height, seed=args.seed)
+                                   height=args.height, seed=args.seed, world=world)
             result = results[0]
         else:
             result, _ = rollout.run_errands(domain, args.agent, args.start, learned=learned,
                                             time_limit=args.time_limit, env=env)
         result.record["seed"] = args.seed
         from hdca_mj import provenance
-        inputs = {"domain": domain.path, "world": provenance.world_file()}
+        inputs = {"domain": domain.path, "world": provenance.world_file(world)}
         if args.coefficients:
             inputs["coefficients"] = args.coefficients
         result.record["provenance"] = provenance.record(inputs)
@@ -117,7 +134,7 @@ def cmd_train(args) -> None:
     out = _suffix(args.out, ".json", "--out")
     if out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a folder; valid choices are a .json file")
-    exp = experiments.load_experiment(args.name)
+    exp = experiments.load_experiment(args.name, args.world, args.domain)
     from hdca_mj import provenance
     learned = experiments.train(exp, _print)
     learned["provenance"] = provenance.record(provenance.experiment_inputs(exp))
@@ -134,7 +151,8 @@ def cmd_experiment(args) -> None:
     from hdca_mj import experiments
     out = Path(args.out)
     result = experiments.run_experiment(args.name, out, workers=args.workers,
-                                        resume=args.resume, progress=_print)
+                                        resume=args.resume, progress=_print,
+                                        world=args.world, domain_path=args.domain)
     for c in result["claims"]:
         mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
         _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} (paper {c['paper']})")
@@ -147,28 +165,34 @@ def cmd_reproduce(args) -> None:
     from hdca_mj.atomic import write_text_atomic
     out = Path(args.out)
     t0 = time.perf_counter()
+    world = _world(args) if args.world is not None else None
+    if args.video_start is None:
+        from hdca_mj.suite.world import load_world
+        args.video_start = load_world(world).showcase_start
     if not args.no_video:
         from hdca_mj import video
         video.check_options(args.fps, args.width, args.height)
         try:
-            rollout.check_start(args.video_start)
+            rollout.check_start(args.video_start, world)
         except ValueError as e:
             raise UsageError(f"--video-start: {e}") from None
     # The paper's three experiments, then geography (not in the paper: near-equal initial
     # intentions, claims reported only).
     results = experiments.run_experiments(["hebbian", "bi", "hbi", "geography"], out,
                                           workers=args.workers, resume=args.resume,
-                                          progress=_print)
+                                          progress=_print, world=world,
+                                          domain_path=args.domain)
     extras = {}
     if not args.no_video:
         from hdca_mj import video
         from hdca_mj.agent.domain import load_domain
         from hdca_mj.agent.learning import load_learned
-        domain = load_domain()
+        from hdca_mj.experiments import domain_file
+        domain = load_domain(domain_file(args.domain))
         learned = load_learned(out / "hbi.coefficients.json", domain)
         path = out / "errands.mp4"
         video.record(domain, ["AR", "ANR", "AL"], args.video_start, path, learned=learned,
-                     fps=args.fps, width=args.width, height=args.height)
+                     fps=args.fps, width=args.width, height=args.height, world=world)
         extras["three-agent video (section 1 example)"] = path.name
     from hdca_mj import provenance
     text = report.reproduce_markdown(results, extras) + "\n" + provenance.markdown_footer(
@@ -250,12 +274,14 @@ def cmd_video(args) -> None:
     _suffix(args.out, ".mp4", "--out")
     domain = _domain(args)
     agents = _couriers(args, domain)
+    world = _world(args)
+    args.start = _start(args, "showcase_start")
     from hdca_mj.rollout import make_env
-    make_env(args.start, len(agents))           # a bad start fails before any training
+    make_env(args.start, len(agents), world=world)   # a bad start fails before any training
     learned = _learned_per_agent(args, domain, agents)
     results = video.record(domain, agents, args.start, args.out, learned=learned,
                            time_limit=args.time_limit, fps=args.fps, width=args.width,
-                           height=args.height, seed=args.seed)
+                           height=args.height, seed=args.seed, world=world)
     for r in results:
         rec = r.record
         _print(f"{rec['agent']}: {rec['status']} in {rec['completion_time_s']} s, "
@@ -303,12 +329,14 @@ def cmd_view(args) -> None:
     from hdca_mj.rollout import make_env
     domain = _domain(args)
     agents = _couriers(args, domain)
-    make_env(args.start, len(agents))           # a bad start fails before any training
+    world = _world(args)
+    args.start = _start(args, "showcase_start")
+    make_env(args.start, len(agents), world=world)   # a bad start fails before any training
     view.check_display()
     learned = _learned_per_agent(args, domain, agents)
     view.launch(domain, agents, args.start, learned, time_limit=args.time_limit,
                 start_yaw=start_yaw(args.seed), width=args.width, height=args.height,
-                progress=_print)
+                progress=_print, world=world)
 
 
 def cmd_bench(args) -> None:
@@ -403,8 +431,16 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument("--width", type=_even_size, default=default_width)
         sp.add_argument("--height", type=_even_size, default=default_height)
 
+    def world_options(sp):
+        sp.add_argument("--world", default=None,
+                        help="world: office, clinic, a NAME.world.toml or NAME.xml (default: "
+                             "the experiment file's, else office)")
+        sp.add_argument("--domain", default=None,
+                        help="domain: a name in tasks/ or a .toml file (default: the "
+                             "experiment file's, else tasks/office_errands.toml)")
+
     def common(sp):
-        sp.add_argument("--domain", default=None, help="domain file (default: tasks/office_errands.toml)")
+        world_options(sp)
         sp.add_argument("--coefficients", default=None,
                         help="learned coefficients (JSON written by training)")
         sp.add_argument("--time-limit", type=_positive_float, default=150.0, help="seconds")
@@ -413,7 +449,9 @@ def parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("run", help="one agent's errand run")
     sp.add_argument("--agent", required=True, help="AR, ANR, AL, AH, ANH, ABI, ANBI")
-    sp.add_argument("--start", default="I00", help="an intersection I00..I33 or 'x,y' (m)")
+    sp.add_argument("--start", default=None,
+                    help="an intersection of the world or 'x,y' (m); default the world's "
+                         "default_start")
     sp.add_argument("--out", required=True, help="output folder")
     sp.add_argument("--video", default=None, help="also write an MP4 of the run here")
     common(sp)
@@ -423,6 +461,7 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("train", help="run an experiment's training; write its coefficients")
     sp.add_argument("name", help="hebbian, bi, hbi, or an experiment file")
     sp.add_argument("--out", required=True, help="coefficients file to write (JSON)")
+    world_options(sp)
     sp.set_defaults(func=cmd_train)
 
     sp = sub.add_parser("experiment", help="train, test and summarise one experiment")
@@ -430,6 +469,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, help="output folder")
     sp.add_argument("--workers", type=_positive_int, default=1)
     sp.add_argument("--resume", action="store_true", help="skip runs already written")
+    world_options(sp)
     sp.set_defaults(func=cmd_experiment)
 
     sp = sub.add_parser("reproduce", help="all three experiments and report.md (the main job)")
@@ -437,7 +477,9 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=_positive_int, default=2)
     sp.add_argument("--resume", action="store_true", help="skip runs already written")
     sp.add_argument("--no-video", action="store_true", help="skip the three-agent video")
-    sp.add_argument("--video-start", default="I12", help="start of the three-agent video")
+    sp.add_argument("--video-start", default=None,
+                    help="start of the three-agent video (default: the world's showcase_start)")
+    world_options(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
 
@@ -450,7 +492,7 @@ def parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("video", help="agents as couriers of one scene, with the activation panel")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
-    sp.add_argument("--start", default="I12")
+    sp.add_argument("--start", default=None, help="default: the world's showcase_start")
     sp.add_argument("--out", default="errands.mp4", help="MP4 file to write")
     common(sp)
     video_options(sp)
@@ -470,7 +512,7 @@ def parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_stress)
     sp = sub.add_parser("view", help="interactive viewer with the agents (needs a display)")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
-    sp.add_argument("--start", default="I12")
+    sp.add_argument("--start", default=None, help="default: the world's showcase_start")
     common(sp)
     sp.add_argument("--width", type=_even_size, default=1024)
     sp.add_argument("--height", type=_even_size, default=768)

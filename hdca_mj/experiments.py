@@ -369,8 +369,9 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         t = rec["completion_time_s"]
         if hebbian:
             coefficients.sigma = agent.coefficients.sigma.copy()
-        met = (hbi_criterion_met(rec["pen_tasks"], t, previous_time) if hbi
-               else bi_criterion_met(rec["pen_tasks"]))
+        counts = rec["redundant_tasks"]
+        met = (hbi_criterion_met(counts, t, previous_time) if hbi
+               else bi_criterion_met(counts))
         log["runs"].append({"run": i + 1, "status": rec["status"], "completion_time_s": t,
                             "pen_tasks": rec["pen_tasks"], "sequence": rec["sequence"],
                             "criterion_met": met})

@@ -17,7 +17,7 @@ from dm_control.rl.control import PhysicsError
 from hdca_mj import suite
 from hdca_mj.agent import HDCAAgent
 from hdca_mj.agent.domain import Domain, DomainError
-from hdca_mj.agent.learning import coefficients_for, redundant_count
+from hdca_mj.agent.learning import coefficients_for, per_set_counts, redundant_count
 
 DEFAULT_TIME_LIMIT = 150.0  # s; a run not finished by then is a timeout
 # A courier in contact with the office for this many control ticks in a row is pinned: its run
@@ -243,6 +243,7 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "tasks": tasks,
         "sequence": [t["name"] for t in tasks],
         "pen_tasks": redundant_count([t["name"] for t in tasks], agent.domain),
+        "redundant_tasks": per_set_counts([t["name"] for t in tasks], agent.domain),
         "errands_done": bool(done_errands),
         "transitions": [t.to_dict() for t in agent.transitions],
         "deliberations": sum(t.deliberated for t in agent.transitions),

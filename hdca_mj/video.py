@@ -519,7 +519,8 @@ class _Recorder:
             self.renderer = None
 
 
-def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, height, seed):
+def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, height, seed,
+            world=None):
     import mediapy
 
     from hdca_mj import rollout
@@ -545,7 +546,8 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
                 try:
                     results = rollout.run_together(domain, agent_kinds, start,
                                                    learned=learned, time_limit=time_limit,
-                                                   on_step=recorder, start_yaw=start_yaw(seed))
+                                                   on_step=recorder, start_yaw=start_yaw(seed),
+                                                   world=world)
                     recorder.finish()
                 finally:
                     recorder.close()
@@ -568,8 +570,9 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
 
 def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None = None,
            time_limit: float = 150.0, fps: float = 20, width: int = 640, height: int = 480,
-           seed: int = 0) -> list:
-    """Runs `agent_kinds` (1-3) as couriers of one scene from `start` and writes an MP4.
+           seed: int = 0, world=None) -> list:
+    """Runs `agent_kinds` (1-3) as couriers of one scene from `start` (in `world`; default
+    the office) and writes an MP4.
 
     Args:
       domain: the loaded domain.
@@ -585,7 +588,7 @@ def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None 
     Returns the runs' `RunResult`s, courier order. Bad sizes or fps raise ValueError.
     """
     results, _ = _record(domain, agent_kinds, start, path, learned, time_limit, fps, width,
-                         height, seed)
+                         height, seed, world)
     return results
 
 

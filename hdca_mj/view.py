@@ -33,7 +33,7 @@ def check_display() -> None:
 
 def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None] | None = None,
            time_limit: float = 150.0, start_yaw: float = 0.0, width: int = 1024,
-           height: int = 768, progress: Callable[[str], None] = print) -> None:
+           height: int = 768, progress: Callable[[str], None] = print, world=None) -> None:
     """Opens the viewer on the office with `kinds` (1-3) as couriers from `start`; returns
     when the window is closed. `learned`: per agent its learned coefficients (or None)."""
     check_display()
@@ -45,7 +45,7 @@ def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None
     env = suite.load("office", "errands", task_kwargs={
         "start": start, "n_robots": len(kinds), "start_yaw": start_yaw,
         "time_limit": time_limit, "terminate_when_done": False,
-        "control_timestep": domain.param("cognition", "dt")})
+        "control_timestep": domain.param("cognition", "dt"), "world": world})
     per_agent = list(learned) if learned is not None else [None] * len(kinds)
     first = next((c for c in per_agent if c is not None), None)
     policy = policies.HDCAPolicy(domain, kinds, env, first, progress)

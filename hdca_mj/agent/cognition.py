@@ -11,8 +11,10 @@ In full, for tasks a, b (T of them), desires d (D) and ground concepts G (one pe
 in the mode of task m (the hybrid automaton's current mode; [a = m] is 1 in a's own mode):
 
   dI_a/dt = (s_a + c_a [a = m]) I_a + sum_{b != a} sigma_ab PF(I_a) I_b + sum_d k_ad t_ad D_d
-            + sum_b IC(I_a, B_b) B_b + IC(I_a, B_bbar) B_bbar + g_a G_a
-  dD_d/dt = s_d D_d + sum_b q_db B_bbar
+            + sum_b IC(I_a, B_b) B_b + IC(I_a, B_bbar) B_bbar + g_a G_a + sum_{b != a} g_ab G_b
+  dD_d/dt = s_d D_d + sum_b q_db B_bbar + sum_b p_db B_b + sum_b u_db I_b
+            (u: eq. 1's a3 I_RC + a5 I_GC, a desire fed by intentions; g_ab, p, u are the
+            domain's `[links]`, zero unless written)
   dB/dt   = 0   (beliefs are -10 or +10 and change only by mode-transition resets)
   G_a     = boost while the target is within r_p; outside it G_a falls linearly to its
             baseline 0 (dG_a/dt = -boost / tau until G_a = 0), so targets are co-active
@@ -132,6 +134,12 @@ class CognitiveSystem:
                               for m in [None, *range(len(coefficients.intention_self))]}
         self._self_d = coefficients.desire_self.tolist()
         self._ground_k = coefficients.ground.tolist()
+        # The links that are zero in most domains (the paper's office): their matrix
+        # products run only where some entry is not 0, so the others' arithmetic is unchanged.
+        self._ground_cross = (coefficients.ground_cross
+                              if np.any(coefficients.ground_cross) else None)
+        self._intention_desire = (coefficients.intention_desire
+                                  if np.any(coefficients.intention_desire) else None)
         self._pf = bool(coefficients.persistence)   # eq. 3 on; off: PF = 1
         self._key = b""
         self._drive_i = self._drive_d = None
@@ -143,7 +151,10 @@ class CognitiveSystem:
             bracket = belief_factor(k, state.beliefs_bar)
             self._drive_i = ((k.belief * bracket) @ state.beliefs
                              + (k.belief_bar * bracket) @ state.beliefs_bar).tolist()
-            self._drive_d = (k.belief_bar_desire @ state.beliefs_bar).tolist()
+            drive_d = k.belief_bar_desire @ state.beliefs_bar
+            if np.any(k.belief_desire):
+                drive_d = drive_d + k.belief_desire @ state.beliefs
+            self._drive_d = drive_d.tolist()
             self._key = key
         return self._drive_i, self._drive_d
 
@@ -156,6 +167,10 @@ class CognitiveSystem:
         sigma_i = (self.coefficients.sigma @ i).tolist()
         desire_drive = (self._desire_k @ d).tolist()
         I, D = i.tolist(), d.tolist()
+        if self._ground_cross is not None:          # G_b of other tasks' targets on I_a
+            drive_i = (np.array(drive_i) + self._ground_cross @ state.ground).tolist()
+        if self._intention_desire is not None:      # eq. 1's a3/a5: intentions on desires
+            drive_d = (np.array(drive_d) + self._intention_desire @ i).tolist()
         total = sum([abs(x) for x in I]) + self.eps                       # eq. 3's sum
         self_i = self._self_by_mode[mode if mode is not None and mode >= 0 else None]
         dt, bound, pf = self.dt, ACTIVATION_BOUND, self._pf
@@ -202,11 +217,16 @@ def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
             rate += k.belief[a, b] * (r * c + (1 - r)) * B[b]            # eq. 5
             rate += k.belief_bar[a, b] * (r * c + (1 - r)) * Bbar[b]     # eq. 5, b bar
         rate += k.ground[a] * G[a]
+        for b in range(n_t):
+            if b != a:
+                rate += k.ground_cross[a, b] * G[b]                      # [links] G_b
         new_i.append(min(10.0, max(-10.0, I[a] + dt * rate)))
     for dd in range(n_d):
         rate = k.desire_self[dd] * D[dd]
         for b in range(n_t):
             rate += k.belief_bar_desire[dd, b] * Bbar[b]
+            rate += k.belief_desire[dd, b] * B[b]                        # eq. 1's a1
+            rate += k.intention_desire[dd, b] * I[b]                     # eq. 1's a3, a5
         new_d.append(min(10.0, max(-10.0, D[dd] + dt * rate)))
     return CognitiveState(np.array(new_i), np.array(new_d), np.array(B), np.array(Bbar),
                           np.array(G))

@@ -54,8 +54,13 @@ _SECTIONS = {
                    "braking_time", "reverse_speed"),
     "learning": ("c1", "gamma"),
 }
-_TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "agents",
-              "mechanisms", *_SECTIONS)
+_TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "links",
+              "agents", "mechanisms", *_SECTIONS)
+# Eq. 1's links, `[links."ROW"] SOURCE = {value, unit, why}`: which element kinds may feed
+# which derivative (intention <- desire, belief, intention, ground concept; desire <- belief,
+# intention; the paper's section 2.2). Beliefs change only by mode-transition resets and
+# ground concepts by perception, so nothing feeds their derivatives.
+_LINK_SOURCES = {"I": ("I", "D", "B", "Bbar", "G"), "D": ("B", "Bbar", "I")}
 
 
 class DomainError(ValueError):
@@ -106,6 +111,10 @@ class Coefficients:
       belief_bar_desire:(D, T) coefficient of B_bbar on dD_d/dt.
       persistence:      ()     1: eq. 3's persistence factor multiplies sigma; 0: PF = 1
                         (the `persistence_factor` mechanism switch off).
+      ground_cross:     (T, T) coefficient of the ground concept of task b's target on
+                        dI_a/dt, b != a (a `[links]` entry; the diagonal is 0: `ground`).
+      belief_desire:    (D, T) coefficient of B_b ("b done") on dD_d/dt (eq. 1's a1 B_HC).
+      intention_desire: (D, T) coefficient of I_b on dD_d/dt (eq. 1's a3 I_RC + a5 I_GC).
     """
 
     intention_self: np.ndarray
@@ -120,6 +129,16 @@ class Coefficients:
     desire_self: np.ndarray
     belief_bar_desire: np.ndarray
     persistence: np.ndarray = dataclasses.field(default_factory=lambda: np.ones(()))
+    ground_cross: np.ndarray | None = None
+    belief_desire: np.ndarray | None = None
+    intention_desire: np.ndarray | None = None
+
+    def __post_init__(self):
+        n_t, n_d = len(self.intention_self), len(self.desire_self)
+        for name, shape in (("ground_cross", (n_t, n_t)), ("belief_desire", (n_d, n_t)),
+                            ("intention_desire", (n_d, n_t))):
+            if getattr(self, name) is None:
+                setattr(self, name, np.zeros(shape))
 
     def copy(self) -> "Coefficients":
         return Coefficients(**{f.name: getattr(self, f.name).copy()
@@ -142,6 +161,7 @@ class Domain:
     parameters: dict[str, dict[str, Parameter]]
     agents: dict[str, AgentKind]
     fingerprint: str = ""             # hash of the resolved file (hdca_mj.fingerprint)
+    redundancy_sets: tuple = ()       # tuples of task indices, one per redundancy set
 
     def param(self, section: str, name: str) -> float:
         return self.parameters[section][name].value
@@ -221,7 +241,8 @@ def _optional(field: str, key: str) -> bool:
     `mechanisms`, and a new agent kind under `agents` (all validated in full like the
     file's own)."""
     agent_kind = field.startswith("agents.") and field.count(".") == 1
-    return ((field == "" and key == "mechanisms") or field == "agents"
+    return ((field == "" and key in ("mechanisms", "links")) or field.startswith("links")
+            or field == "agents"
             or (agent_kind and key == "mechanisms")
             or field == "mechanisms" or (field.endswith(".mechanisms") and field.count(".") == 2))
 
@@ -303,20 +324,36 @@ def _build(raw: Mapping, path: Path) -> Domain:
     redundancy = np.zeros((n_t, n_t))
     redundancy_raw = raw.get("redundancy", {})
     if not isinstance(redundancy_raw, Mapping):
-        raise _fail("redundancy", "must be a table {pairs}")
-    _check_keys(redundancy_raw, ("pairs",), "redundancy")
-    pairs = redundancy_raw.get("pairs", [])
-    if not isinstance(pairs, list):
-        raise _fail("redundancy.pairs", f"{pairs!r}: a list of pairs of task names")
-    for i, pair in enumerate(pairs):
-        field = f"redundancy.pairs[{i}]"
-        if not isinstance(pair, list) or len(pair) != 2 or pair[0] == pair[1]:
-            raise _fail(field, "a pair of two different task names is needed")
-        for t in pair:
-            if t not in tasks:
-                raise _fail(field, f"unknown task {t!r}; valid choices are {', '.join(tasks)}")
-        a, b = tasks.index(pair[0]), tasks.index(pair[1])
-        redundancy[a, b] = redundancy[b, a] = 1.0
+        raise _fail("redundancy", "must be a table {sets} (or {pairs})")
+    _check_keys(redundancy_raw, ("pairs", "sets"), "redundancy")
+    # `sets`: lists of two or more tasks that all result in the same (r = 1 between every
+    # two members); `pairs`: sets of two (the older form). A task is in one set at most.
+    redundancy_sets: list[tuple[int, ...]] = []
+    for key in ("pairs", "sets"):
+        groups = redundancy_raw.get(key, [])
+        if not isinstance(groups, list):
+            raise _fail(f"redundancy.{key}", f"{groups!r}: a list of lists of task names")
+        for i, group in enumerate(groups):
+            field = f"redundancy.{key}[{i}]"
+            if (not isinstance(group, list) or len(group) < 2
+                    or (key == "pairs" and len(group) != 2) or len(set(group)) != len(group)):
+                raise _fail(field, f"{group!r}: {'two' if key == 'pairs' else 'two or more'} "
+                            "different task names are needed")
+            for t in group:
+                if t not in tasks:
+                    raise _fail(field, f"unknown task {t!r}; valid choices are "
+                                f"{', '.join(tasks)}")
+            members = tuple(tasks.index(t) for t in group)
+            for other in redundancy_sets:
+                shared = set(members) & set(other)
+                if shared:
+                    raise _fail(field, f"task {tasks[min(shared)]} is in two redundancy sets "
+                                "(merge them into one)")
+            redundancy_sets.append(members)
+            for a in members:
+                for b in members:
+                    if a != b:
+                        redundancy[a, b] = 1.0
 
     initial = _table(raw, "initial", "initial")
     _check_keys(initial, ("intentions", "desires"), "initial")
@@ -338,6 +375,20 @@ def _build(raw: Mapping, path: Path) -> Domain:
     d0 = initial_vector("desires", desires)
 
     kinds = {"task": tasks, "desire": desires}
+    own_desire = np.zeros((n_t, n_d))
+    own_desire[np.arange(n_t), task_desire] = 1.0
+    # Which entries of each class exist (its connection structure); an entry outside it,
+    # written in `rows`, is an error naming the `[links]` form that expresses it.
+    structure = {
+        "intention_intention": 1.0 - np.eye(n_t),
+        "desire_intention": own_desire, "desire_trigger": own_desire,
+        "belief_intention_redundant": redundancy, "belief_bar_intention_redundant": redundancy,
+        "belief_bar_desire": own_desire.T,
+    }
+    link_form = {"intention_intention": ("I", "I"), "desire_intention": ("I", "D"),
+                 "desire_trigger": ("I", "D"), "belief_intention_redundant": ("I", "B"),
+                 "belief_bar_intention_redundant": ("I", "Bbar"),
+                 "belief_bar_desire": ("D", "Bbar")}
     coeffs_raw = _table(raw, "coefficients", "coefficients")
     _check_keys(coeffs_raw, tuple(_COEFFICIENTS), "coefficients")
     parameters["coefficients"] = {}
@@ -371,14 +422,19 @@ def _build(raw: Mapping, path: Path) -> Domain:
                 if cname2 not in cols:
                     raise _fail(f"{rfield}.{cname2}",
                                 f"unknown {col_kind}; valid choices are {', '.join(cols)}")
-                arr[r, cols.index(cname2)] = _number(v, f"{rfield}.{cname2}")
-        _check_sign(arr, sign, field)
+                c = cols.index(cname2)
+                mask = structure.get(cname)
+                if mask is not None and not mask[r, c]:
+                    row_kind_, col_kind_ = link_form[cname]
+                    raise _fail(f"{rfield}.{cname2}", f"not a link of {cname} (it would be "
+                                f"dropped); write it as [links.\"{row_kind_}.{rname}\"] "
+                                f"\"{col_kind_}.{cname2}\" = {{value, unit, why}}")
+                arr[r, c] = _number(v, f"{rfield}.{cname2}")
+        _check_sign(arr if cname not in structure else arr[structure[cname] > 0], sign, field)
         arrays[cname] = arr
 
     # Connection structure: which entries of each class exist at all.
     not_self = 1.0 - np.eye(n_t)
-    own_desire = np.zeros((n_t, n_d))
-    own_desire[np.arange(n_t), task_desire] = 1.0
     serves = own_desire.T  # (D, T): task t serves desire d
     coefficients = Coefficients(
         intention_self=arrays["intention_self"],
@@ -395,6 +451,8 @@ def _build(raw: Mapping, path: Path) -> Domain:
         desire_self=arrays["desire_self"],
         belief_bar_desire=arrays["belief_bar_desire"] * serves,
     )
+    parameters["links"] = _links(raw.get("links", {}), coefficients, tasks, desires,
+                                 tuple(targets), task_desire, redundancy)
 
     for section, names in _SECTIONS.items():
         table = _table(raw, section, section)
@@ -471,6 +529,7 @@ def _build(raw: Mapping, path: Path) -> Domain:
 
     return Domain(name=str(meta.get("name", path.stem)), path=path, tasks=tasks,
                   targets=tuple(targets), desires=desires, task_desire=tuple(task_desire),
+                  redundancy_sets=tuple(redundancy_sets),
                   initial_intentions=i0, initial_desires=d0, coefficients=coefficients,
                   parameters=parameters, agents=agents)
 
@@ -484,3 +543,94 @@ def _check_sign(arr: np.ndarray, sign: str, field: str) -> None:
     }[sign]
     if np.any(bad):
         raise _fail(field, f"{arr[bad].flat[0]} {_SIGN_TEXT[sign]}")
+
+
+_LINK_SIGN_TEXT = {
+    "neg": "must be < 0 (paper, 2.2: {})",
+    "nonneg": "must be >= 0 (paper, 2.2: {})",
+}
+
+
+def _links(raw: Any, k: Coefficients, tasks: tuple, desires: tuple, targets: tuple,
+           task_desire: list, redundancy: np.ndarray) -> dict[str, Parameter]:
+    """Eq. 1's links of `[links]`, written into `k` in place; returns them as parameters.
+
+    `[links."ROW"] SOURCE = {value, unit, why}`: SOURCE's activation feeds dROW/dt with this
+    coefficient, replacing the entry a coefficient class gave it. Rows: I.<task>, D.<desire>;
+    sources of an intention: I.<other task> (sigma, times PF), D.<desire> (trigger 1),
+    B.<task>, Bbar.<task> (eq. 5's bracket applies within a redundancy set), G.<target>; of a
+    desire: B.<task>, Bbar.<task>, I.<task>. Any other link is an error naming it; the
+    paper's signs (section 2.2) are checked where it states them: an intention inhibits every
+    other (< 0), a task's "done" belief inhibits its intention (< 0), a task's own desire
+    excites it (>= 0)."""
+    if not isinstance(raw, Mapping):
+        raise _fail("links", 'must be a table of rows [links."I.Task"] / [links."D.desire"]')
+    names = {"I": tasks, "B": tasks, "Bbar": tasks, "D": desires, "G": targets}
+    rows_valid = [f"I.{t}" for t in tasks] + [f"D.{d}" for d in desires]
+    out: dict[str, Parameter] = {}
+
+    def split(text: str, kinds: tuple, field: str) -> tuple[str, int]:
+        kind, _, name = str(text).partition(".")
+        valid = ", ".join(f"{x}.<{'task' if x in ('I', 'B', 'Bbar') else 'desire' if x == 'D' else 'target'}>"
+                          for x in kinds)
+        if kind not in kinds:
+            raise _fail(field, f"{text!r} cannot be linked here; valid choices are {valid}")
+        if name not in names[kind]:
+            raise _fail(field, f"unknown {kind} element {name!r}; valid choices are "
+                        f"{', '.join(f'{kind}.{n}' for n in names[kind])}")
+        return kind, names[kind].index(name)
+
+    for row, sources in raw.items():
+        rfield = f'links."{row}"'
+        kind_r, _, _ = str(row).partition(".")
+        if kind_r not in _LINK_SOURCES:
+            raise _fail(rfield, f"{row!r}: nothing feeds this derivative (beliefs change only "
+                        "by resets, ground concepts by perception); valid rows are "
+                        f"{', '.join(rows_valid)}")
+        kind_r, a = split(row, ("I", "D"), rfield)
+        if not isinstance(sources, Mapping):
+            raise _fail(rfield, "must be a table SOURCE = {value, unit, why}")
+        for source, spec in sources.items():
+            field = f'{rfield}."{source}"'
+            kind_s, b = split(source, _LINK_SOURCES[kind_r], field)
+            p = _parameter(spec, field, f"links.{row}.{source}")
+            v = p.value
+            sign = None
+            if kind_r == "I":
+                if kind_s == "I":
+                    if a == b:
+                        raise _fail(field, "an intention's own term is its self term "
+                                    "(coefficients.intention_self, intention_commitment)")
+                    sign = ("neg", "every intention inhibits every other")
+                    k.sigma[a, b] = v
+                elif kind_s == "D":
+                    if task_desire[a] == b:
+                        sign = ("nonneg", "a desire excites its own tasks' intentions")
+                    k.desire[a, b] = v
+                    k.trigger[a, b] = 1.0
+                elif kind_s == "B":
+                    if a == b:
+                        sign = ("neg", "a task's done belief inhibits its intention")
+                    elif redundancy[a, b]:
+                        sign = ("neg", "eq. 5: a done redundant task inhibits the others")
+                    k.belief[a, b] = v
+                elif kind_s == "Bbar":
+                    k.belief_bar[a, b] = v
+                else:  # G
+                    if a == b:
+                        k.ground[a] = v
+                    else:
+                        k.ground_cross[a, b] = v
+            else:
+                if kind_s == "I":
+                    k.intention_desire[a, b] = v
+                elif kind_s == "B":
+                    k.belief_desire[a, b] = v
+                else:
+                    k.belief_bar_desire[a, b] = v
+            if sign is not None:
+                bad = v >= 0 if sign[0] == "neg" else v < 0
+                if bad:
+                    raise _fail(field, f"{v:g} " + _LINK_SIGN_TEXT[sign[0]].format(sign[1]))
+            out[p.name] = p
+    return out

@@ -57,15 +57,28 @@ def redundant_count(done_tasks: list[str], domain: Domain) -> int:
     return sum(1 for t in done_tasks if t in redundant)
 
 
-def bi_criterion_met(pen_tasks: int) -> bool:
-    """BI stopping criterion: the run did exactly one of the redundant tasks."""
-    return pen_tasks == 1
+def per_set_counts(done_tasks: list[str], domain: Domain) -> list[int]:
+    """How many tasks of each redundancy set a run did (in the domain's set order)."""
+    done = set(done_tasks)
+    return [sum(1 for a in members if domain.tasks[a] in done)
+            for members in domain.redundancy_sets]
 
 
-def hbi_criterion_met(pen_tasks: int, time: float | None, previous_time: float | None) -> bool:
-    """HBI stopping criterion: exactly one pen task and no faster than the run before (a run
-    that did not finish, `time` None, never meets it)."""
-    return (pen_tasks == 1 and time is not None and previous_time is not None
+def _one_of_each(pen_tasks) -> bool:
+    counts = pen_tasks if isinstance(pen_tasks, (list, tuple)) else [pen_tasks]
+    return all(c == 1 for c in counts)
+
+
+def bi_criterion_met(pen_tasks) -> bool:
+    """BI stopping criterion: the run did exactly one of the redundant tasks (of each
+    redundancy set, given the per-set counts)."""
+    return _one_of_each(pen_tasks)
+
+
+def hbi_criterion_met(pen_tasks, time: float | None, previous_time: float | None) -> bool:
+    """HBI stopping criterion: exactly one pen task (one of each redundancy set) and no
+    faster than the run before (a run that did not finish, `time` None, never meets it)."""
+    return (_one_of_each(pen_tasks) and time is not None and previous_time is not None
             and time >= previous_time)
 
 

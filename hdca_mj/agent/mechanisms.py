@@ -14,6 +14,8 @@ others are ours, not the paper's, and are switched here too, so that an ablation
                       desire fall once a task serving it is done (the getPens desire halves
                       once either pen task is done); off: dD_d/dt = 0, every desire stays at
                       its initial activation.
+  intention_desire    eq. 1's a3/a5 links (a desire fed by intentions, `[links."D.d"]
+                      "I.task"` in the domain file); off: those links are 0.
   tie_break           how deliberation orders candidates of exactly equal utility:
                       "initial_priorities" (the agent's initial intentions, then task order)
                       or "task_order" (the domain file's task order alone: a neutral rule).
@@ -35,7 +37,8 @@ from typing import Any, Mapping
 import numpy as np
 
 TIE_BREAKS = ("initial_priorities", "task_order")
-SWITCHES = ("persistence_factor", "commitment", "ground_intention", "desire_drive")
+SWITCHES = ("persistence_factor", "commitment", "ground_intention", "desire_drive",
+            "intention_desire")
 KEYS = (*SWITCHES, "tie_break", "tie_margin")
 
 
@@ -47,6 +50,7 @@ class Mechanisms:
     commitment: bool = True
     ground_intention: bool = True
     desire_drive: bool = True
+    intention_desire: bool = True
     tie_break: str = "initial_priorities"
     tie_margin: float | None = None
 
@@ -90,7 +94,12 @@ def apply(coefficients, mechanisms: Mechanisms):
         coefficients.commitment = np.zeros_like(coefficients.commitment)
     if not mechanisms.ground_intention:
         coefficients.ground = np.zeros_like(coefficients.ground)
+        coefficients.ground_cross = np.zeros_like(coefficients.ground_cross)
     if not mechanisms.desire_drive:
         coefficients.desire_self = np.zeros_like(coefficients.desire_self)
         coefficients.belief_bar_desire = np.zeros_like(coefficients.belief_bar_desire)
+        coefficients.belief_desire = np.zeros_like(coefficients.belief_desire)
+        coefficients.intention_desire = np.zeros_like(coefficients.intention_desire)
+    if not mechanisms.intention_desire:
+        coefficients.intention_desire = np.zeros_like(coefficients.intention_desire)
     return coefficients

@@ -20,7 +20,9 @@ Checked, for the coefficients an agent runs with:
   * the eigenvalues of the linear part of the intention equations in every mode m,
     A_m = diag(self_m) + diag(PF) sigma, at PF = 1 (the full coupling; PF lies in [0, 1],
     PF = 0 leaves the self terms). Belief and ground terms are inputs (constant between
-    resets), not part of the linear part.
+    resets), not part of the linear part. With eq. 1's a3/a5 links (a desire fed by
+    intentions) the linear part is that of intentions and desires together,
+    [[A_m, k t], [u, diag(s_d)]].
 """
 from __future__ import annotations
 
@@ -55,10 +57,15 @@ def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
         if _bad(complex(lam), dt):
             return (f"coefficients.desire_self of {name}: {lam:g} /s makes forward Euler "
                     f"multiply by {1 + dt * lam:g} per step (oscillates or diverges); {limit}")
+    coupled = np.any(k.intention_desire)
     for m, mode in enumerate(tasks):
         self_m = k.intention_self.copy()
         self_m[m] += k.commitment[m]
-        for lam in np.linalg.eigvals(np.diag(self_m) + k.sigma):
+        linear = np.diag(self_m) + k.sigma
+        if coupled:   # eq. 1's a3/a5 links close a loop intention -> desire -> intention
+            linear = np.block([[linear, k.desire * k.trigger],
+                               [k.intention_desire, np.diag(k.desire_self)]])
+        for lam in np.linalg.eigvals(linear):
             if _bad(complex(lam), dt):
                 return (f"coefficients.intention_intention (with intention_self, "
                         f"intention_commitment): in mode {mode} the linear part has the "
