@@ -338,7 +338,7 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
     progress("closed-loop rollout cost ...")
     r = rollout_ratio(2 if quick else 5)
     add("rollout_ratio", r["ratio"], "x", "<= 1.3",
-        f"AR from I12: {r['run_s']:.3f} s vs raw physics {r['raw_s']:.3f} s ({r['steps']} "
+        f"AR from {_showcase()}: {r['run_s']:.3f} s vs raw physics {r['raw_s']:.3f} s ({r['steps']} "
         f"steps; best whole run {r['whole_run_s']:.3f} s)")
     progress("physics, agent and observation per step ...")
     for n in (1, 3):
@@ -347,7 +347,7 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
             f"raw mj_step of the office, {n} courier{'s' if n > 1 else ''}, errand-run controls")
     t = tick_costs(1 if quick else 3)
     add("agent_us_per_tick", t["agent_us"], "us", "(reported)",
-        "HDCAAgent.step of AR from I12, per 0.1 s control tick, in the closed loop")
+        f"HDCAAgent.step of AR from {_showcase()}, per 0.1 s control tick, in the closed loop")
     add("observation_us_per_tick", t["observation_us"], "us", "(reported)",
         "the suite's observation (pose, sensors, obstacle offsets, free distance) per tick")
     progress("video memory (two videos, each in a fresh process) ...")

@@ -7,7 +7,9 @@ report's verdicts. The thresholds are the README's (section "Claims").
 import numpy as np
 import pytest
 
-from hdca_mj.experiments import INTERSECTIONS
+from hdca_mj.suite.world import load_world
+
+INTERSECTIONS = tuple(load_world().intersections)
 
 PENS = ("GetPensFromSC", "GetPensFromAO")
 

@@ -127,7 +127,8 @@ def test_paper_experiment_files_load():
         exp = experiments.load_experiment(name)
         assert exp.section.startswith("5.")
     hbi = experiments.load_experiment("hbi")
-    assert hbi.test_starts == experiments.INTERSECTIONS
+    from hdca_mj.suite.world import load_world
+    assert hbi.test_starts == tuple(load_world().intersections)
     assert hbi.train_start not in hbi.test_starts
     assert len(hbi.extra_starts) == 24
 

@@ -121,7 +121,7 @@ def test_target_squares_lie_flat_on_their_faces(target):
     # It sticks out of the face so the top camera sees it: at least 0.15 m.
     assert half[axis] >= 0.15
     # Its approach point on the hallway centre line is 1.0 m in front of the face.
-    approach = np.array(office.APPROACH_POINTS[target])
+    approach = np.array(dict(zip(office.load_world().targets, office.load_world().approach))[target])
     normal = np.zeros(2)
     normal[axis] = sign
     np.testing.assert_allclose(approach, pos[:2] + 1.0 * normal)
@@ -167,8 +167,10 @@ def test_office_map_is_plain_data():
     assert len(omap["intersections"]) == 16
     assert omap["intersections"]["I00"] == [0.0, 18.0]
     assert omap["intersections"]["I33"] == [18.0, 0.0]
-    assert omap["targets"]["admin_office"] == {"site": [1.0, 10.0], "approach": [0.0, 10.0]}
-    assert omap["targets"]["supply_cabinet"] == {"site": [-1.0, 8.0], "approach": [0.0, 8.0]}
+    ao, sc = omap["targets"]["admin_office"], omap["targets"]["supply_cabinet"]
+    assert (ao["site"], ao["approach"], ao["errand"]) == ([1.0, 10.0], [0.0, 10.0], "get_pens")
+    assert (sc["site"], sc["approach"], sc["errand"]) == ([-1.0, 8.0], [0.0, 8.0], "get_pens")
+    assert len(omap["hallways"]) == 24
     for key, value in {"hallway_width": 2.0, "block_length": 4.0, "pitch": 6.0,
                        "robot_radius": 0.18, "footprint_radius": 0.21,
                        "axle_track": 0.30, "wheel_radius": 0.06,

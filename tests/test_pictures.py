@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from hdca_mj import experiments, report
-from hdca_mj.suite.office import APPROACH_POINTS
+from hdca_mj.suite.world import load_world
+
+APPROACH_POINTS = dict(zip(load_world().targets, load_world().approach))
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -35,7 +37,7 @@ def _min_distance(path, point):
 def test_paths_show_anr_detours_to_the_supply_cabinet_and_ar_does_not(reproduction):
     runs = reproduction["_out"] / "hbi.runs"
     sc = np.array(APPROACH_POINTS["supply_cabinet"])
-    for start in experiments.INTERSECTIONS:
+    for start in load_world().intersections:
         ar = json.loads((runs / f"AR__{start}__seed0.path.json").read_text())
         anr = json.loads((runs / f"ANR__{start}__seed0.path.json").read_text())
         assert "GetPensFromSC" in [s[0] for s in anr["served"]]

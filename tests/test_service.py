@@ -5,7 +5,10 @@ import pytest
 from hdca_mj import suite
 from hdca_mj.suite import office
 
-TARGETS = office.TARGETS
+from hdca_mj.suite.world import load_world
+
+TARGETS = load_world().targets
+APPROACH_POINTS = dict(zip(TARGETS, load_world().approach))
 
 
 def make_env(n=1, **kwargs):
@@ -16,7 +19,7 @@ def make_env(n=1, **kwargs):
 
 def serve(env, k, target, service=1.0):
     """Put courier k at the target's approach point and request service for one step."""
-    x, y = office.APPROACH_POINTS[target]
+    x, y = APPROACH_POINTS[target]
     env.physics.place_courier(k, x, y, 0.0)
     action = np.zeros(env.action_spec().shape)
     action[3 * k + 2] = service
@@ -128,7 +131,7 @@ def test_service_where_the_agent_asks(target):
     approach point; every such point is served (and only by that target)."""
     env = make_env()
     site = env.physics.target_positions()[TARGETS.index(target)]
-    approach = np.array(office.APPROACH_POINTS[target])
+    approach = np.array(APPROACH_POINTS[target])
     normal = approach - site                              # 1.0 m long
     along = np.array([normal[1], -normal[0]])             # the hallway direction
     expected = np.zeros(5)

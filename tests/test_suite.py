@@ -231,7 +231,7 @@ def test_good_values():
 def test_good_starts_near_walls_and_obstacles(start):
     env = suite.load("office", "errands", task_kwargs={"start": start})
     pose = env.reset().observation["pose"][0]
-    expected = suite.office.INTERSECTIONS[start] if isinstance(start, str) else start
+    expected = suite.office.load_world().intersections[start] if isinstance(start, str) else start
     np.testing.assert_allclose(pose[:2], expected, atol=1e-9)
 
 
