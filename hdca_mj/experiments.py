@@ -161,8 +161,9 @@ def domain_file(value: str | None) -> Path | None:
     if value is None:
         return None
     p = Path(value)
-    if p.suffix != ".toml" and not p.exists():
-        p = data_dir("tasks") / f"{value}.toml"
+    if p.suffix == ".toml" or p.exists():
+        return p                       # load_domain names a missing or bad file
+    p = data_dir("tasks") / f"{value}.toml"
     if not p.is_file():
         names = sorted(q.stem for q in data_dir("tasks").glob("*.toml"))
         raise DomainError(f"domain {value!r}: valid choices are {', '.join(names)} or a path "
@@ -651,7 +652,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
         runs_dir.mkdir(parents=True, exist_ok=True)
         jobs, discarded = [], 0
         for job in _test_jobs(exp, learned):
-            key, config_hash = job[-2], job[-1]
+            key, config_hash = job[7], job[8]
             path = runs_dir / f"{key}.json"
             rec = _reusable_run(path, config_hash) if resume and path.exists() else None
             if rec is not None:

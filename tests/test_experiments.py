@@ -154,7 +154,8 @@ def test_provenance_in_every_output_and_not_in_the_hashes(small, tmp_path, monke
         inputs = {k: v["path"] for k, v in prov["inputs"].items()}
         assert inputs["experiment"] == str(small)
         assert inputs["domain"].endswith("office_errands.toml")
-        assert inputs["world"].endswith("office.xml")
+        assert inputs["world"].endswith("office.world.toml")
+        assert any(v.endswith("office.xml") for v in inputs.values())
         assert all(len(v["sha256"]) == 64 for v in prov["inputs"].values())
         if prov["git"] is not None:
             assert len(prov["git"]["commit"]) == 40 and isinstance(prov["git"]["dirty"], bool)

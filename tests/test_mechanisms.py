@@ -42,7 +42,7 @@ def step_with(domain, state, mode, **off):
 
 def test_defaults_are_all_on_and_change_nothing(domain):
     for kind in domain.agents.values():
-        assert kind.mechanisms == Mechanisms()
+        assert kind.mechanisms == Mechanisms(intention_desire=False)   # off in the file
     k = mechanisms.apply(domain.coefficients.copy(), Mechanisms())
     for f in dataclasses.fields(k):
         np.testing.assert_array_equal(getattr(k, f.name), getattr(domain.coefficients, f.name))
@@ -163,7 +163,7 @@ def test_agent_kind_overrides_and_agent_applies_them(domain):
     d = load_domain(overrides={"agents": {"AR": {"mechanisms": {
         "commitment": False, "tie_break": "task_order", "tie_margin": 0.0}}}})
     kind = d.agent("AR")
-    assert kind.mechanisms.off() == ["commitment", "tie_break", "tie_margin"]
+    assert kind.mechanisms.off() == ["commitment", "intention_desire", "tie_break", "tie_margin"]
     assert d.agent("ANR").mechanisms == Mechanisms()
     agent = HDCAAgent(d, kind, office_map())
     assert not agent.coefficients.commitment.any() and d.coefficients.commitment.any()

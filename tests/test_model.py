@@ -52,7 +52,7 @@ def test_menagerie_section_order_and_options():
     root = ET.fromstring(office.get_model_and_assets(3)[0])
     order = [c.tag for c in root]
     assert order == ["compiler", "option", "statistic", "visual", "default", "asset",
-                     "worldbody", "contact", "actuator", "sensor"]
+                     "worldbody", "contact", "actuator", "sensor", "custom"]
     option = root.find("option")
     assert option.get("timestep") == "0.005" and option.get("integrator") == "implicitfast"
 

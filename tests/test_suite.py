@@ -213,7 +213,7 @@ def test_bad_start_message():
     with pytest.raises(ValueError) as info:
         suite.load("office", "errands", task_kwargs={"start": "I44"})
     assert str(info.value) == ("start 'I44': valid choices are I00..I33, 'random' or an (x, y) "
-                               "point in a hallway")
+                               "point in a hallway of the office")
 
 
 def test_good_values():
