@@ -37,8 +37,8 @@ def start_value(start: Any) -> Any:
         try:
             return tuple(float(v) for v in start.split(","))
         except ValueError:
-            raise ValueError(f"start {start!r}: an intersection name of the world or 'x,y' "
-                             "in metres") from None
+            raise ValueError(f"start {start!r}: valid choices are an intersection name of "
+                             "the world or 'x,y' in metres") from None
     if isinstance(start, (list, tuple)):
         return tuple(float(v) for v in start)
     return start

@@ -151,7 +151,7 @@ def test_bad_start(tmp_path, capsys, start):
     out = tmp_path / "out"
     code, _, err = run_cli(["run", "--agent", "AR", "--start", start, "--out", out,
                             "--time-limit", "8"], capsys)
-    assert_usage_error(code, err, "start", "intersection", "x")
+    assert_usage_error(code, err, "start", "valid choices", "x")
     assert_nothing_written(out)
 
 

@@ -164,7 +164,7 @@ def test_agent_kind_overrides_and_agent_applies_them(domain):
         "commitment": False, "tie_break": "task_order", "tie_margin": 0.0}}}})
     kind = d.agent("AR")
     assert kind.mechanisms.off() == ["commitment", "intention_desire", "tie_break", "tie_margin"]
-    assert d.agent("ANR").mechanisms == Mechanisms()
+    assert d.agent("ANR").mechanisms == Mechanisms(intention_desire=False)
     agent = HDCAAgent(d, kind, office_map())
     assert not agent.coefficients.commitment.any() and d.coefficients.commitment.any()
     assert agent.deliberation.tie_margin == 0.0 and agent._priorities is None
