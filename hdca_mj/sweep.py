@@ -230,8 +230,18 @@ def available_sweeps() -> list[str]:
     return sorted(p.stem for p in (data_dir("experiments") / "sweeps").glob("*.toml"))
 
 
+def name_parts(name: str) -> list[str]:
+    """A dotted parameter name's keys in the domain file's layout. Eq. 1's links are
+    `links.ROW.SOURCE` with element names that hold a dot themselves (`I.Task`, `D.desire`):
+    links.D.getPens.I.GetPensFromSC is ["links", "D.getPens", "I.GetPensFromSC"]."""
+    parts = name.split(".")
+    if parts[0] == "links" and len(parts) == 5:
+        return ["links", ".".join(parts[1:3]), ".".join(parts[3:5])]
+    return parts
+
+
 def short_name(name: str) -> str:
-    return name.split(".")[-1]
+    return name_parts(name)[-1]
 
 
 def _fmt(v) -> str:
@@ -250,7 +260,7 @@ def _domain_raw() -> dict:
 def parameter_table(raw: Mapping, name: str) -> Mapping | None:
     """The {value, unit, why} table of a dotted name in a domain file's layout, or None."""
     node: Any = raw
-    for part in name.split("."):
+    for part in name_parts(name):
         if not isinstance(node, Mapping) or part not in node:
             return None
         node = node[part]
@@ -296,7 +306,7 @@ def base_value(experiment_path: str, name: str, where: str = "parameter"):
         return getattr(exp, EXPERIMENT_FIELDS[name])
     exp_raw = read_toml(experiment_path, "experiment file").get("domain", {})
     node: Any = exp_raw
-    for part in name.split("."):
+    for part in name_parts(name):
         node = node.get(part) if isinstance(node, Mapping) else None
     if isinstance(node, Mapping):
         node = node.get("value")
@@ -317,7 +327,7 @@ def make_cell(experiment_path: str, values: Mapping[str, Any]) -> Cell:
             fields[name] = v
             continue
         node = overrides
-        parts = name.split(".")
+        parts = name_parts(name)
         for part in parts[:-1]:
             node = node.setdefault(part, {})
         node[parts[-1]] = {"value": v}
