@@ -209,7 +209,7 @@ def test_the_hash_covers_the_experiment_file(files, tmp_path):
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n'learning.gamm' = { values = [1.2] }\n",
      ['"learning.gamm"', "unknown parameter; valid choices are", "learning.gamma"]),
     ("[sweep]\nexperiments = ['nope']\n[parameters]\n'learning.gamma' = { values = [1.2] }\n",
-     ["sweep.experiments[0]", "'nope'", "valid choices are bi, geography, hbi, hebbian"]),
+     ["sweep.experiments[0]", "'nope'", "valid choices are bi, clinic_bi, geography, hbi, hebbian"]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n'learning.gamma' = { values = [1.2, 0.9] }\n",
      ["learning.gamma", "0.9 must be > 1"]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n"

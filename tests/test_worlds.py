@@ -147,10 +147,12 @@ def test_world_invariants_and_an_ar_run(worlds, name):
     # Every intersection and hallway midpoint is free hallway space.
     for p in list(w.intersections.values()) + list(w.midpoints()):
         assert env.physics.clearance_at([p])[0] > 0.2, p
-    if name == "clinic":
-        return                              # its own domain: tests/test_worlds.py below
-    result, _ = rollout.run_errands(load_domain(), "AR", w.default_start, world=world)
+    domain = load_domain(data_dir("tasks") / "clinic_rounds.toml") if name == "clinic" \
+        else load_domain()
+    result, _ = rollout.run_errands(domain, "AR", w.default_start, world=world,
+                                    time_limit=250.0)
     assert result.record["status"] == "completed", result.record
+    assert result.record["wall_contact_steps"] == 0
 
 
 def test_a_missing_hallway_is_routed_around(tmp_path):
@@ -304,3 +306,15 @@ def test_no_module_but_the_world_loader_knows_an_office_name():
             for m in prose.finditer(line):
                 found.append(f"{path.relative_to(package)}:{i}: {m.group(0)} (text)")
     assert not found, "\n".join(found)
+
+
+def test_the_clinic_experiment_names_its_world_and_domain():
+    from hdca_mj import experiments
+    exp = experiments.load_experiment("clinic_bi")
+    assert exp.world.endswith("clinic.world.toml") and exp.domain_path.endswith("clinic_rounds.toml")
+    assert len(exp.test_starts) == 15 and len(exp.domain.redundancy_sets) == 2
+    assert ("I11", "I12") not in {tuple(h) for h in rollout.world_physics(exp.world)
+                                  .office_map()["hallways"]}
+    # --world/--domain replace the file's: the office domain has no clinic targets.
+    with pytest.raises(DomainError, match="not a target of the world"):
+        experiments.load_experiment("clinic_bi", domain_path=str(DOMAIN))
