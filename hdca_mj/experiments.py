@@ -731,8 +731,15 @@ def mean_ci95(values: list[float]) -> list[float] | None:
     return [round(float(lo), 3), round(float(hi), 3)]
 
 
-def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
-    """Per agent: runs, mean completion time, pen-task counts, AO-not-SC, statuses."""
+def summarise(records: list[dict], agents: tuple[str, ...], domain: Domain | None = None) -> dict:
+    """Per agent: runs, mean completion time, redundant-task counts (the office: pen tasks),
+    runs doing the first redundancy set's preferred task (highest initial intention; the
+    office: AO and not SC) and not the others, runs doing one task of every set, statuses."""
+    domain = domain or load_domain()
+    first = domain.redundancy_sets[0] if domain.redundancy_sets else ()
+    ranked = sorted(first, key=lambda a: -domain.initial_intentions[a])
+    preferred = domain.tasks[ranked[0]] if ranked else None
+    others = [domain.tasks[a] for a in ranked[1:]]
     out = {}
     for agent in agents:
         rs = [r for r in records if r["agent"] == agent]
@@ -748,7 +755,10 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
             "range_completion_s": [round(min(times), 3), round(max(times), 3)] if times else None,
             "exactly_one_pen": sum(r["pen_tasks"] == 1 for r in rs),
             "both_pens": sum(r["pen_tasks"] == 2 for r in rs),
-            "ao_not_sc": sum(("GetPensFromAO" in s and "GetPensFromSC" not in s) for s in seqs),
+            "ao_not_sc": sum((preferred in s and not any(o in s for o in others))
+                             for s in seqs) if preferred else 0,
+            "one_of_each_set": sum(all(n == 1 for n in r.get("redundant_tasks", [r["pen_tasks"]]))
+                                   for r in rs),
             "min_clearance_m": min((r["min_clearance_m"] for r in rs), default=None),
             # What decided: deliberated transitions, and those whose first task the
             # tie-break rule chose (its utility exactly equal to another candidate's).
@@ -841,26 +851,32 @@ def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, di
         "test_starts": [_jsonable(s) for s in exp.test_starts],
         "seeds": list(exp.seeds),
         "training": learned["training"],
-        "summary": summarise(records, exp.agents),
+        "summary": summarise(records, exp.agents, exp.domain),
         "runs": records,
     }
     if extra:
         result["extra_starts"] = [_jsonable(s) for s in exp.extra_starts]
         result["extra_seeds"] = list(exp.extra_seeds)
-        result["extra_summary"] = summarise(extra, exp.agents)
+        result["extra_summary"] = summarise(extra, exp.agents, exp.domain)
         result["extra_runs"] = extra
     result["claims"] = claims.check(result, list(exp.claims), claim_tolerance(exp))
     return result
 
 
 # ------------------------------------------------------------ learned agents on demand
-def defining_experiment(kind: str) -> Experiment:
+def defining_experiment(kind: str, domain: Domain | None = None) -> Experiment:
     """The experiment whose learner is `kind` (AL: hbi, ABI: bi, AH: hebbian); experiments
-    built on another (`base`, e.g. geography) never define a kind."""
+    built on another (`base`, e.g. geography) never define a kind. With `domain`, the first
+    such experiment on a domain of the same tasks (the clinic's ABI: clinic_bi)."""
+    first = None
     for name in available_experiments():
         exp = load_experiment(name)
         if exp.learner == kind and len(exp.sources) == 1:
-            return exp
+            if domain is None or tuple(exp.domain.tasks) == tuple(domain.tasks):
+                return exp
+            first = first or exp
+    if first is not None:
+        return first
     raise DomainError(f"agent {kind}: no experiment in {data_dir('experiments')} trains it; "
                       "pass a coefficients file")
 
@@ -882,10 +898,10 @@ def learned_per_agent(domain: Domain, kinds: list[str], learned: Mapping | None,
             out.append(learned)
         else:
             if kind not in trained:
-                exp = defining_experiment(kind)
+                exp = defining_experiment(kind, domain)
                 if tuple(exp.domain.tasks) != tuple(domain.tasks):
-                    raise DomainError(f"agent {kind}: experiment {exp.name} trains it on the "
-                                      "default domain, whose tasks differ; pass a "
+                    raise DomainError(f"agent {kind}: experiment {exp.name} trains it on "
+                                      "another domain, whose tasks differ; pass a "
                                       "coefficients file")
                 progress(f"{kind} needs learned coefficients and none were given: training "
                          f"them first with experiment {exp.name} (paper section {exp.section}; "

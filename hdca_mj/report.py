@@ -40,9 +40,9 @@ def experiment_markdown(result: dict) -> str:
     out += ["## Summary per agent", "",
             "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
             "| sd (s) | range (s) "
-            "| exactly one pen | both pens | AO and not SC | deliberated transitions "
-            "| decided by the tie-break |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| exactly one pen | both pens | AO and not SC | one of each redundant set "
+            "| deliberated transitions | decided by the tie-break |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for agent, s in result["summary"].items():
         ci = s.get("mean_completion_ci95_s")
         ci = f"{ci[0]}-{ci[1]}" if ci else "-"
@@ -50,6 +50,7 @@ def experiment_markdown(result: dict) -> str:
         rng = f"{rng[0]}-{rng[1]}" if rng else "-"
         out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
                    f"{ci} | {s.get('sd_completion_s') or '-'} | {rng} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} | "
+                   f"{s.get('one_of_each_set', '-')} | "
                    f"{s.get('deliberated_transitions', '-')} | "
                    f"{s.get('tie_break_decided', '-')} |")
     out += ["", "## Claims", "", claims_table(result["claims"]), ""]
