@@ -304,7 +304,8 @@ def cmd_stress(args) -> None:
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
                          "existing folder")
-    cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents)
+    world = _world(args)
+    cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents, world)
     t0 = time.perf_counter()
     step = max(1, len(cases) // 10)
 
@@ -312,8 +313,10 @@ def cmd_stress(args) -> None:
         if done % step == 0 or done == total:
             _print(f"stress: {done}/{total} cases, {time.perf_counter() - t0:.0f} s")
     from hdca_mj.experiments import worker_count
-    results = stress.run_stress(cases, args.domain, worker_count(args.workers, len(cases)),
-                                progress)
+    from hdca_mj.experiments import domain_file
+    path = domain_file(args.domain)
+    results = stress.run_stress(cases, None if path is None else str(path),
+                                worker_count(args.workers, len(cases)), progress, world)
     summary = stress.summarise(results)
     write_json_atomic(out / "stress.json", {"seed": args.seed, "summary": summary,
                                             "cases": results})
@@ -508,7 +511,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--agents", default="AR,ANR", help="agent kinds for the errand cases")
     sp.add_argument("--seed", type=int, default=0, help="draws every case")
     sp.add_argument("--workers", type=_positive_int, default=2)
-    sp.add_argument("--domain", default=None, help="domain file (default: tasks/office_errands.toml)")
+    world_options(sp)
     sp.set_defaults(func=cmd_stress)
     sp = sub.add_parser("view", help="interactive viewer with the agents (needs a display)")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
@@ -537,7 +540,8 @@ def parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_sensitivity)
 
     sp = sub.add_parser("params", help="every reconstructed parameter as a Markdown table")
-    sp.add_argument("--domain", default=None)
+    sp.add_argument("--domain", default=None,
+                    help="domain: a name in tasks/ or a .toml file (default: office_errands)")
     sp.set_defaults(func=cmd_params)
     return p
 

@@ -55,10 +55,12 @@ def free_point(rng: np.random.Generator, physics) -> tuple[float, float]:
 
 
 def make_cases(n_navigation: int, n_errands: int, seed: int, domain: Domain,
-               agents: tuple[str, ...] = ()) -> list[Case]:
-    """The cases of a stress run: `n_navigation` goal-switch cases, then `n_errands` errand
-    cases for each agent kind in `agents`, all drawn from `seed`."""
-    env = rollout.make_env(None, 1, 10.0, control_timestep=domain.param("cognition", "dt"))
+               agents: tuple[str, ...] = (), world: str | None = None) -> list[Case]:
+    """The cases of a stress run in `world` (default: the office): `n_navigation`
+    goal-switch cases, then `n_errands` errand cases for each agent kind in `agents`, all
+    drawn from `seed`."""
+    env = rollout.make_env(None, 1, 10.0, control_timestep=domain.param("cognition", "dt"),
+                           world=world)
     physics = env.physics
     targets = list(physics.office_map()["targets"])
     speed = domain.param("navigation", "speed")
@@ -112,18 +114,19 @@ class GoalSwitcher:
         return np.array([left, right, 0.0])
 
 
-def run_case(domain: Domain, case: Case) -> dict:
+def run_case(domain: Domain, case: Case, world: str | None = None) -> dict:
     """One case's record: the case, its outcome, clearance and contacts."""
     dt = domain.param("cognition", "dt")
     if case.agent is not None:
-        env = rollout.make_env(case.start, 1, rollout.DEFAULT_TIME_LIMIT, case.yaw, dt)
+        env = rollout.make_env(case.start, 1, rollout.DEFAULT_TIME_LIMIT, case.yaw, dt,
+                               world=world)
         result, _ = rollout.run_errands(domain, case.agent, case.start, env=env)
         r = result.record
         return {"case": case.to_dict(), "status": r["status"], "reason": r["reason"],
                 "time_s": r["completion_time_s"], "min_clearance_m": r["min_clearance_m"],
                 "contact_steps": r["wall_contact_steps"], "braking_ticks": r["braking_ticks"],
                 "contact_intervals_s": r["contact_intervals_s"]}
-    office_map = rollout.make_env(None, 1, 10.0, 0.0, dt).physics.office_map()
+    office_map = rollout.make_env(None, 1, 10.0, 0.0, dt, world=world).physics.office_map()
     navigator = make_navigator(domain, office_map)
     targets = office_map["targets"]
     speed = domain.param("navigation", "speed")
@@ -132,7 +135,7 @@ def run_case(domain: Domain, case: Case) -> dict:
               + navigator.graph.route(np.array(targets[case.first]["approach"]),
                                       np.array(targets[case.second]["approach"]))[0])
     time_limit = case.switch_time + 2.0 * length / speed + SLACK_S
-    env = rollout.make_env(case.start, 1, time_limit, case.yaw, dt)
+    env = rollout.make_env(case.start, 1, time_limit, case.yaw, dt, world=world)
     driver = GoalSwitcher(domain, env.physics.office_map(), case)
     outcome = rollout.rollout(env, [driver])
     pinned = bool(outcome["pinned"][0])
@@ -153,13 +156,14 @@ def _domain(path: str | None) -> Domain:
     return load_domain(path)
 
 
-def _case_job(args: tuple[str | None, Case]) -> dict:
-    path, case = args
-    return run_case(_domain(path), case)
+def _case_job(args: tuple) -> dict:
+    path, case, world = args if len(args) == 3 else (*args, None)
+    return run_case(_domain(path), case, world)
 
 
 def run_stress(cases: list[Case], domain_path: str | None = None, workers: int = 1,
-               progress: Callable[[int, int], None] = lambda done, total: None) -> list[dict]:
+               progress: Callable[[int, int], None] = lambda done, total: None,
+               world: str | None = None) -> list[dict]:
     """Runs every case (on the experiments' worker pool when `workers` > 1: workers only
     compute, interrupts are the main process's); results in case order. Writes nothing."""
     from hdca_mj.experiments import _Runner
@@ -174,7 +178,7 @@ def run_stress(cases: list[Case], domain_path: str | None = None, workers: int =
         progress(done, len(cases))
     try:
         for i, case in enumerate(cases):
-            runner.submit(_case_job, (domain_path, case), lambda r, i=i: store(r, i))
+            runner.submit(_case_job, (domain_path, case, world), lambda r, i=i: store(r, i))
     except BaseException:
         runner.terminate()
         raise

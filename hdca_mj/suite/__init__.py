@@ -53,7 +53,8 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
       domain_name: a domain of the suite (see `TASKS_BY_DOMAIN`).
       task_name: a task of that domain.
       task_kwargs: optional dict of keyword arguments for the task factory (for office/errands:
-        start, n_robots, start_yaw, control_timestep, service_radius, terminate_when_done,
+        world (a world's name, manifest or MJCF path; default the paper's office), start,
+        n_robots, start_yaw, control_timestep, service_radius, terminate_when_done,
         normalized_actions, time_limit, random; see `office.errands`).
       environment_kwargs: optional dict of keyword arguments for `control.Environment`.
 
