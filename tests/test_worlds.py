@@ -318,3 +318,47 @@ def test_the_clinic_experiment_names_its_world_and_domain():
     # --world/--domain replace the file's: the office domain has no clinic targets.
     with pytest.raises(DomainError, match="not a target of the world"):
         experiments.load_experiment("clinic_bi", domain_path=str(DOMAIN))
+
+
+@pytest.mark.parametrize("name", ["office", "grid3", "clinic"])
+def test_the_suite_invariants_hold_in_every_world(worlds, name):
+    """tests/test_suite.py's dm-control invariants (after dm_control's suite_test.py), in
+    each world: every element named, two cameras at least, observations and rewards to the
+    spec under random actions for 1 and 3 couriers without a MuJoCo warning, the same
+    trajectory twice from the same seed, fresh observation arrays."""
+    from test_suite import OBJECT_TYPES, step_environment, uniform_random_policy
+    world = worlds.get(name, "missing")
+    if world == "missing":
+        pytest.skip(f"no {name} world shipped")
+    model = suite.load("office", "errands", task_kwargs={"n_robots": 3, "world": world}
+                       ).physics.model
+    for object_type, size_field in OBJECT_TYPES:
+        for idx in range(getattr(model, size_field)):
+            assert model.id2name(idx, object_type) != "", f"unnamed {object_type} {idx}"
+    assert model.ncam >= 2
+    for n in (1, 3):
+        env = suite.load("office", "errands", task_kwargs={"n_robots": n, "world": world})
+        spec = env.observation_spec()
+        for ts in step_environment(env, uniform_random_policy(env.action_spec(), 0)):
+            obs = dict(ts.observation)
+            for key, s in spec.items():
+                arr = obs.pop(key)
+                assert arr.shape == s.shape and arr.dtype == s.dtype and np.isfinite(arr).all()
+            assert not obs
+            if not ts.first():
+                assert 0.0 <= ts.reward <= 1.0 and 0.0 <= ts.discount <= 1.0
+        assert not env.physics.data.warning.number.any()
+        first = env.reset().observation
+        second = env.step(np.zeros(env.action_spec().shape)).observation
+        for key in first:
+            assert not np.may_share_memory(first[key], second[key]), key
+            assert not np.may_share_memory(second[key], env.physics.data.sensordata), key
+
+    def trajectory():
+        env = suite.load("office", "errands", task_kwargs={"world": world, "random": 0,
+                                                           "start": "random"})
+        return [ts.observation for ts in step_environment(
+            env, uniform_random_policy(env.action_spec(), 0), max_steps_per_episode=20)]
+    for a, b in zip(trajectory(), trajectory()):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], key)
