@@ -275,35 +275,44 @@ def _warm_worker(_) -> int:
     return os.getpid()
 
 
-def sweep_walls(progress: Callable[[str], None] = print) -> dict:
-    """Wall times of one fixed sweep (2 points of the 5.2 experiment, 72 runs): in this
+def sweep_walls(progress: Callable[[str], None] = print, repeats: int = 2) -> dict:
+    """Wall times of one fixed sweep (2 points of the 5.2 experiment, 194 tasks): in this
     process, on a local Ray instance with 1 worker, with 2 workers. Ray's start-up and each
-    worker's first imports are measured apart (they are paid once per sweep, not per run)."""
+    worker's first imports are measured apart (they are paid once per sweep, not per run).
+
+    The machine is shared, so one slow pass says little: the plain-process and the 1-worker
+    passes alternate `repeats` times (the Ray instance idles during the plain pass, so both
+    see its background processes), and each figure is the best of its passes."""
     from hdca_mj import sweep
+    walls: dict[str, list[float]] = {"serial": [], "ray1": [], "ray2": []}
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench_sweep.toml"
         path.write_text(BENCH_SWEEP)
         quiet = lambda s: None
-        t0 = time.perf_counter()
-        sweep.run_sweep(path, Path(tmp) / "serial", serial=True, say=quiet, tty=False)
-        out["serial_s"] = time.perf_counter() - t0
-        progress(f"  plain process: {out['serial_s']:.1f} s")
+
+        def timed(key, **kwargs):
+            t0 = time.perf_counter()
+            sweep.run_sweep(path, Path(tmp) / f"{key}{len(walls[key])}", say=quiet, tty=False,
+                            **kwargs)
+            walls[key].append(time.perf_counter() - t0)
+            progress(f"  {key}, pass {len(walls[key])}: {walls[key][-1]:.1f} s")
+
         for workers in (1, 2):
             engine = sweep.RayEngine(workers)
             try:
                 t0 = time.perf_counter()
                 engine.ray.get([engine.submit(_warm_worker, i) for i in range(workers)])
-                warm = time.perf_counter() - t0
-                t0 = time.perf_counter()
-                sweep.run_sweep(path, Path(tmp) / f"ray{workers}", engine=engine, say=quiet,
-                                tty=False)
-                out[f"ray{workers}_s"] = time.perf_counter() - t0
-                out[f"ray{workers}_start_s"] = engine.start_s + warm
+                out[f"ray{workers}_start_s"] = engine.start_s + time.perf_counter() - t0
+                for _ in range(repeats):
+                    if workers == 1:
+                        timed("serial", serial=True)
+                    timed(f"ray{workers}", engine=engine)
             finally:
                 engine.close()
-            progress(f"  Ray, {workers} worker(s): {out[f'ray{workers}_s']:.1f} s (start-up "
-                     f"{out[f'ray{workers}_start_s']:.1f} s apart)")
+    for key, values in walls.items():
+        out[f"{key}_s"] = min(values)
+        out[f"{key}_passes_s"] = [round(v, 2) for v in values]
     return out
 
 
@@ -365,10 +374,12 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
         progress("sweep on Ray (1 and 2 workers) and in one process ...")
         w = sweep_walls(progress)
         add("sweep_scaling_2_workers", w["ray1_s"] / w["ray2_s"], "x", ">= 1.8",
-            f"1 worker {w['ray1_s']:.1f} s, 2 workers {w['ray2_s']:.1f} s (Ray start-up "
+            f"1 worker {w['ray1_s']:.1f} s, 2 workers {w['ray2_s']:.1f} s, best of "
+            f"{w['ray1_passes_s']} and {w['ray2_passes_s']} (Ray start-up "
             f"{w['ray1_start_s']:.1f} s, {w['ray2_start_s']:.1f} s, not counted)")
         add("sweep_overhead", w["ray1_s"] / w["serial_s"], "x", "<= 1.1",
-            f"1 Ray worker {w['ray1_s']:.1f} s, one plain process {w['serial_s']:.1f} s")
+            f"1 Ray worker {w['ray1_s']:.1f} s, one plain process {w['serial_s']:.1f} s, best "
+            f"of alternating passes {w['ray1_passes_s']} and {w['serial_passes_s']}")
     else:
         progress("sweep figures: skipped (hdca bench --sweep)")
     result = {"figures": figures}
