@@ -29,6 +29,7 @@ from hdca_mj.agent.learning import (bi_criterion_met, bi_update, hbi_criterion_m
                                     learned_dict, load_learned)
 from hdca_mj.atomic import OutputError, write_json_atomic, write_text_atomic
 from hdca_mj.claims import ClaimSpec
+from hdca_mj.report import section_label
 from hdca_mj.fingerprint import code_version, digest, world_version
 from hdca_mj.resources import data_dir
 from hdca_mj.schema import Strict, parse
@@ -736,7 +737,7 @@ def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
             for r in result["runs"]]
     name = f"{exp.name}.map.png"
     plots.trajectory_map(runs, list(exp.agents), out_dir / name,
-                         title=f"{exp.name} (paper section {exp.section}): every test run, "
+                         title=f"{exp.name} ({section_label(exp.section)}): every test run, "
                                "one panel per agent")
     pictures["trajectory map"] = name
     if exp.method != "hebbian":
@@ -840,7 +841,7 @@ def learned_per_agent(domain: Domain, kinds: list[str], learned: Mapping | None,
                                       "default domain, whose tasks differ; pass a "
                                       "coefficients file")
                 progress(f"{kind} needs learned coefficients and none were given: training "
-                         f"them first with experiment {exp.name} (paper section {exp.section}; "
+                         f"them first with experiment {exp.name} ({section_label(exp.section)}; "
                          "--coefficients FILE skips this)")
                 trained[kind] = train(exp)
             out.append(trained[kind])

@@ -1,6 +1,16 @@
 """Markdown reports of experiments and of `hdca reproduce`; atomic text writes."""
 from __future__ import annotations
 
+import re
+
+
+def section_label(section: str) -> str:
+    """"paper section 5.3" for a section of the paper (a number such as 5.3), "not in the
+    paper" for an experiment of our own (its section a name, e.g. geo)."""
+    if re.fullmatch(r"\d+(\.\d+)*", str(section or "")):
+        return f"paper section {section}"
+    return f"not in the paper: {section}" if section else "not in the paper"
+
 
 ABBREVIATIONS = {"MailLetter": "ML", "RetrieveCheck": "RC", "GetPensFromSC": "SC",
                  "GetPensFromAO": "AO", "GetChild": "GC"}
@@ -23,7 +33,7 @@ def claims_table(claims: list[dict]) -> str:
 
 
 def experiment_markdown(result: dict) -> str:
-    out = [f"# Experiment `{result['experiment']}` (paper section {result['section']})", "",
+    out = [f"# Experiment `{result['experiment']}` ({section_label(result['section'])})", "",
            result["description"], "",
            f"Training: method `{result['method']}`, learner {result['learner']}, start "
            f"{result['train_start']}; {result['training'].get('n_runs', 1)} run(s), stopped: "

@@ -114,3 +114,10 @@ def test_an_experiment_with_other_agents_and_no_claims_gets_the_safety_claim(tmp
     res = result([run("ANR", "I00", [ML], 60.0), run("ABI", "I00", [ML], 61.0)])
     out = claims.check(res, list(exp.claims), experiments.claim_tolerance(exp))
     assert out[0]["holds"] is True and out[0]["ours"] == "2/2"
+
+
+def test_section_label_names_paper_sections_and_our_own():
+    from hdca_mj.report import section_label
+    assert section_label("5.3") == "paper section 5.3"
+    assert section_label("geo") == "not in the paper: geo"
+    assert section_label("") == "not in the paper"
