@@ -325,7 +325,8 @@ def cmd_sweep(args) -> None:
 def cmd_sensitivity(args) -> None:
     from hdca_mj import sensitivity
     sensitivity.run(Path(args.out), all_experiments=args.all, workers=args.workers,
-                    address=args.address, resume=args.resume, serial=args.serial, say=_print)
+                    address=args.address, resume=args.resume, serial=args.serial, say=_print,
+                    seeds=args.seeds)
 
 
 def _engine_options(sp) -> None:
@@ -364,6 +365,18 @@ def _whole_number(minimum: int):
 
 _positive_int = _whole_number(1)
 _non_negative_int = _whole_number(0)
+
+
+def _seed_list(text: str) -> tuple[int, ...]:
+    """A comma-separated list of distinct whole numbers >= 0."""
+    try:
+        seeds = tuple(int(t) for t in text.split(","))
+    except ValueError:
+        seeds = ()
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: distinct whole numbers >= 0, comma-separated (e.g. 0 or 0,1,2)")
+    return seeds
 
 
 def _positive_float(text: str) -> float:
@@ -491,6 +504,9 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("sensitivity", help="the atlas: every reconstructed parameter x0.8, "
                         "x1.25 against the claims")
     sp.add_argument("--all", action="store_true", help="5.1 and 5.2 too (default: 5.3)")
+    sp.add_argument("--seeds", type=_seed_list, default=None,
+                    help="test seeds (headings) instead of the experiments' own, e.g. 0 "
+                         "(one heading per start, a third of the runs) or 0,1,2")
     _engine_options(sp)
     sp.set_defaults(func=cmd_sensitivity)
 

@@ -10,7 +10,8 @@ also 5.1 and 5.2) on the sweep engine. Rules of the change:
   * a value the model does not accept is skipped, with the reason: the domain file's own
     validation (signs, ranges, gamma > 1, ...) and, for activations, the range [-10, 10].
 The experiments run without their extra starts (the hallway midpoints of 5.3, whose figures
-carry no threshold). Outputs: OUT/atlas.md, OUT/atlas.png, OUT/atlas.json, OUT/points/.
+carry no threshold); `seeds` (optional) replaces the experiments' test seeds (headings), e.g.
+(0,) for the one-heading atlas of the README. Outputs: OUT/atlas.md, OUT/atlas.png, OUT/atlas.json, OUT/points/.
 """
 from __future__ import annotations
 
@@ -40,14 +41,16 @@ def changes(name: str, unit: str, base) -> list[tuple[str, object]]:
     return out
 
 
-def plan(experiment_names: list[str]) -> tuple[list[sweep.Point], list[dict]]:
-    """The atlas's points (the baseline first) and the skipped changes with their reasons."""
+def plan(experiment_names: list[str], seeds: tuple[int, ...] | None = None
+         ) -> tuple[list[sweep.Point], list[dict]]:
+    """The atlas's points (the baseline first) and the skipped changes with their reasons;
+    `seeds` (if given) are the test seeds of every cell."""
     exp_paths = [str(experiments.experiment_path(n).resolve()) for n in experiment_names]
     raw = sweep._domain_raw()
     points = [sweep.Point(0, "baseline", {}, [sweep.make_cell(p, {}) for p in exp_paths],
                           {"parameter": None, "change": "baseline"})]
     for c in points[0].cells:
-        c.extra_starts = False
+        c.extra_starts, c.seeds = False, seeds
     skipped = []
     for name in sweep.domain_parameter_names(raw):
         unit = str(sweep.parameter_table(raw, name)["unit"])
@@ -66,7 +69,7 @@ def plan(experiment_names: list[str]) -> tuple[list[sweep.Point], list[dict]]:
                 elif unit == "activation" and abs(v) > ACTIVATION_BOUND:
                     reason = f"{v:g} is outside the activation range [-10, 10]"
                 cell = sweep.make_cell(p, {name: v})
-                cell.extra_starts = False
+                cell.extra_starts, cell.seeds = False, seeds
                 if reason is None:
                     try:
                         sweep.build_experiment(cell, overrides_source=f"{name} {label}")
@@ -87,15 +90,17 @@ def plan(experiment_names: list[str]) -> tuple[list[sweep.Point], list[dict]]:
 def run(out_dir: str | Path, all_experiments: bool = False, workers: int = 2,
         address: str | None = None, resume: bool = False, serial: bool = False,
         say: Callable[[str], None] = print, tty: bool | None = None,
-        experiment_names: list[str] | None = None, engine=None) -> dict:
+        experiment_names: list[str] | None = None, engine=None,
+        seeds: tuple[int, ...] | None = None) -> dict:
     names = experiment_names or (["hebbian", "bi", "hbi"] if all_experiments else ["hbi"])
-    points, skipped = plan(names)
+    points, skipped = plan(names, seeds)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     n_params = len({p.meta["parameter"] for p in points if p.meta["parameter"]} |
                    {s["parameter"] for s in skipped})
     say(f"sensitivity: {n_params} parameters, {len(points) - 1} changes on "
-        f"{', '.join(names)} (+ the baseline), {len(skipped)} changes skipped")
+        f"{', '.join(names)} (+ the baseline), {len(skipped)} changes skipped"
+        + (f"; test seeds {', '.join(map(str, seeds))}" if seeds is not None else ""))
     own = engine is None
     if own:
         engine = sweep.SerialEngine() if serial else sweep.RayEngine(workers, address)

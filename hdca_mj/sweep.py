@@ -112,6 +112,7 @@ class Cell:
     fields: dict                    # experiment fields of the point (EXPERIMENT_FIELDS)
     values: dict                    # parameter -> absolute value at this point
     extra_starts: bool = True       # False drops the experiment's extra (unthresholded) starts
+    seeds: tuple | None = None      # the test seeds (headings), instead of the file's
 
 
 @dataclasses.dataclass
@@ -354,6 +355,8 @@ def build_experiment(cell: Cell, overrides_source: str = "sweep point"):
         changes[attr] = float(v) if attr == "time_limit" else v
     if not cell.extra_starts:
         changes["extra_starts"] = ()
+    if cell.seeds is not None:
+        changes["seeds"] = tuple(cell.seeds)
     return dataclasses.replace(exp, **changes)
 
 
@@ -377,7 +380,9 @@ def point_hash(point: Point, world: str | None = None) -> str:
     package version and the source of every module a run executes)."""
     cells = [{"experiment": _sha(Path(c.experiment).read_bytes()), "name": c.name,
               "overrides": c.overrides, "fields": c.fields,
-              "extra_starts": c.extra_starts} for c in point.cells]
+              "extra_starts": c.extra_starts,
+              **({"seeds": list(c.seeds)} if c.seeds is not None else {})}
+             for c in point.cells]
     doc = {"domain": _sha(default_domain_path().read_bytes()), "cells": cells,
            "world": world or world_hash(), "version": fingerprint.code_version()}
     return _sha(json.dumps(doc, sort_keys=True).encode())

@@ -291,6 +291,20 @@ def test_sensitivity_plan_covers_every_parameter_and_says_what_it_skips():
     assert [p.values["learning.c1"] for p in c1] == [1.2e6, 1.875e6]
 
 
+def test_sensitivity_seeds_replace_the_experiments_own():
+    """--seeds 0: every cell tests on seed 0 only (a third of hbi's runs), and the point's
+    hash differs from the same point on the file's seeds (a resume reruns it)."""
+    default, _ = sensitivity.plan(["hbi"])
+    one, _ = sensitivity.plan(["hbi"], seeds=(0,))
+    assert len(one) == len(default)
+    assert sweep.build_experiment(default[1].cells[0]).seeds == (0, 1, 2)
+    assert all(sweep.build_experiment(c).seeds == (0,) for c in one[1].cells)
+    assert sweep.point_hash(one[1]) != sweep.point_hash(default[1])
+    with pytest.raises(SystemExit) as e:
+        cli.parser().parse_args(["sensitivity", "--out", "x", "--seeds", "0,0"])
+    assert e.value.code == 2
+
+
 def test_progress_bar_on_a_terminal(capsys):
     bar = sweep.Progress(10, say=print, tty=True)
     bar.update(3)
