@@ -421,3 +421,31 @@ def test_free_camera_frames_the_office():
     background = np.all(image < 10, axis=-1)
     assert background.mean() < 0.4        # was 0.9 before the <statistic>: a far, small office
     assert image[~background].mean() > 80
+
+
+@pytest.mark.parametrize("n_robots", [1, 3])
+def test_compiled_observation_equals_the_python_one_bit_for_bit(n_robots):
+    """`Physics.observation_flat` (compiled, `suite/kernels.py`) against the readable
+    `observation_values`, compared as bit patterns (a -0.0 for a 0.0 fails too), at random
+    poses in and around the office (outside its cell grid every box is a candidate), right
+    against walls, and for K above and below the candidate lists' size."""
+    import mujoco
+    env = suite.load("office", "errands", task_kwargs={"n_robots": n_robots, "start": "I00"})
+    physics = env.physics
+    rng = np.random.default_rng(11)
+    extra = rng.normal(size=(n_robots, 13))
+    lo, hi = physics._box_lo, physics._box_hi
+    for i in range(600):
+        for k in range(n_robots):
+            x, y = rng.uniform(-4.0, 22.0, 2)
+            if i % 3 == 0:                         # on a box face or corner
+                b = int(rng.integers(len(lo)))
+                x = float(rng.choice([lo[b, 0], hi[b, 0], rng.uniform(lo[b, 0], hi[b, 0])]))
+                y = float(rng.choice([lo[b, 1], hi[b, 1]]))
+            physics.place_courier(k, x, y, rng.uniform(-np.pi, np.pi))
+        mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+        for k_nearest in (6, 2):
+            reference = np.array(physics.observation_values(k_nearest, extra=extra.tolist()))
+            compiled = physics.observation_flat(k_nearest, extra)
+            assert compiled.shape == reference.shape
+            assert np.array_equal(compiled.view(np.int64), reference.view(np.int64)), i

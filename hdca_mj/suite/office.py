@@ -27,6 +27,7 @@ from dm_control.utils import containers
 from dm_env import specs
 
 from hdca_mj.resources import data_dir
+from hdca_mj.suite import kernels
 
 SUITE = containers.TaggedTasks()
 
@@ -372,6 +373,10 @@ class Physics(mujoco.Physics):
             operator.itemgetter(*self._wheel_sensor_idx[k].tolist(),
                                 *self._to_target_idx[k].ravel().tolist()) for k in ks]
         self._qpos_start = [int(i) for i in m.jnt_qposadr[roots]]
+        self._qpos_start_array = np.array(self._qpos_start, dtype=np.int64)
+        self._sensed_index = np.array(
+            [[*self._wheel_sensor_idx[k].tolist(), *self._to_target_idx[k].ravel().tolist()]
+             for k in ks], dtype=np.int64).reshape(n, -1)
         self._z0 = float(m.body_pos[oid(B, "courier0"), 2])
 
         # Static geoms (all boxes) and who owns each geom.
@@ -413,6 +418,7 @@ class Physics(mujoco.Physics):
                                    / _CELL).astype(int).tolist()
         self._candidates = {}
         self._ahead_cells = None
+        self._flat = {}                         # `observation_flat`'s arrays, per K
         target_sites = [oid(mj.mjtObj.mjOBJ_SITE, f"target_{t}") for t in TARGETS]
         self._target_xy = scratch.site_xpos[target_sites, :2].copy()               # (5, 2)
 
@@ -553,6 +559,44 @@ class Physics(mujoco.Physics):
                 values += extra[k]
         values.append(self.step_time())
         return values
+
+    def observation_flat(self, k_nearest, extra):
+        """`observation_values(k_nearest, extra)` as a fresh float64 array, computed by the
+        compiled `kernels.observe` (the same numbers to the last bit) where the boxes are
+        axis-aligned; `extra` is an (n, E) array."""
+        if self._box_tuples is None:
+            return np.array(self.observation_values(k_nearest, extra=extra.tolist()))
+        args = self._flat.get(k_nearest)
+        if args is None:
+            args = self._flat[k_nearest] = self._kernel_arrays(k_nearest)
+        row = 3 + self._sensed_index.shape[1] + 2 * k_nearest + 2 + extra.shape[1]
+        out = np.empty(self._n * row + 1)
+        kernels.observe(self._qpos_view, self._qpos_start_array, self._sensor_view,
+                        self._sensed_index, *args, k_nearest, self.footprint_radius,
+                        FREE_DISTANCE_RANGE, extra, self.step_time(), out)
+        return out
+
+    def _kernel_arrays(self, k_nearest):
+        """The boxes and the per-cell candidate lists of `_nearest_offsets` (K) and
+        `_free_distances`, as the flat arrays of `kernels.observe` (built once per process
+        for each office, like the lists)."""
+        if self._candidates.get(k_nearest) is None:
+            self._candidates[k_nearest] = self._shared_cells(
+                ("nearest", k_nearest), lambda: self._candidate_cells(k_nearest))
+        if self._ahead_cells is None:
+            reach = FREE_DISTANCE_RANGE + self.footprint_radius
+            self._ahead_cells = self._shared_cells(("within", reach),
+                                                   lambda: self._cells_within(reach))
+        key = (self._box_key, "flat", k_nearest)
+        flat = _CELL_TABLES.get(key)
+        if flat is None:
+            boxes = np.array([b[:4] for b in self._box_tuples], dtype=np.float64)
+            flat = _CELL_TABLES[key] = (
+                boxes, float(self._cell_origin[0]), float(self._cell_origin[1]), _CELL_INV,
+                int(self._cell_count[0]), int(self._cell_count[1]),
+                *kernels.flat_cells(self._candidates[k_nearest]),
+                *kernels.flat_cells(self._ahead_cells))
+        return flat
 
     def step_time(self):
         """Simulated time from the number of physics steps taken (MuJoCo's `time` adds the
@@ -1019,7 +1063,7 @@ class Errands(base.Task):
         # One fresh array holds the whole observation: one record per courier (a structured
         # view, `self._row_dtype`), then the time; every entry is a view of it. Few NumPy
         # calls: each costs a microsecond or two (see Physics.observation_values).
-        flat = np.array(physics.observation_values(_K_NEAREST, extra=self._state.tolist()))
+        flat = physics.observation_flat(_K_NEAREST, self._state)
         rows = np.frombuffer(flat, self._row_dtype, self._n)
         return collections.OrderedDict([
             ("pose", rows["pose"]),
