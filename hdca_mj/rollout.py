@@ -57,12 +57,13 @@ def check_control_step(env, domain: Domain) -> None:
 
 def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIMIT,
              start_yaw: float = 0.0, control_timestep: float | None = None,
-             domain: Domain | None = None):
+             domain: Domain | None = None, events=None):
     """The office errands environment for agent rollouts (the agent decides when it is done).
 
     `control_timestep` must equal the agent's cognitive step (domain `cognition.dt`); by
     default it is the domain's (with `domain`) or the suite's (the same 0.1 s). With `domain`,
-    another control step is a ValueError."""
+    another control step is a ValueError. `events`: world events (`hdca_mj.suite.events`),
+    none by default."""
     if control_timestep is None:
         control_timestep = (domain.param("cognition", "dt") if domain is not None
                             else suite.office.DEFAULT_CONTROL_TIMESTEP)
@@ -70,7 +71,8 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
                       task_kwargs={"start": start_value(start), "n_robots": n_robots,
                                    "time_limit": time_limit, "start_yaw": start_yaw,
                                    "control_timestep": control_timestep,
-                                   "terminate_when_done": False})
+                                   "terminate_when_done": False,
+                                   **({"events": list(events)} if events else {})})
     if domain is not None:
         check_control_step(env, domain)
     return env
@@ -237,6 +239,11 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "contact_intervals_s": [[round(a, 6), round(b, 6)]
                                 for a, b in outcome["contact_intervals"][k]],
     }
+    if getattr(agent, "perception", None) is not None:       # a world with events
+        record["perceived"] = agent.perception.record()
+        record["interruptions"] = sum(t.cause not in ("start", "completed", "dropped",
+                                                      "overtaken")
+                                      for t in agent.transitions)
     return record
 
 
@@ -272,11 +279,12 @@ def make_agent(domain: Domain, kind_name: str, office_map: Mapping,
 
 def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | None = None,
                 time_limit: float = DEFAULT_TIME_LIMIT, hebbian_c1: float | None = None,
-                coefficients=None, env=None) -> tuple[RunResult, HDCAAgent]:
+                coefficients=None, env=None, events=None) -> tuple[RunResult, HDCAAgent]:
     """One agent's errand run from `start`. Returns the result and the agent (whose
-    coefficients, after a run with `hebbian_c1`, carry what Hebbian learning changed)."""
+    coefficients, after a run with `hebbian_c1`, carry what Hebbian learning changed).
+    `events`: world events of the environment made here (with `env`: that one's)."""
     env = env or make_env(start, 1, time_limit,
-                          control_timestep=domain.param("cognition", "dt"))
+                          control_timestep=domain.param("cognition", "dt"), events=events)
     agent = make_agent(domain, kind_name, env.physics.office_map(), learned,
                        hebbian_c1=hebbian_c1, coefficients=coefficients)
     outcome = rollout(env, [agent])
@@ -285,13 +293,14 @@ def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | N
 
 def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
                  learned: Mapping | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
-                 on_step: Callable | None = None, start_yaw: float = 0.0) -> list[RunResult]:
+                 on_step: Callable | None = None, start_yaw: float = 0.0,
+                 events=None) -> list[RunResult]:
     """Several agents as couriers of one scene from the same start (they do not interact).
 
     `learned`: one learned-coefficients dict for every agent, or a list of them (or None),
     one per agent."""
     env = make_env(start, len(kind_names), time_limit, start_yaw=start_yaw,
-                   control_timestep=domain.param("cognition", "dt"))
+                   control_timestep=domain.param("cognition", "dt"), events=events)
     office_map = env.physics.office_map()
     per_agent = (list(learned) if isinstance(learned, (list, tuple))
                  else [learned] * len(kind_names))

@@ -22,7 +22,8 @@ from typing import Mapping
 
 import numpy as np
 
-from hdca_mj.agent import automaton, cognition, deliberation, learning, mechanisms, navigation
+from hdca_mj.agent import (automaton, cognition, deliberation, learning, mechanisms, navigation,
+                           perception)
 from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode_name
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
@@ -106,6 +107,11 @@ class HDCAAgent:
 
     # ------------------------------------------------------------------ state and record
     def reset(self) -> None:
+        if getattr(self, "perception", None) is not None:     # the map without cut blocks
+            self.navigator.graph = self.graph = self.perception._base
+        # World events' perception (`hdca_mj.agent.perception`): made on the first
+        # observation that has them; None in a world without events.
+        self.perception: perception.Perception | None = None
         self.state = cognition.CognitiveState.initial(self.domain)
         self._remaining = np.arange(len(self.domain.tasks))
         self.cognition = cognition.CognitiveSystem(self.coefficients, self._dt, self._eps)
@@ -165,6 +171,12 @@ class HDCAAgent:
                 completion_reset(self.state, task)
                 self.completed.append((self.domain.tasks[task], self.time))
             self._remaining = np.flatnonzero(~self.done)
+        if "refused" in observation:          # a world with events: perceive them
+            if self.perception is None:
+                self.perception = perception.Perception(self)
+            event = self.perception.update(observation, self.time)
+            if event is not None and self.mode is not None and not self.finished:
+                self.interrupt(event)
         cause = automaton.discrete_guard(self.mode, newly, self._interrupted)
         if cause is not None:
             if cause != "start":
@@ -173,6 +185,8 @@ class HDCAAgent:
 
         if not self.finished:
             self.cognition.step(self.state, self.mode)
+            if self.perception is not None:
+                self.perception.feed(self.state)
             cause = automaton.continuous_guard(self.state.intentions, self.mode,
                                                self._remaining)
             if cause is not None:
@@ -182,7 +196,9 @@ class HDCAAgent:
         if self.finished:
             return np.zeros(3)
         return self.drive_to(observation, self._approach_xy[self.mode],
-                             service=distances[self.mode] < self._service_radius)
+                             service=distances[self.mode] < self._service_radius
+                             and (self.perception is None
+                                  or self.perception.may_ask(self.mode)))
 
     def perceive(self, observation: Mapping[str, np.ndarray]) -> list[float]:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
@@ -206,13 +222,17 @@ class HDCAAgent:
             if kind.distance_bias:
                 distances = np.array([self.graph.route(self._position, a)[0]
                                       for a in self._approach])
+            world = {}
+            if self.perception is not None:
+                world = {"deferred": self.perception.believed("defer"),
+                         "unavailable": self.perception.believed("preclude")}
             plan = deliberation.deliberate(
                 state.intentions, remaining, self.done, self.coefficients.redundancy,
                 distances, kind.distance_bias, kind.minimal_effort, self.deliberation,
-                self._priorities)
+                self._priorities, **world)
             options = deliberation.candidates(state.intentions, remaining)
         new = automaton.next_mode(state.intentions, options)
-        if new != self.mode or plan is not None:
+        if new != self.mode or plan is not None or force_deliberation:
             tasks = self.domain.tasks
             self.transitions.append(Transition(
                 self.time, mode_name(tasks, self.mode), mode_name(tasks, new), cause,

@@ -66,7 +66,9 @@ class Plan:
 def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
                redundancy: np.ndarray, distances: np.ndarray | None,
                distance_bias: bool, minimal_effort: bool,
-               p: DeliberationParams, priorities: np.ndarray | None = None) -> Plan:
+               p: DeliberationParams, priorities: np.ndarray | None = None,
+               deferred: list[int] | None = None, unavailable: list[int] | None = None
+               ) -> Plan:
     """Orders the remaining tasks and writes activations back into `intentions` (in place).
 
     Args:
@@ -78,12 +80,21 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
       distances: (T,) path distance (m) from the agent to each task's target (distance bias).
       priorities: (T,) the agent's standing task priorities (its initial intentions): they
         order tasks whose utilities are exactly equal (intentions clipped at the same bound).
+      deferred: tasks the agent believes it cannot do now but later (its world beliefs,
+        e.g. the target is closed): ordered after every other candidate, by utility, whatever
+        their intention (they stay to be done).
+      unavailable: tasks the agent believes it can never do (e.g. the target is empty):
+        precluded.
     """
     precluded = []
     if minimal_effort:
         precluded = [int(a) for a in np.flatnonzero(remaining)
                      if np.any(redundancy[a] * done)]
-    options = [int(a) for a in candidates(intentions, remaining) if a not in precluded]
+    if unavailable:
+        precluded += [int(a) for a in unavailable if remaining[a] and a not in precluded]
+    later = [int(a) for a in deferred or () if remaining[a] and a not in precluded]
+    options = [int(a) for a in candidates(intentions, remaining)
+               if a not in precluded and a not in later]
     utilities, before, terms, metres = {}, {}, {}, {}
     for a in options:
         before[a] = u = float(intentions[a])
@@ -97,6 +108,16 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
     # file order.
     prio = priorities if priorities is not None else np.zeros(len(intentions))
     sequence = sorted(options, key=lambda a: (-utilities[a], -prio[a], a))
+    if later:
+        for a in later:
+            before[a] = u = float(intentions[a])
+            terms[a] = 0.0
+            if distance_bias:
+                metres[a] = float(distances[a])
+                terms[a] = p.distance_weight * metres[a]
+                u -= terms[a]
+            utilities[a] = u
+        sequence += sorted(later, key=lambda a: (-utilities[a], -prio[a], a))
     tie = len(sequence) > 1 and utilities[sequence[0]] == utilities[sequence[1]]
     for rank, a in enumerate(sequence):
         intentions[a] = max(p.top_level - rank * p.level_step, 0.5 * p.level_step)

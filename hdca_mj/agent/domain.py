@@ -53,9 +53,14 @@ _SECTIONS = {
                    "replan_hysteresis", "service_request_radius", "stop_distance",
                    "braking_time", "reverse_speed"),
     "learning": ("c1", "gamma"),
+    "perception": ("recheck_range",),
 }
 _TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "agents",
-              "mechanisms", *_SECTIONS)
+              "mechanisms", "world_beliefs", *_SECTIONS)
+# World beliefs (ours): what a refusal of service tells the agent, and how deliberation
+# treats a task whose target it believes so (`WorldBelief`).
+REFUSAL_REASONS = ("closed", "empty")          # hdca_mj.suite.events.REFUSAL_REASONS
+WORLD_BELIEF_DELIBERATION = ("defer", "preclude")
 
 
 class DomainError(ValueError):
@@ -82,6 +87,23 @@ class Parameter:
     value: Any
     unit: str
     why: str
+
+
+@dataclasses.dataclass(frozen=True)
+class WorldBelief:
+    """A belief about the world, one element per task ("the task's target is closed"):
+    activation -10 (not believed) or +10, set to +10 when the world refuses the task's
+    service for `refusal`, back to -10 `hold` seconds later (None: never). While believed it
+    adds `intention` * (W + 10) / 20 to dI/dt of its task (a belief's term in eq. 1, gated as
+    eq. 5's C_ab), and deliberation treats the task by `deliberation`: "defer" (ordered
+    after every other candidate: done later) or "preclude" (precluded, as the
+    minimal-effort rule does)."""
+
+    name: str
+    refusal: str
+    deliberation: str
+    intention: float          # 1/s
+    hold: float | None        # s
 
 
 @dataclasses.dataclass
@@ -142,6 +164,7 @@ class Domain:
     parameters: dict[str, dict[str, Parameter]]
     agents: dict[str, AgentKind]
     fingerprint: str = ""             # hash of the resolved file (hdca_mj.fingerprint)
+    world_beliefs: dict[str, WorldBelief] = dataclasses.field(default_factory=dict)
 
     def param(self, section: str, name: str) -> float:
         return self.parameters[section][name].value
@@ -469,10 +492,52 @@ def _build(raw: Mapping, path: Path) -> Domain:
     if not agents:
         raise _fail("agents", "at least one agent kind is needed")
 
+    world_beliefs = _world_beliefs(raw.get("world_beliefs", {}), parameters)
     return Domain(name=str(meta.get("name", path.stem)), path=path, tasks=tasks,
                   targets=tuple(targets), desires=desires, task_desire=tuple(task_desire),
                   initial_intentions=i0, initial_desires=d0, coefficients=coefficients,
-                  parameters=parameters, agents=agents)
+                  parameters=parameters, agents=agents, world_beliefs=world_beliefs)
+
+
+def _world_beliefs(raw: Any, parameters: dict) -> dict[str, WorldBelief]:
+    """`[world_beliefs.NAME]` tables: {description, refusal, deliberation, intention,
+    hold (optional)}; their {value, unit, why} entries join `parameters["world_beliefs"]`."""
+    if not isinstance(raw, Mapping):
+        raise _fail("world_beliefs", "must be a table of belief tables")
+    out: dict[str, WorldBelief] = {}
+    params = parameters.setdefault("world_beliefs", {})
+    for name, spec in raw.items():
+        field = f"world_beliefs.{name}"
+        if not isinstance(spec, Mapping):
+            raise _fail(field, "must be a table {description, refusal, deliberation, "
+                        "intention, hold}")
+        _check_keys(spec, ("description", "refusal", "deliberation", "intention", "hold"),
+                    field)
+        if spec.get("refusal") not in REFUSAL_REASONS:
+            raise _fail(f"{field}.refusal", f"{spec.get('refusal')!r}: valid choices are "
+                        f"{', '.join(REFUSAL_REASONS)}")
+        if spec.get("deliberation") not in WORLD_BELIEF_DELIBERATION:
+            raise _fail(f"{field}.deliberation", f"{spec.get('deliberation')!r}: valid "
+                        f"choices are {', '.join(WORLD_BELIEF_DELIBERATION)}")
+        if any(b.refusal == spec["refusal"] for b in out.values()):
+            raise _fail(f"{field}.refusal", f"{spec['refusal']!r}: one belief per refusal")
+        if "intention" not in spec:
+            raise _fail(f"{field}.intention", "missing parameter")
+        intention = _parameter(spec["intention"], f"{field}.intention", f"{field}.intention")
+        if intention.value > 0:
+            raise _fail(f"{field}.intention", f"{intention.value:g}: must be <= 0 (a task "
+                        "believed impossible for now is not driven up by it)")
+        params[f"{name}.intention"] = intention
+        hold = None
+        if "hold" in spec:
+            p = _parameter(spec["hold"], f"{field}.hold", f"{field}.hold")
+            if p.value <= 0:
+                raise _fail(f"{field}.hold", f"{p.value:g}: must be > 0 s")
+            params[f"{name}.hold"] = p
+            hold = p.value
+        out[name] = WorldBelief(name, spec["refusal"], spec["deliberation"], intention.value,
+                                hold)
+    return out
 
 
 def _check_sign(arr: np.ndarray, sign: str, field: str) -> None:

@@ -161,6 +161,52 @@ class HallwayGraph:
         self.__dict__.update(_graph_tables(*key))
         self._goals: dict = {}
 
+    # Blocked hallway blocks (`without`): block index -> where along it (0..1) it is blocked.
+    _blocks: Mapping[int, float] = {}
+
+    def block_name(self, e: int) -> str:
+        """A hallway block by its two intersections, e.g. "I12-I13"."""
+        a, b = self.edges[e].tolist()
+        return f"{self.names[a]}-{self.names[b]}"
+
+    def without(self, blocks: Mapping[int, Sequence[float]]) -> "HallwayGraph":
+        """This graph with the hallway blocks `blocks` (block index -> the point, m, where
+        it is blocked) cut: no route passes a cut point. Shortest paths are recomputed
+        over the other blocks; a start or goal on a cut block reaches only the end on its
+        side of the cut. The tables of this graph are not changed."""
+        g = object.__new__(HallwayGraph)
+        g.__dict__.update(self.__dict__)
+        g._goals = {}
+        g._blocks = {}
+        for e, point in blocks.items():
+            t = ((float(point[0]) - self._a[e][0]) * self._ab[e][0]
+                 + (float(point[1]) - self._a[e][1]) * self._ab[e][1]) / self._len2[e]
+            g._blocks[int(e)] = min(1.0, max(0.0, t))
+        n = len(self.nodes)
+        dist = np.full((n, n), np.inf)
+        np.fill_diagonal(dist, 0.0)
+        for e, (a, b) in enumerate(self.edges.tolist()):
+            if e not in g._blocks:
+                dist[a, b] = dist[b, a] = float(np.linalg.norm(self.nodes[a] - self.nodes[b]))
+        nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
+        for k in range(n):  # Floyd-Warshall with next hops
+            via = dist[:, k:k + 1] + dist[k:k + 1, :]
+            better = via < dist
+            dist = np.where(better, via, dist)
+            nxt = np.where(better, nxt[:, k:k + 1], nxt)
+        g.dist, g._next = dist, nxt
+        return g
+
+    def _open_ends(self, e: int, point) -> list[int]:
+        """The ends of block e reachable from `point` on it (both, unless e is cut)."""
+        ends = self.edges[e].tolist()
+        cut = self._blocks.get(e)
+        if cut is None:
+            return ends
+        t = ((float(point[0]) - self._a[e][0]) * self._ab[e][0]
+             + (float(point[1]) - self._a[e][1]) * self._ab[e][1]) / self._len2[e]
+        return [ends[0]] if t < cut else [ends[1]]
+
     def locate(self, point: np.ndarray) -> tuple[int, np.ndarray]:
         """The hallway block nearest to `point` and the point's projection onto it.
 
@@ -221,6 +267,8 @@ class HallwayGraph:
         """Path length (m) and waypoints (intersections then `goal`) from start to goal."""
         es, ps = self.locate(np.asarray(start, dtype=float))
         eg, pg, to_goal = self._goal_side(goal)
+        if self._blocks:
+            return self._route_around(es, ps, eg, pg, to_goal)
         if es == eg:
             return float(np.linalg.norm(pg - ps)), [pg]
         best, best_pair = np.inf, None
@@ -232,6 +280,22 @@ class HallwayGraph:
                     best, best_pair = length, (a, b)
         waypoints = [self.nodes[n] for n in self.node_path(*best_pair)] + [pg]
         return float(best), waypoints
+
+    def _route_around(self, es, ps, eg, pg, to_goal) -> tuple[float, list[np.ndarray]]:
+        """`route` on a graph with cut blocks (`without`). No route: (inf, [goal])."""
+        starts, goals = self._open_ends(es, ps), self._open_ends(eg, pg)
+        if es == eg and (es not in self._blocks or starts == goals):
+            return float(np.linalg.norm(pg - ps)), [pg]
+        best, best_pair = np.inf, None
+        for a in starts:
+            from_start = np.linalg.norm(ps - self.nodes[a])
+            for b in goals:
+                length = from_start + self.dist[a, b] + to_goal[b]
+                if length < best:
+                    best, best_pair = length, (a, b)
+        if best_pair is None:
+            return float("inf"), [pg]
+        return float(best), [self.nodes[n] for n in self.node_path(*best_pair)] + [pg]
 
     def _goal_side(self, goal) -> tuple[int, np.ndarray, dict]:
         """The goal's hallway block, its projection and the distance from each end of the

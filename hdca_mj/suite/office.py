@@ -27,6 +27,7 @@ from dm_control.utils import containers
 from dm_env import specs
 
 from hdca_mj.resources import data_dir
+from hdca_mj.suite import events as world_events
 
 SUITE = containers.TaggedTasks()
 
@@ -89,18 +90,19 @@ DEFAULT_CONTROL_TIMESTEP = 0.1
 # A random start (start="random") keeps at least this clearance from every static box, m.
 _RANDOM_START_CLEARANCE = 0.1
 _TASK_KWARGS = ("start", "n_robots", "start_yaw", "control_timestep", "service_radius",
-                "terminate_when_done", "normalized_actions")
+                "terminate_when_done", "normalized_actions", "events")
 
 
 def _courier_prefix(name, k):
     return name == f"courier{k}" or name.startswith(f"courier{k}_")
 
 
-def get_model_and_assets(n_robots=MAX_ROBOTS):
+def get_model_and_assets(n_robots=MAX_ROBOTS, events=()):
     """The office MJCF string with couriers 0..n_robots-1, and its assets dict.
 
     Couriers k >= n_robots (their bodies with cameras and sites, actuators, sensors and
-    contact excludes) are removed from the XML.
+    contact excludes) are removed from the XML. `events` (parsed, `parse_events`): one
+    blocker body per hallway_blocked event is added (`events.insert_blockers`).
     """
     n_robots = _check_n_robots(n_robots)
     xml = (data_dir("assets") / "office.xml").read_text()
@@ -113,7 +115,12 @@ def get_model_and_assets(n_robots=MAX_ROBOTS):
                 if any(_courier_prefix(name, k) for k in drop):
                     section.remove(element)
         xml = ET.tostring(root, encoding="unicode")
-    return xml, {}
+    return world_events.insert_blockers(xml, events), {}
+
+
+def parse_events(events, source="events"):
+    """World events (`hdca_mj.suite.events`) validated against this office's map."""
+    return world_events.parse(events, INTERSECTIONS, PITCH, HALLWAY_WIDTH, TARGETS, source)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -181,7 +188,8 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
     n_robots (1..3, default 1), start_yaw (rad; default None: drawn from `random` each
     episode), control_timestep (s, default 0.1 = the HDCA domain's cognition.dt, a whole
     multiple of 0.005), service_radius (m, default 1.2), terminate_when_done (default True),
-    normalized_actions (default False: wheel speeds; True: (v, omega, service) in [-1, 1]).
+    normalized_actions (default False: wheel speeds; True: (v, omega, service) in [-1, 1]),
+    events (default none: a list of world events, see `hdca_mj.suite.events`).
     `random`: a seed or `np.random.RandomState` for the random start heading and point.
     """
     unknown = sorted(set(task_kwargs) - set(_TASK_KWARGS))
@@ -192,7 +200,10 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
     control_timestep = _check_control_timestep(
         task_kwargs.pop("control_timestep", DEFAULT_CONTROL_TIMESTEP))
     n_robots = _check_n_robots(task_kwargs.pop("n_robots", 1))
-    physics = Physics.from_xml_string(*get_model_and_assets(n_robots))
+    events = parse_events(task_kwargs.pop("events", None))
+    physics = Physics.from_xml_string(*get_model_and_assets(n_robots, events))
+    if events:
+        task_kwargs["events"] = events
     task = Errands(physics=physics, random=random, **task_kwargs)
     environment_kwargs = environment_kwargs or {}
     return control.Environment(physics, task, time_limit=time_limit,
@@ -390,6 +401,14 @@ class Physics(mujoco.Physics):
                 self._geom_owner[g] = k
         self._static_mask = np.zeros(m.ngeom, dtype=bool)
         self._static_mask[self._static_ids] = True
+        # World events' blockers (mocap boxes; none without events): touching one is a
+        # contact like a wall's; standing in the office they are boxes of the observation.
+        self._blocker_mocap = []
+        for g, nm in enumerate(names):
+            if nm.startswith("event_blocker"):
+                self._static_mask[g] = True
+                self._blocker_mocap.append(int(m.body_mocapid[m.geom_bodyid[g]]))
+        self._event_boxes = []
 
         # Static poses from kinematics on scratch data (static geoms never move).
         scratch = mj.MjData(m)
@@ -581,6 +600,8 @@ class Physics(mujoco.Physics):
             nx, ny = self._cell_count
             boxes = (cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
                      else self._box_tuples)       # outside the office (or NaN): every box
+            if self._event_boxes:                 # blockers standing now (world events)
+                boxes = list(boxes) + self._event_boxes
             near = []
             for lx, ly, hx, hy, i in boxes:
                 dx = lx - x if x < lx else (hx - x if x > hx else 0.0)
@@ -622,6 +643,8 @@ class Physics(mujoco.Physics):
         nx, ny = self._cell_count
         boxes = (self._ahead_cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
                  else self._box_tuples)
+        if self._event_boxes:                     # blockers standing now (world events)
+            boxes = list(boxes) + self._event_boxes
         return _rays_both_ways(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE)
 
     def _shared_cells(self, what, build):
@@ -650,6 +673,30 @@ class Physics(mujoco.Physics):
                                + max(b[1] - (ly + _CELL), ly - b[3], 0.0) ** 2 <= reach ** 2])
             out.append(column)
         return out
+
+    def set_event_blockers(self, boxes):
+        """Places blocker b (world events) on the box (lo x, lo y, hi x, hi y) boxes[b], or
+        parks it outside the office where boxes[b] is None. Blockers standing in the office
+        are boxes of `free_distance` and `obstacle_offset` from now on (the nearest-box
+        order: after every static box)."""
+        if len(boxes) != len(self._blocker_mocap):
+            raise ValueError(f"{len(boxes)} blocker boxes for {len(self._blocker_mocap)} "
+                             "blockers")
+        m = len(self._static_ids)
+        self._event_boxes = []
+        for i, (mocap, box) in enumerate(zip(self._blocker_mocap, boxes)):
+            z = float(self._d.mocap_pos[mocap, 2])
+            if box is None:
+                self._d.mocap_pos[mocap] = (world_events.PARK[0] - 2 * i,
+                                            world_events.PARK[1], z)
+                continue
+            lx, ly, hx, hy = box
+            self._d.mocap_pos[mocap] = ((lx + hx) / 2, (ly + hy) / 2, z)
+            self._event_boxes.append((lx, ly, hx, hy, m + i))
+
+    def static_boxes(self):
+        """The static boxes as (lo x, lo y, hi x, hi y, index) tuples (axis-aligned)."""
+        return self._box_tuples
 
     def obstacle_offsets(self, k_nearest=6):
         """(n, K, 2) nearest points of the K nearest static geoms, courier frame, nearest first.
@@ -874,9 +921,18 @@ class Errands(base.Task):
 
     def __init__(self, physics, start="I00", start_yaw=None,
                  service_radius=_DEFAULT_SERVICE_RADIUS,
-                 terminate_when_done=True, normalized_actions=False, random=None):
+                 terminate_when_done=True, normalized_actions=False, random=None,
+                 events=()):
         """Checks the settings against the office in `physics` (ValueError when bad)."""
         self._n = physics.n_couriers()
+        events = parse_events(events)
+        # World events (hdca_mj.suite.events): None without any, and then nothing of them
+        # is computed or observed.
+        self._world = world_events.World(events, TARGETS) if events else None
+        if self._world is not None and len(physics._blocker_mocap) != len(self._world.blockers):
+            raise ValueError(f"events: {len(self._world.blockers)} hallway_blocked events "
+                             f"but {len(physics._blocker_mocap)} blocker bodies in the model "
+                             "(build it with get_model_and_assets(n_robots, events))")
         self._start = check_start(start, physics)         # None: drawn every episode
         if start_yaw is not None and (not _is_real(start_yaw) or not math.isfinite(start_yaw)):
             raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad, "
@@ -921,7 +977,12 @@ class Errands(base.Task):
             ("serviced", np.float64, (nt,)),
             ("errands_done", np.float64, (ne,)),
             ("carrying", np.float64, (len(CARRIED),)),
-        ])
+        ] + ([] if self._world is None else [
+            ("refused", np.float64, (nt,)),
+            ("blocked_seen", np.float64, (len(self._world.blockers),)),
+            ("blocked_offset", np.float64, (len(self._world.blockers), 2)),
+        ]))
+        self._refused = np.zeros((n, nt))
         self._reset_errands()
         super().__init__(random=random)
 
@@ -957,6 +1018,10 @@ class Errands(base.Task):
         for k in range(self._n):
             physics.place_courier(k, x, y, yaw, forward=False)
         self._reset_errands()
+        if self._world is not None:
+            self._world.reset()
+            self._refused[:] = 0.0
+            self._world.update_blockers(physics, 0.0)
         super().initialize_episode(physics)
 
     def _bad_action(self, action):
@@ -991,6 +1056,8 @@ class Errands(base.Task):
             request = max(service) > 0.5
             threshold = 0.5
         physics.set_all_wheel_speeds(values)
+        if self._world is not None:
+            self._refused[:] = 0.0
         if request:
             self._service(physics, np.array(service) > threshold)
 
@@ -999,7 +1066,13 @@ class Errands(base.Task):
         d = xy[:, None, :] - self._target_xy[None]
         near = (d[..., 0] ** 2 + d[..., 1] ** 2) <= self._service_radius ** 2
         hits = near & request[:, None] & (self._serviced == 0.0)
+        now = physics.step_time()
         for k, i in zip(*np.nonzero(hits)):
+            if self._world is not None:
+                code = self._world.refusal(int(i), now)
+                if code:
+                    self._refused[k, i] = float(code)
+                    continue
             self._serviced[k, i] = 1.0
             errand = _TARGET_ERRAND_INDEX[i]
             self._errands_done[k, errand] = 1.0
@@ -1019,8 +1092,19 @@ class Errands(base.Task):
         # One fresh array holds the whole observation: one record per courier (a structured
         # view, `self._row_dtype`), then the time; every entry is a view of it. Few NumPy
         # calls: each costs a microsecond or two (see Physics.observation_values).
-        flat = np.array(physics.observation_values(_K_NEAREST, extra=self._state.tolist()))
+        extra = self._state.tolist()
+        if self._world is not None:
+            static = physics.static_boxes()
+            refused = self._refused.tolist()
+            for k, (x, y, yaw) in enumerate(physics.courier_poses().tolist()):
+                extra[k] += refused[k] + self._world.perceived(x, y, math.cos(yaw),
+                                                               math.sin(yaw), static)
+        flat = np.array(physics.observation_values(_K_NEAREST, extra=extra))
         rows = np.frombuffer(flat, self._row_dtype, self._n)
+        if self._world is not None:
+            return collections.OrderedDict(
+                [(name, rows[name]) for name in self._row_dtype.names]
+                + [("time", flat[-1:])])
         return collections.OrderedDict([
             ("pose", rows["pose"]),
             ("wheel_speed", rows["wheel_speed"]),
@@ -1032,6 +1116,15 @@ class Errands(base.Task):
             ("carrying", rows["carrying"]),
             ("time", flat[-1:]),
         ])
+
+    def after_step(self, physics):
+        if self._world is not None:
+            self._world.update_blockers(physics, physics.step_time())
+
+    @property
+    def world_events(self):
+        """The declared world events (a tuple; empty without events)."""
+        return () if self._world is None else self._world.events
 
     def get_reward(self, physics):
         return self._reward
