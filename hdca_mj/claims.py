@@ -15,6 +15,11 @@ Predicates counted over the agent's runs (threshold: the fraction of runs, in [0
   does                 the sequence contains every task of `tasks` and none of `without`
   next_tasks           the tasks at `position`.. of the sequence are `tasks` (in that order,
                        or in any order with `any_order = true`)
+  interrupted          (worlds with events) of the runs that perceived an event stopping
+                       their task (a refusal, a block on their route; others are not
+                       counted), those where each such event is an interruption followed at
+                       the same control tick by a deliberated transition with that cause
+                       (agent "*": every agent's)
 Pairwise, against `other`'s run from the same start and seed (threshold: the fraction):
   faster_than          completes strictly earlier than `other`
   slower_than          completes strictly later than `other`
@@ -38,7 +43,7 @@ from pydantic import Field
 
 from hdca_mj.schema import Strict
 
-RUN_PREDICATES = ("completed", "pen_tasks", "does", "next_tasks")
+RUN_PREDICATES = ("completed", "pen_tasks", "does", "next_tasks", "interrupted")
 PAIR_PREDICATES = ("faster_than", "slower_than", "same_sequence_as", "behind_by_less_than",
                    "same_start_as")
 VALUE_PREDICATES = ("mean_ratio", "training_runs")
@@ -76,7 +81,7 @@ def validate(specs: list[ClaimSpec], agents: tuple[str, ...], learner: str,
         if c.id in seen:
             raise ValueError(f"{where}.id: {c.id!r} appears twice: each claim id once")
         seen.add(c.id)
-        valid = agents + (("*",) if c.predicate == "completed" else ())
+        valid = agents + (("*",) if c.predicate in ("completed", "interrupted") else ())
         if c.predicate == "training_runs":
             if c.agent != learner:
                 raise ValueError(f"{where}.agent: {c.agent!r}: training_runs is the "
@@ -109,6 +114,23 @@ def validate(specs: list[ClaimSpec], agents: tuple[str, ...], learner: str,
             raise ValueError(f"{where}: min {c.min} > max {c.max}")
 
 
+def interruptions_deliberated(r: Mapping) -> bool | None:
+    """Whether every interrupting event the run perceived (`perceived` entries with
+    `interrupted`) is followed, at the same time, by a deliberated transition whose cause
+    names it (refused:TARGET:REASON, blocked:HALLWAY); None if there was none."""
+    events = [e for e in r.get("perceived", []) if e.get("interrupted")]
+    if not events:
+        return None
+    for e in events:
+        cause = (f"refused:{e['target']}:{e['reason']}" if e["event"] == "refused"
+                 else "blocked:")
+        if not any(t["time"] == e["time"] and t["deliberated"] and t["cause"].startswith(cause)
+                   and (e["event"] == "refused" or e["hallway"] in t["cause"])
+                   for t in r["transitions"]):
+            return False
+    return True
+
+
 def _key(r: Mapping) -> Any:
     return (str(r["start"]), r.get("seed", 0))
 
@@ -131,6 +153,8 @@ def _run_holds(c: ClaimSpec, r: Mapping, o: Mapping | None, tolerance: float) ->
         return r["status"] == "completed"
     if p == "pen_tasks":
         return r["pen_tasks"] == c.value
+    if p == "interrupted":
+        return interruptions_deliberated(r)
     if p == "does":
         return all(t in seq for t in c.tasks) and not any(t in seq for t in c.without)
     if p == "next_tasks":

@@ -133,13 +133,24 @@ def cmd_train(args) -> None:
 def cmd_experiment(args) -> None:
     from hdca_mj import experiments
     out = Path(args.out)
-    result = experiments.run_experiment(args.name, out, workers=args.workers,
-                                        resume=args.resume, progress=_print)
-    for c in result["claims"]:
-        mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
-        _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} (paper {c['paper']})")
-    _print(f"wrote {out / (result['experiment'] + '.json')}, "
-           f"{out / (result['experiment'] + '.md')}")
+    # One result, or one per case of an experiment with cases (NAME.CASE).
+    results = experiments.run_experiments([args.name], out, workers=args.workers,
+                                          resume=args.resume, progress=_print)
+    for result in results:
+        if len(results) > 1:
+            _print(f"{result['experiment']}:")
+        for c in result["claims"]:
+            mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
+            _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} "
+                   f"(paper {c['paper']})")
+        _print(f"wrote {out / (result['experiment'] + '.json')}, "
+               f"{out / (result['experiment'] + '.md')}")
+    if any("case" in r for r in results):
+        from hdca_mj import report
+        from hdca_mj.atomic import write_text_atomic
+        name = experiments.experiment_path(args.name).stem
+        write_text_atomic(out / f"{name}.md", report.cases_markdown(name, results))
+        _print(f"wrote {out / (name + '.md')} (the cases side by side)")
 
 
 def cmd_reproduce(args) -> None:

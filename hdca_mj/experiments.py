@@ -59,6 +59,9 @@ class Experiment:
     domain: Domain
     claims: tuple = ()            # ClaimSpec, in file order (hdca_mj.claims)
     sources: tuple = ()           # the experiment file, then its bases (provenance)
+    events: tuple = ()            # world events of every test run (hdca_mj.suite.events)
+    cases: tuple = ()             # (name, description, events): one experiment each
+    case: str = ""                # the case this experiment is (`with_cases`)
 
 
 def experiment_path(name_or_path: str | Path) -> Path:
@@ -96,6 +99,11 @@ class _TestingTable(Strict):
     time_limit: float = Field(rollout.DEFAULT_TIME_LIMIT, gt=0, allow_inf_nan=False)
 
 
+class _CaseTable(Strict):
+    description: str = ""
+    events: list[dict[str, Any]] = Field(min_length=1)
+
+
 class _ExperimentFile(Strict):
     base: str | None = None   # resolved before parsing (`_with_base`)
     experiment: _ExperimentTable
@@ -103,6 +111,29 @@ class _ExperimentFile(Strict):
     testing: _TestingTable = Field(default_factory=_TestingTable)
     domain: dict[str, Any] = Field(default_factory=dict)
     claims: list[ClaimSpec] = Field(default_factory=list)
+    # World events of the test runs (training runs have none), and named cases, each
+    # adding its own events: an experiment with cases runs once per case.
+    events: list[dict[str, Any]] = Field(default_factory=list)
+    cases: dict[str, _CaseTable] = Field(default_factory=dict)
+
+
+def _events(raw: list, field: str, path: Path) -> tuple:
+    from hdca_mj.suite import office
+    try:
+        return office.parse_events(raw, field)
+    except ValueError as e:
+        raise DomainError(f"{path}: {e}") from None
+
+
+def with_cases(exp: "Experiment") -> list["Experiment"]:
+    """An experiment with cases as one experiment per case (named NAME.CASE, its events
+    after the file's); an experiment without cases as itself."""
+    if not exp.cases:
+        return [exp]
+    return [dataclasses.replace(
+        exp, name=f"{exp.name}.{name}", case=name, cases=(), events=exp.events + events,
+        description=f"{exp.description} Case {name}: {description}".strip())
+        for name, description, events in exp.cases]
 
 
 def _start(s: Any, field: str, path: Path) -> Any:
@@ -220,7 +251,11 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
                                bool(extra_starts), str(path))
     except ValueError as e:
         raise DomainError(str(e)) from None
+    events = _events(spec.events, "events", path)
+    cases = tuple((name, case.description, _events(case.events, f"cases.{name}.events", path))
+                  for name, case in spec.cases.items())
     return Experiment(
+        events=events, cases=cases,
         name=path.stem, path=path, section=exp.section, description=exp.description,
         variant=exp.variant,
         method=method, learner=learner.name, agents=agents, train_start=train_start,
@@ -283,8 +318,10 @@ def learned_hash(learned: Mapping) -> str:
 def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mapping) -> str:
     """The hash of everything that determines one test run's record."""
     uses = exp.domain.agent(agent).learning
+    events = ([[e.to_dict() for e in exp.events]] if exp.events else [])
     return digest("run", exp.domain.fingerprint, world_version(), code_version(), agent,
-                  _jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None)
+                  _jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None,
+                  *events)
 
 
 # ----------------------------------------------------------------------------- training
@@ -376,11 +413,11 @@ def _test_job(args) -> tuple[str, dict, dict]:
 
     The path (for the trajectory maps, `path_summary`) holds the whole activation trace
     too when `with_trace`."""
-    (domain_overrides, agent, start, seed, learned, time_limit, with_trace, key,
+    (domain_overrides, agent, start, seed, learned, time_limit, events, with_trace, key,
      config_hash) = args
     domain = load_domain(overrides=domain_overrides)
     env = rollout.make_env(start, 1, time_limit, start_yaw(seed),
-                           domain.param("cognition", "dt"))
+                           domain.param("cognition", "dt"), events=events)
     result, _ = rollout.run_errands(domain, agent, start, learned=learned,
                                     time_limit=time_limit, env=env)
     result.record["seed"] = seed
@@ -425,7 +462,8 @@ def _test_jobs(exp: Experiment, learned: Mapping) -> list[tuple]:
     first_seed = exp.seeds[0]
     pairs = ([(s, seed) for s in exp.test_starts for seed in exp.seeds]
              + [(s, seed) for s in exp.extra_starts for seed in exp.extra_seeds])
-    return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit,
+    events = [e.to_dict() for e in exp.events]
+    return [(exp.domain_overrides, agent, start, seed, learned, exp.time_limit, events,
              start == trace_start(exp) and seed == first_seed, _run_key(agent, start, seed),
              run_hash(exp, agent, start, seed, learned))
             for agent in exp.agents for start, seed in pairs]
@@ -579,7 +617,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     write that fails raises `OutputError` (naming the file) after stopping the workers.
     """
     out_dir = Path(out_dir)
-    exps = [load_experiment(n) for n in names]
+    exps = [case for n in names for case in with_cases(load_experiment(n))]
     learned_paths = dict(learned_paths or {})
     given = {e.name: load_learned(learned_paths[e.name], e.domain)
              for e in exps if e.name in learned_paths}
@@ -713,7 +751,34 @@ def summarise(records: list[dict], agents: tuple[str, ...]) -> dict:
             "tie_break_decided": sum(bool(t.get("tie_break_decided")) for r in rs
                                      for t in r["transitions"]),
         }
+        if any("perceived" in r for r in rs):          # a world with events
+            out[agent].update(_interruption_summary(rs))
     return out
+
+
+def _interruption_summary(rs: list[dict]) -> dict:
+    """What world events did to an agent's runs: interruptions (all, and the runs with
+    one), the deliberations that followed them, the events perceived by kind, and the task
+    sequences with their counts (how the agent re-sequenced)."""
+    interrupting = [t for r in rs for t in r["transitions"]
+                    if t["cause"].startswith(("refused:", "blocked:"))]
+    kinds: dict[str, int] = {}
+    for r in rs:
+        for e in r.get("perceived", []):
+            what = e["event"] + (f" ({e['reason']})" if "reason" in e else "")
+            kinds[what] = kinds.get(what, 0) + 1
+    sequences: dict[str, int] = {}
+    for r in rs:
+        key = " > ".join(r["sequence"])
+        sequences[key] = sequences.get(key, 0) + 1
+    return {
+        "interruptions": len(interrupting),
+        "interrupted_runs": sum(any(t["cause"].startswith(("refused:", "blocked:"))
+                                    for t in r["transitions"]) for r in rs),
+        "interruptions_deliberated": sum(t["deliberated"] for t in interrupting),
+        "perceived": dict(sorted(kinds.items())),
+        "sequences": dict(sorted(sequences.items(), key=lambda kv: (-kv[1], kv[0]))),
+    }
 
 
 def run_experiment(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
@@ -793,6 +858,8 @@ def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, di
         "test_starts": [_jsonable(s) for s in exp.test_starts],
         "seeds": list(exp.seeds),
         "training": learned["training"],
+        **({"case": exp.case} if exp.case else {}),
+        **({"events": [e.to_dict() for e in exp.events]} if exp.events else {}),
         "summary": summarise(records, exp.agents),
         "runs": records,
     }

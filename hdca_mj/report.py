@@ -137,3 +137,37 @@ def results_markdown(results: list[dict]) -> str:
             lines.append(f"| {c['section']} {c['claim']} | {c['paper']} | {c['ours']} | "
                          f"{_mark(c['holds'])} |")
     return "\n".join(lines) + "\n"
+
+
+def _short_sequence(key: str) -> str:
+    return "-".join(ABBREVIATIONS.get(t, t) for t in key.split(" > ")) if key else "(none)"
+
+
+def cases_markdown(name: str, results: list[dict]) -> str:
+    """An experiment with cases (world events; `experiments.with_cases`): per case and
+    agent the completion rate, times, interruptions and the sequences, then each case's
+    claims."""
+    out = [f"# Experiment `{name}`: its cases side by side", "",
+           "Per case (its world events), per agent: runs completed, mean completion time "
+           "(s, completed runs), the interruptions by world events (all; runs with one; "
+           "those followed by a deliberation), the events perceived, and the task "
+           "sequences with their counts (how the agent re-sequenced).", "",
+           "| case | agent | completed | mean (s) | sd (s) | interruptions | interrupted runs "
+           "| deliberated | perceived | sequences |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        for agent, s in r["summary"].items():
+            perceived = ", ".join(f"{k} {v}" for k, v in s.get("perceived", {}).items()) or "-"
+            seqs = ", ".join(f"{_short_sequence(k)} {v}"
+                             for k, v in s.get("sequences", {}).items()) or "-"
+            out.append(f"| `{r.get('case', r['experiment'])}` | {agent} | "
+                       f"{s['completed']}/{s['runs']} | {s['mean_completion_s']} | "
+                       f"{s.get('sd_completion_s') or '-'} | {s.get('interruptions', 0)} | "
+                       f"{s.get('interrupted_runs', 0)} | "
+                       f"{s.get('interruptions_deliberated', 0)} | {perceived} | {seqs} |")
+    for r in results:
+        events = "; ".join(", ".join(f"{k} {v}" for k, v in e.items())
+                           for e in r.get("events", []))
+        out += ["", f"## `{r['experiment']}`", "", f"Events: {events or 'none'}.", "",
+                claims_table(r["claims"])]
+    return "\n".join(out) + "\n"

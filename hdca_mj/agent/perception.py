@@ -76,13 +76,20 @@ class Perception:
             self.values[b, a] = BELIEVED
             self._since[b, a] = time
             target = agent.domain.targets[a]
+            interrupts = agent.mode == a and not agent.finished
             self.log.append({"time": round(time, 6), "event": "refused", "target": target,
-                             "reason": reason, "task": agent.domain.tasks[a]})
-            if agent.mode == a:
+                             "reason": reason, "task": agent.domain.tasks[a],
+                             "interrupted": interrupts})
+            if interrupts:
                 cause = f"refused:{target}:{reason}"
         blocked = self._see_blockers(observation, k)
-        if blocked and cause is None:
-            cause = blocked
+        if blocked:
+            if cause is None:
+                cause = blocked
+            else:        # one interruption this tick: the refusal's (the route is re-planned)
+                for entry in self.log:
+                    if entry["time"] == round(time, 6) and entry["event"] == "hallway blocked":
+                        entry["interrupted"] = False
         return cause
 
     def _see_blockers(self, observation, k) -> str | None:
@@ -108,15 +115,22 @@ class Perception:
             del self.blocked[e]
             self.log.append({"time": round(agent.time, 6), "event": "hallway clear",
                              "hallway": self._base.block_name(e)})
+        entries = []
         for e, p in new.items():
             self.blocked[e] = p
-            self.log.append({"time": round(agent.time, 6), "event": "hallway blocked",
-                             "hallway": self._base.block_name(e),
-                             "at": [round(p[0], 3), round(p[1], 3)]})
+            entries.append({"time": round(agent.time, 6), "event": "hallway blocked",
+                            "hallway": self._base.block_name(e),
+                            "at": [round(p[0], 3), round(p[1], 3)]})
         graph = self._base.without(self.blocked) if self.blocked else self._base
         agent.navigator.graph = agent.graph = graph
         agent.navigator.forget_route()
-        if new and before is not None and self._route_length(x, y) > before + 1e-6:
+        # The current task cannot go on as planned: its route is longer now (or gone).
+        interrupts = bool(new and before is not None and not agent.finished
+                          and self._route_length(x, y) > before + 1e-6)
+        for entry in entries:
+            entry["interrupted"] = interrupts
+        self.log += entries
+        if interrupts:
             return "blocked:" + ",".join(self._base.block_name(e) for e in sorted(new))
         return None
 
