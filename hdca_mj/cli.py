@@ -256,17 +256,35 @@ def _couriers(args, domain) -> list[str]:
     return agents
 
 
+def _video_events(text: str | None) -> list | None:
+    """--events EXPERIMENT[.CASE]: the world events of an experiment (of one of its cases)."""
+    if not text:
+        return None
+    from hdca_mj import experiments
+    name, _, case = text.partition(".") if not text.endswith(".toml") else (text, "", "")
+    exp = experiments.load_experiment(name)
+    cases = {c.case: c for c in experiments.with_cases(exp)}
+    if exp.cases and case not in cases:
+        raise UsageError(f"--events {text!r}: {name} has cases; valid choices are "
+                         f"{', '.join(f'{name}.{c}' for c in cases)}")
+    if not exp.cases and case:
+        raise UsageError(f"--events {text!r}: {name} has no cases; valid choice is {name}")
+    events = (cases[case] if exp.cases else exp).events
+    return [e.to_dict() for e in events]
+
+
 def cmd_video(args) -> None:
     from hdca_mj import video
     _suffix(args.out, ".mp4", "--out")
     domain = _domain(args)
     agents = _couriers(args, domain)
     from hdca_mj.rollout import make_env
+    events = _video_events(args.events)
     make_env(args.start, len(agents))           # a bad start fails before any training
     learned = _learned_per_agent(args, domain, agents)
     results = video.record(domain, agents, args.start, args.out, learned=learned,
                            time_limit=args.time_limit, fps=args.fps, width=args.width,
-                           height=args.height, seed=args.seed)
+                           height=args.height, seed=args.seed, events=events)
     for r in results:
         rec = r.record
         _print(f"{rec['agent']}: {rec['status']} in {rec['completion_time_s']} s, "
@@ -463,6 +481,9 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default="I12")
     sp.add_argument("--out", default="errands.mp4", help="MP4 file to write")
+    sp.add_argument("--events", default=None, metavar="EXPERIMENT[.CASE]",
+                    help="the world events of an experiment's case, e.g. "
+                         "interruptions.payroll_closed (drawn on the map)")
     common(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_video)

@@ -371,6 +371,17 @@ class _MapOverlay:
         self.trail_seen[k][idx] = True
         self.trail_idx[k] = np.concatenate([self.trail_idx[k], idx])
 
+    def draw_events(self, img: np.ndarray, labels) -> None:
+        """World events (`events.World.labels`): a red tag at each (x, y, text)."""
+        for x, y, label in labels:
+            (u, v), = self.to_px([(x, y)])
+            m = self.text.mask(label, self.fs, True)
+            h, w = m.shape[:2]
+            tx = min(max(int(u - w / 2), 1), self.side - w - 2)
+            ty = min(max(int(v + 4 * self.s), 1), self.side - h - 1)
+            img[ty:ty + h, tx - 1:tx + w + 1] = (255, 235, 235)
+            self.text.draw(img, tx, ty, label, self.fs, (200, 0, 0), bold=True)
+
     def draw(self, img: np.ndarray, poses, names) -> None:
         if not self.ok:
             return
@@ -476,12 +487,16 @@ class _Recorder:
                                    self.panel.text, self.panel.s)
         from hdca_mj.suite.office import TARGETS
         self.overlay.draw_static(self.map_buf, TARGETS, physics.target_positions())
+        self.world = getattr(env.task, "_world", None)
+        self.target_xy = physics.target_positions()
 
     def _make_frame(self, t, agents):
         c0 = time.perf_counter()
         self.renderer.update_scene(self.data, camera=self.camera, scene_option=self.option)
         self.renderer.render(out=self.map_buf)
         self.overlay.draw(self.map_buf, self.physics.courier_poses(), self.panel.names)
+        if self.world is not None:                 # world events: what stands, what refuses
+            self.overlay.draw_events(self.map_buf, self.world.labels(t, self.target_xy))
         side = self.panel.map_side
         self.frame[:side, :side] = self.map_buf
         c1 = time.perf_counter()
@@ -524,7 +539,8 @@ class _Recorder:
             self.renderer = None
 
 
-def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, height, seed):
+def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, height, seed,
+            events=None):
     import mediapy
 
     from hdca_mj import rollout
@@ -550,7 +566,8 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
                 try:
                     results = rollout.run_together(domain, agent_kinds, start,
                                                    learned=learned, time_limit=time_limit,
-                                                   on_step=recorder, start_yaw=start_yaw(seed))
+                                                   on_step=recorder, start_yaw=start_yaw(seed),
+                                                   events=events)
                     recorder.finish()
                 finally:
                     recorder.close()
@@ -573,7 +590,7 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
 
 def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None = None,
            time_limit: float = 150.0, fps: float = 20, width: int = 640, height: int = 480,
-           seed: int = 0) -> list:
+           seed: int = 0, events=None) -> list:
     """Runs `agent_kinds` (1-3) as couriers of one scene from `start` and writes an MP4.
 
     Args:
@@ -586,11 +603,12 @@ def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None 
       fps: video frames per simulated second (the video runs at real time).
       width, height: even pixel sizes, width >= height (map square left, panel right).
       seed: sets the start heading (`hdca_mj.experiments.start_yaw(seed)`).
+      events: world events of the scene (`hdca_mj.suite.events`), drawn on the map.
 
     Returns the runs' `RunResult`s, courier order. Bad sizes or fps raise ValueError.
     """
     results, _ = _record(domain, agent_kinds, start, path, learned, time_limit, fps, width,
-                         height, seed)
+                         height, seed, events)
     return results
 
 

@@ -151,6 +151,17 @@ CASES = [
     Case("intention_self -25", RUN_D, dom(("[coefficients.intention_self]\nvalue = -0.02",
                                          "[coefficients.intention_self]\nvalue = -25")),
          words=("coefficients.intention_self", "forward Euler")),
+    # ---- world events (experiment files, `hdca video --events`)
+    Case("event type typo", EXP_E, {"e.toml": TINY + '[[events]]\ntype = "door"\n'},
+         words=("e.toml", "events[0].type", "'door'", "hallway_blocked, target_closed")),
+    Case("blocked hallway not neighbours", EXP_E,
+         {"e.toml": TINY + '[[events]]\ntype = "hallway_blocked"\nhallway = ["I12", "I23"]\n'},
+         words=("e.toml", "events[0].hallway", "not neighbours")),
+    Case("case without events", EXP_E, {"e.toml": TINY + '[cases.x]\ndescription = "a"\n'},
+         words=("e.toml", "cases.x.events", "missing")),
+    Case("video events: no such case", ["video", "--agents", "AR", "--out", "v.mp4",
+                                        "--events", "interruptions.nope"],
+         words=("--events", "interruptions.hallway_blocked"), absent=("v.mp4",)),
     # ---- experiment files: empty, duplicated, outside the hallways
     Case("testing.starts empty", EXP_E, exp(('starts = ["I12"]', "starts = []")),
          words=("testing.starts", "at least one start")),

@@ -288,3 +288,21 @@ class World:
                 seen.append(0.0)
                 offsets += (0.0, 0.0)
         return seen + offsets
+
+    def labels(self, time: float, target_xy) -> list[tuple[float, float, str]]:
+        """What a picture of the office shows of the events at `time`: (x, y, text) at each
+        standing blocker's centre, each closed target, each target out of items
+        (`target_xy`: (5, 2) target sites, canonical order)."""
+        out = []
+        for b, on in zip(self.blockers, self.standing):
+            if on:
+                until = f" until {b.end:g} s" if math.isfinite(b.end) else ""
+                out.append((b.center[0], b.center[1], f"blocked{until}"))
+        for i, until in self._closed.items():
+            if time < until:
+                out.append((float(target_xy[i][0]), float(target_xy[i][1]),
+                            f"closed until {until:g} s"))
+        for i, left in self.stock.items():
+            if left <= 0:
+                out.append((float(target_xy[i][0]), float(target_xy[i][1]), "empty"))
+        return out

@@ -889,6 +889,14 @@ class Errands(base.Task):
         |                 |          | physics step count (no float drift: 33.2, not        |        |
         |                 |          | 33.19999999999853)                                   |        |
 
+    With world events (`events=[...]`, `hdca_mj.suite.events`: a blocked hallway block, a
+    closed target, a target's stock) three more entries follow `carrying`: `refused` (n, 5:
+    why this step's service request at each target was refused, 0 none, 1 closed, 2 empty),
+    `blocked_seen` (n, B: the blockers a courier perceives, within sensing range in line of
+    sight) and `blocked_offset` (n, B, 2: their centres in the courier frame). A blocker
+    standing in the office is a box of `obstacle_offset` and `free_distance`, and touching it
+    is a contact. Without events the observation is as above.
+
     ## Cameras
 
         | name            | kind                                                              |
