@@ -318,7 +318,10 @@ def learned_hash(learned: Mapping) -> str:
 def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mapping) -> str:
     """The hash of everything that determines one test run's record."""
     uses = exp.domain.agent(agent).learning
-    events = ([[e.to_dict() for e in exp.events]] if exp.events else [])
+    # World events: the declared ones and the world side's values (assets/events.toml).
+    from hdca_mj.suite import events as world_events
+    events = ([[e.to_dict() for e in exp.events], world_events.parameters()]
+              if exp.events else [])
     return digest("run", exp.domain.fingerprint, world_version(), code_version(), agent,
                   _jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None,
                   *events)

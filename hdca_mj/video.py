@@ -378,7 +378,7 @@ class _MapOverlay:
             m = self.text.mask(label, self.fs, True)
             h, w = m.shape[:2]
             tx = min(max(int(u - w / 2), 1), self.side - w - 2)
-            ty = min(max(int(v + 4 * self.s), 1), self.side - h - 1)
+            ty = min(max(int(v - h - 4 * self.s), 1), self.side - h - 1)     # above it
             img[ty:ty + h, tx - 1:tx + w + 1] = (255, 235, 235)
             self.text.draw(img, tx, ty, label, self.fs, (200, 0, 0), bold=True)
 
