@@ -76,8 +76,11 @@ def record(inputs: Mapping[str, Path | str | Iterable]) -> dict:
 
 def experiment_inputs(exp) -> dict:
     """The input files of an experiment: the domain, the experiment file and its bases, the
-    world."""
-    return {"domain": exp.domain.path, "experiment": list(exp.sources), "world": world_file()}
+    world (and, with world events, their values: assets/events.toml)."""
+    inputs = {"domain": exp.domain.path, "experiment": list(exp.sources), "world": world_file()}
+    if getattr(exp, "events", ()):
+        inputs["world events"] = data_dir("assets") / "events.toml"
+    return inputs
 
 
 def markdown_footer(prov: Mapping) -> str:
