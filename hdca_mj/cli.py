@@ -287,8 +287,10 @@ def cmd_video(args) -> None:
                            height=args.height, seed=args.seed, events=events)
     for r in results:
         rec = r.record
-        _print(f"{rec['agent']}: {rec['status']} in {rec['completion_time_s']} s, "
-               f"{' '.join(rec['sequence'])}")
+        when = (f"in {rec['completion_time_s']} s" if rec["completion_time_s"] is not None
+                else f"at the {args.time_limit:g} s time limit")
+        _print(f"{rec['agent']}: {rec['status']} {when}, tasks done: "
+               f"{' '.join(rec['sequence']) or 'none'}")
     _print(f"wrote {args.out}")
 
 
