@@ -150,14 +150,25 @@ def cmd_train(args) -> None:
 def cmd_experiment(args) -> None:
     from hdca_mj import experiments
     out = Path(args.out)
-    result = experiments.run_experiment(args.name, out, workers=args.workers,
-                                        resume=args.resume, progress=_print,
-                                        world=args.world, domain_path=args.domain)
-    for c in result["claims"]:
-        mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
-        _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} (paper {c['paper']})")
-    _print(f"wrote {out / (result['experiment'] + '.json')}, "
-           f"{out / (result['experiment'] + '.md')}")
+    # One result, or one per case of an experiment with cases (NAME.CASE).
+    results = experiments.run_experiments([args.name], out, workers=args.workers,
+                                          resume=args.resume, progress=_print,
+                                          world=args.world, domain_path=args.domain)
+    for result in results:
+        if len(results) > 1:
+            _print(f"{result['experiment']}:")
+        for c in result["claims"]:
+            mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
+            _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} "
+                   f"(paper {c['paper']})")
+        _print(f"wrote {out / (result['experiment'] + '.json')}, "
+               f"{out / (result['experiment'] + '.md')}")
+    if any("case" in r for r in results):
+        from hdca_mj import report
+        from hdca_mj.atomic import write_text_atomic
+        name = experiments.experiment_path(args.name).stem
+        write_text_atomic(out / f"{name}.md", report.cases_markdown(name, results))
+        _print(f"wrote {out / (name + '.md')} (the cases side by side)")
 
 
 def cmd_reproduce(args) -> None:
@@ -269,6 +280,23 @@ def _couriers(args, domain) -> list[str]:
     return agents
 
 
+def _video_events(text: str | None) -> list | None:
+    """--events EXPERIMENT[.CASE]: the world events of an experiment (of one of its cases)."""
+    if not text:
+        return None
+    from hdca_mj import experiments
+    name, _, case = text.partition(".") if not text.endswith(".toml") else (text, "", "")
+    exp = experiments.load_experiment(name)
+    cases = {c.case: c for c in experiments.with_cases(exp)}
+    if exp.cases and case not in cases:
+        raise UsageError(f"--events {text!r}: {name} has cases; valid choices are "
+                         f"{', '.join(f'{name}.{c}' for c in cases)}")
+    if not exp.cases and case:
+        raise UsageError(f"--events {text!r}: {name} has no cases; valid choice is {name}")
+    events = (cases[case] if exp.cases else exp).events
+    return [e.to_dict() for e in events]
+
+
 def cmd_video(args) -> None:
     from hdca_mj import video
     _suffix(args.out, ".mp4", "--out")
@@ -277,15 +305,18 @@ def cmd_video(args) -> None:
     world = _world(args)
     args.start = _start(args, "showcase_start")
     from hdca_mj.rollout import make_env
+    events = _video_events(args.events)
     make_env(args.start, len(agents), world=world)   # a bad start fails before any training
     learned = _learned_per_agent(args, domain, agents)
     results = video.record(domain, agents, args.start, args.out, learned=learned,
                            time_limit=args.time_limit, fps=args.fps, width=args.width,
-                           height=args.height, seed=args.seed, world=world)
+                           height=args.height, seed=args.seed, events=events, world=world)
     for r in results:
         rec = r.record
-        _print(f"{rec['agent']}: {rec['status']} in {rec['completion_time_s']} s, "
-               f"{' '.join(rec['sequence'])}")
+        when = (f"in {rec['completion_time_s']} s" if rec["completion_time_s"] is not None
+                else f"at the {args.time_limit:g} s time limit")
+        _print(f"{rec['agent']}: {rec['status']} {when}, tasks done: "
+               f"{' '.join(rec['sequence']) or 'none'}")
     _print(f"wrote {args.out}")
 
 
@@ -356,7 +387,8 @@ def cmd_sweep(args) -> None:
 def cmd_sensitivity(args) -> None:
     from hdca_mj import sensitivity
     sensitivity.run(Path(args.out), all_experiments=args.all, workers=args.workers,
-                    address=args.address, resume=args.resume, serial=args.serial, say=_print)
+                    address=args.address, resume=args.resume, serial=args.serial, say=_print,
+                    seeds=args.seeds)
 
 
 def _engine_options(sp) -> None:
@@ -395,6 +427,18 @@ def _whole_number(minimum: int):
 
 _positive_int = _whole_number(1)
 _non_negative_int = _whole_number(0)
+
+
+def _seed_list(text: str) -> tuple[int, ...]:
+    """A comma-separated list of distinct whole numbers >= 0."""
+    try:
+        seeds = tuple(int(t) for t in text.split(","))
+    except ValueError:
+        seeds = ()
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: distinct whole numbers >= 0, comma-separated (e.g. 0 or 0,1,2)")
+    return seeds
 
 
 def _positive_float(text: str) -> float:
@@ -497,6 +541,9 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default=None, help="default: the world's showcase_start")
     sp.add_argument("--out", default="errands.mp4", help="MP4 file to write")
+    sp.add_argument("--events", default=None, metavar="EXPERIMENT[.CASE]",
+                    help="the world events of an experiment's case, e.g. "
+                         "interruptions.payroll_closed (drawn on the map)")
     common(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_video)
@@ -536,6 +583,9 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("sensitivity", help="the atlas: every reconstructed parameter x0.8, "
                         "x1.25 against the claims")
     sp.add_argument("--all", action="store_true", help="5.1 and 5.2 too (default: 5.3)")
+    sp.add_argument("--seeds", type=_seed_list, default=None,
+                    help="test seeds (headings) instead of the experiments' own, e.g. 0 "
+                         "(one heading per start, a third of the runs) or 0,1,2")
     _engine_options(sp)
     sp.set_defaults(func=cmd_sensitivity)
 

@@ -367,6 +367,17 @@ class _MapOverlay:
         self.trail_seen[k][idx] = True
         self.trail_idx[k] = np.concatenate([self.trail_idx[k], idx])
 
+    def draw_events(self, img: np.ndarray, labels) -> None:
+        """World events (`events.World.labels`): a red tag at each (x, y, text)."""
+        for x, y, label in labels:
+            (u, v), = self.to_px([(x, y)])
+            m = self.text.mask(label, self.fs, True)
+            h, w = m.shape[:2]
+            tx = min(max(int(u - w / 2), 1), self.side - w - 2)
+            ty = min(max(int(v - h - 4 * self.s), 1), self.side - h - 1)     # above it
+            img[ty:ty + h, tx - 1:tx + w + 1] = (255, 235, 235)
+            self.text.draw(img, tx, ty, label, self.fs, (200, 0, 0), bold=True)
+
     def draw(self, img: np.ndarray, poses, names) -> None:
         if not self.ok:
             return
@@ -471,12 +482,16 @@ class _Recorder:
         self.overlay = _MapOverlay(model, physics.data.ptr, self.camera, side,
                                    self.panel.text, self.panel.s)
         self.overlay.draw_static(self.map_buf, physics.world.labels, physics.target_positions())
+        self.world = getattr(env.task, "_world", None)
+        self.target_xy = physics.target_positions()
 
     def _make_frame(self, t, agents):
         c0 = time.perf_counter()
         self.renderer.update_scene(self.data, camera=self.camera, scene_option=self.option)
         self.renderer.render(out=self.map_buf)
         self.overlay.draw(self.map_buf, self.physics.courier_poses(), self.panel.names)
+        if self.world is not None:                 # world events: what stands, what refuses
+            self.overlay.draw_events(self.map_buf, self.world.labels(t, self.target_xy))
         side = self.panel.map_side
         self.frame[:side, :side] = self.map_buf
         c1 = time.perf_counter()
@@ -520,7 +535,7 @@ class _Recorder:
 
 
 def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, height, seed,
-            world=None):
+            world=None, events=None):
     import mediapy
 
     from hdca_mj import rollout
@@ -547,7 +562,7 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
                     results = rollout.run_together(domain, agent_kinds, start,
                                                    learned=learned, time_limit=time_limit,
                                                    on_step=recorder, start_yaw=start_yaw(seed),
-                                                   world=world)
+                                                   world=world, events=events)
                     recorder.finish()
                 finally:
                     recorder.close()
@@ -570,7 +585,7 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
 
 def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None = None,
            time_limit: float = 150.0, fps: float = 20, width: int = 640, height: int = 480,
-           seed: int = 0, world=None) -> list:
+           seed: int = 0, world=None, events=None) -> list:
     """Runs `agent_kinds` (1-3) as couriers of one scene from `start` (in `world`; default
     the office) and writes an MP4.
 
@@ -584,11 +599,12 @@ def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None 
       fps: video frames per simulated second (the video runs at real time).
       width, height: even pixel sizes, width >= height (map square left, panel right).
       seed: sets the start heading (`hdca_mj.experiments.start_yaw(seed)`).
+      events: world events of the scene (`hdca_mj.suite.events`), drawn on the map.
 
     Returns the runs' `RunResult`s, courier order. Bad sizes or fps raise ValueError.
     """
     results, _ = _record(domain, agent_kinds, start, path, learned, time_limit, fps, width,
-                         height, seed, world)
+                         height, seed, world, events)
     return results
 
 

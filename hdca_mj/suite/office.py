@@ -26,6 +26,8 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
+from hdca_mj.suite import events as world_events
+from hdca_mj.suite import kernels
 from hdca_mj.suite import world as world_module
 from hdca_mj.suite.world import World, WorldError, load_world
 
@@ -51,18 +53,31 @@ DEFAULT_CONTROL_TIMESTEP = 0.1
 # A random start (start="random") keeps at least this clearance from every static box, m.
 _RANDOM_START_CLEARANCE = 0.1
 _TASK_KWARGS = ("start", "n_robots", "start_yaw", "control_timestep", "service_radius",
-                "terminate_when_done", "normalized_actions", "world")
+                "terminate_when_done", "normalized_actions", "world", "events")
 
 
-def get_model_and_assets(n_robots=MAX_ROBOTS, world=None):
+def get_model_and_assets(n_robots=MAX_ROBOTS, world=None, events=()):
     """The world's MJCF string with couriers 0..n_robots-1, and its assets dict.
 
     `world`: a `World`, a shipped world's name, a manifest or MJCF path (None: the office).
     The couriers (bodies with cameras and sites, contact excludes, actuators, sensors, one
     proximity sensor per target) are made from the courier template for n_robots.
+    `events` (parsed, `parse_events`): one blocker body per hallway_blocked event is added
+    (`events.insert_blockers`).
     """
     n_robots = _check_n_robots(n_robots)
-    return world_module.build_mjcf(load_world(world), n_robots), {}
+    xml = world_module.build_mjcf(load_world(world), n_robots)
+    return world_events.insert_blockers(xml, events), {}
+
+
+def parse_events(events, source="events", world=None):
+    """World events (`hdca_mj.suite.events`) validated against the world's map (default:
+    the office): its intersections, hallway segments and targets."""
+    w = load_world(world)
+    names = list(w.intersections)
+    hallways = {frozenset((names[a], names[b])) for a, b in w.hallways}
+    return world_events.parse(events, w.intersections, w.pitch, w.hallway_width, w.targets,
+                              source, hallways)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -134,7 +149,8 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
     n_robots (1..3, default 1), start_yaw (rad; default None: drawn from `random` each
     episode), control_timestep (s, default 0.1 = the HDCA domain's cognition.dt, a whole
     multiple of 0.005), service_radius (m, default 1.2), terminate_when_done (default True),
-    normalized_actions (default False: wheel speeds; True: (v, omega, service) in [-1, 1]).
+    normalized_actions (default False: wheel speeds; True: (v, omega, service) in [-1, 1]),
+    events (default none: a list of world events, see `hdca_mj.suite.events`).
     `random`: a seed or `np.random.RandomState` for the random start heading and point.
     """
     unknown = sorted(set(task_kwargs) - set(_TASK_KWARGS))
@@ -144,12 +160,15 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
     time_limit = _check_positive("time_limit", time_limit)
     n_robots = _check_n_robots(task_kwargs.pop("n_robots", 1))
     world = load_world(task_kwargs.pop("world", None))
-    physics = Physics.from_xml_string(*get_model_and_assets(n_robots, world))
+    events = parse_events(task_kwargs.pop("events", None), world=world)
+    physics = Physics.from_xml_string(*get_model_and_assets(n_robots, world, events))
     control_timestep = _check_control_timestep(
         task_kwargs.pop("control_timestep", DEFAULT_CONTROL_TIMESTEP),
         float(physics.model.opt.timestep))
     if task_kwargs.get("start") is None:
         task_kwargs["start"] = world.default_start
+    if events:
+        task_kwargs["events"] = events
     task = Errands(physics=physics, random=random, **task_kwargs)
     environment_kwargs = environment_kwargs or {}
     return control.Environment(physics, task, time_limit=time_limit,
@@ -349,6 +368,10 @@ class Physics(mujoco.Physics):
             operator.itemgetter(*self._wheel_sensor_idx[k].tolist(),
                                 *self._to_target_idx[k].ravel().tolist()) for k in ks]
         self._qpos_start = [int(i) for i in m.jnt_qposadr[roots]]
+        self._qpos_start_array = np.array(self._qpos_start, dtype=np.int64)
+        self._sensed_index = np.array(
+            [[*self._wheel_sensor_idx[k].tolist(), *self._to_target_idx[k].ravel().tolist()]
+             for k in ks], dtype=np.int64).reshape(n, -1)
         self._z0 = float(m.body_pos[oid(B, "courier0"), 2])
 
         # Static geoms (all boxes) and who owns each geom.
@@ -367,6 +390,14 @@ class Physics(mujoco.Physics):
                 self._geom_owner[g] = k
         self._static_mask = np.zeros(m.ngeom, dtype=bool)
         self._static_mask[self._static_ids] = True
+        # World events' blockers (mocap boxes; none without events): touching one is a
+        # contact like a wall's; standing in the office they are boxes of the observation.
+        self._blocker_mocap = []
+        for g, nm in enumerate(names):
+            if nm.startswith("event_blocker"):
+                self._static_mask[g] = True
+                self._blocker_mocap.append(int(m.body_mocapid[m.geom_bodyid[g]]))
+        self._event_boxes = []
 
         # Static poses from kinematics on scratch data (static geoms never move).
         scratch = mj.MjData(m)
@@ -390,6 +421,7 @@ class Physics(mujoco.Physics):
                                    / _CELL).astype(int).tolist()
         self._candidates = {}
         self._ahead_cells = None
+        self._flat = {}                         # `observation_flat`'s arrays, per K
         target_sites = [oid(mj.mjtObj.mjOBJ_SITE, f"target_{t}") for t in targets]
         self._target_xy = scratch.site_xpos[target_sites, :2].copy()               # (T, 2)
 
@@ -534,6 +566,44 @@ class Physics(mujoco.Physics):
         values.append(self.step_time())
         return values
 
+    def observation_flat(self, k_nearest, extra):
+        """`observation_values(k_nearest, extra)` as a fresh float64 array, computed by the
+        compiled `kernels.observe` (the same numbers to the last bit) where the boxes are
+        axis-aligned and no world-event blocker stands; `extra` is an (n, E) array."""
+        if self._box_tuples is None or self._event_boxes:
+            return np.array(self.observation_values(k_nearest, extra=extra.tolist()))
+        args = self._flat.get(k_nearest)
+        if args is None:
+            args = self._flat[k_nearest] = self._kernel_arrays(k_nearest)
+        row = 3 + self._sensed_index.shape[1] + 2 * k_nearest + 2 + extra.shape[1]
+        out = np.empty(self._n * row + 1)
+        kernels.observe(self._qpos_view, self._qpos_start_array, self._sensor_view,
+                        self._sensed_index, *args, k_nearest, self.footprint_radius,
+                        FREE_DISTANCE_RANGE, extra, self.step_time(), out)
+        return out
+
+    def _kernel_arrays(self, k_nearest):
+        """The boxes and the per-cell candidate lists of `_nearest_offsets` (K) and
+        `_free_distances`, as the flat arrays of `kernels.observe` (built once per process
+        for each office, like the lists)."""
+        if self._candidates.get(k_nearest) is None:
+            self._candidates[k_nearest] = self._shared_cells(
+                ("nearest", k_nearest), lambda: self._candidate_cells(k_nearest))
+        if self._ahead_cells is None:
+            reach = FREE_DISTANCE_RANGE + self.footprint_radius
+            self._ahead_cells = self._shared_cells(("within", reach),
+                                                   lambda: self._cells_within(reach))
+        key = (self._box_key, "flat", k_nearest)
+        flat = _CELL_TABLES.get(key)
+        if flat is None:
+            boxes = np.array([b[:4] for b in self._box_tuples], dtype=np.float64)
+            flat = _CELL_TABLES[key] = (
+                boxes, float(self._cell_origin[0]), float(self._cell_origin[1]), _CELL_INV,
+                int(self._cell_count[0]), int(self._cell_count[1]),
+                *kernels.flat_cells(self._candidates[k_nearest]),
+                *kernels.flat_cells(self._ahead_cells))
+        return flat
+
     def step_time(self):
         """Simulated time from the number of physics steps taken (MuJoCo's `time` adds the
         timestep at every step, so it drifts: 33.19999999999853 for 33.2)."""
@@ -561,6 +631,8 @@ class Physics(mujoco.Physics):
             nx, ny = self._cell_count
             boxes = (cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
                      else self._box_tuples)       # outside the office (or NaN): every box
+            if self._event_boxes:                 # blockers standing now (world events)
+                boxes = list(boxes) + self._event_boxes
             near = []
             for lx, ly, hx, hy, i in boxes:
                 dx = lx - x if x < lx else (hx - x if x > hx else 0.0)
@@ -602,6 +674,8 @@ class Physics(mujoco.Physics):
         nx, ny = self._cell_count
         boxes = (self._ahead_cells[int(fx)][int(fy)] if 0.0 <= fx < nx and 0.0 <= fy < ny
                  else self._box_tuples)
+        if self._event_boxes:                     # blockers standing now (world events)
+            boxes = list(boxes) + self._event_boxes
         return _rays_both_ways(x, y, c, s, boxes, r, FREE_DISTANCE_RANGE)
 
     def _shared_cells(self, what, build):
@@ -630,6 +704,30 @@ class Physics(mujoco.Physics):
                                + max(b[1] - (ly + _CELL), ly - b[3], 0.0) ** 2 <= reach ** 2])
             out.append(column)
         return out
+
+    def set_event_blockers(self, boxes):
+        """Places blocker b (world events) on the box (lo x, lo y, hi x, hi y) boxes[b], or
+        parks it outside the office where boxes[b] is None. Blockers standing in the office
+        are boxes of `free_distance` and `obstacle_offset` from now on (the nearest-box
+        order: after every static box)."""
+        if len(boxes) != len(self._blocker_mocap):
+            raise ValueError(f"{len(boxes)} blocker boxes for {len(self._blocker_mocap)} "
+                             "blockers")
+        m = len(self._static_ids)
+        self._event_boxes = []
+        for i, (mocap, box) in enumerate(zip(self._blocker_mocap, boxes)):
+            z = float(self._d.mocap_pos[mocap, 2])
+            if box is None:
+                self._d.mocap_pos[mocap] = (world_events.PARK[0] - 2 * i,
+                                            world_events.PARK[1], z)
+                continue
+            lx, ly, hx, hy = box
+            self._d.mocap_pos[mocap] = ((lx + hx) / 2, (ly + hy) / 2, z)
+            self._event_boxes.append((lx, ly, hx, hy, m + i))
+
+    def static_boxes(self):
+        """The static boxes as (lo x, lo y, hi x, hi y, index) tuples (axis-aligned)."""
+        return self._box_tuples
 
     def obstacle_offsets(self, k_nearest=6):
         """(n, K, 2) nearest points of the K nearest static geoms, courier frame, nearest first.
@@ -821,6 +919,14 @@ class Errands(base.Task):
         |                 |          | physics step count (no float drift: 33.2, not        |        |
         |                 |          | 33.19999999999853)                                   |        |
 
+    With world events (`events=[...]`, `hdca_mj.suite.events`: a blocked hallway block, a
+    closed target, a target's stock) three more entries follow `carrying`: `refused` (n, 5:
+    why this step's service request at each target was refused, 0 none, 1 closed, 2 empty),
+    `blocked_seen` (n, B: the blockers a courier perceives, within sensing range in line of
+    sight) and `blocked_offset` (n, B, 2: their centres in the courier frame). A blocker
+    standing in the office is a box of `obstacle_offset` and `free_distance`, and touching it
+    is a contact. Without events the observation is as above.
+
     ## Cameras
 
         | name            | kind                                                              |
@@ -853,11 +959,21 @@ class Errands(base.Task):
 
     def __init__(self, physics, start=None, start_yaw=None,
                  service_radius=_DEFAULT_SERVICE_RADIUS,
-                 terminate_when_done=True, normalized_actions=False, random=None):
+                 terminate_when_done=True, normalized_actions=False, random=None,
+                 events=()):
         """Checks the settings against the office in `physics` (ValueError when bad)."""
         self._n = physics.n_couriers()
         if start is None:                                 # the world's default start
             start = physics.world.default_start
+        events = parse_events(events, world=physics.world)
+        # World events (hdca_mj.suite.events): None without any, and then nothing of them
+        # is computed or observed.
+        self._world = (world_events.World(events, list(physics.world.targets)) if events
+                       else None)
+        if self._world is not None and len(physics._blocker_mocap) != len(self._world.blockers):
+            raise ValueError(f"events: {len(self._world.blockers)} hallway_blocked events "
+                             f"but {len(physics._blocker_mocap)} blocker bodies in the model "
+                             "(build it with get_model_and_assets(n_robots, world, events))")
         self._start = check_start(start, physics)         # None: drawn every episode
         if start_yaw is not None and (not _is_real(start_yaw) or not math.isfinite(start_yaw)):
             raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad, "
@@ -888,7 +1004,7 @@ class Errands(base.Task):
         self.start_point = self._start          # this episode's start (x, y)
         self.start_heading = self._start_yaw    # this episode's start heading
         # Errand state: one array (copied into each observation) and views into it.
-        w = self._world = physics.world
+        w = self._layout = physics.world                 # the world's manifest
         nt, ne, ni = len(w.targets), len(w.errands), len(w.items)
         self._state = np.zeros((n, nt + ne + ni))
         self._serviced, self._errands_done, self._carrying = (
@@ -903,14 +1019,19 @@ class Errands(base.Task):
             ("serviced", np.float64, (nt,)),
             ("errands_done", np.float64, (ne,)),
             ("carrying", np.float64, (ni,)),
-        ])
+        ] + ([] if self._world is None else [
+            ("refused", np.float64, (nt,)),
+            ("blocked_seen", np.float64, (len(self._world.blockers),)),
+            ("blocked_offset", np.float64, (len(self._world.blockers), 2)),
+        ]))
+        self._refused = np.zeros((n, nt))
         self._reset_errands()
         super().__init__(random=random)
 
     def _reset_errands(self):
         self._serviced[:] = 0.0
         self._errands_done[:] = 0.0
-        self._carrying[:] = self._world.initial_carrying
+        self._carrying[:] = self._layout.initial_carrying
         self._reward = 0.0          # cached: errands change only when serviced
         self._all_done = False
 
@@ -925,7 +1046,7 @@ class Errands(base.Task):
 
     def _random_start(self, physics):
         """A free hallway point, uniform over the office interior (rejection sampling)."""
-        lo, hi = self._world.interior
+        lo, hi = self._layout.interior
         while True:
             x, y = self.random.uniform(lo, hi)
             if physics.clearance_at([[x, y]])[0] >= _RANDOM_START_CLEARANCE:
@@ -939,6 +1060,10 @@ class Errands(base.Task):
         for k in range(self._n):
             physics.place_courier(k, x, y, yaw, forward=False)
         self._reset_errands()
+        if self._world is not None:
+            self._world.reset()
+            self._refused[:] = 0.0
+            self._world.update_blockers(physics, 0.0)
         super().initialize_episode(physics)
 
     def _bad_action(self, action):
@@ -973,6 +1098,8 @@ class Errands(base.Task):
             request = max(service) > 0.5
             threshold = 0.5
         physics.set_all_wheel_speeds(values)
+        if self._world is not None:
+            self._refused[:] = 0.0
         if request:
             self._service(physics, np.array(service) > threshold)
 
@@ -981,12 +1108,18 @@ class Errands(base.Task):
         d = xy[:, None, :] - self._target_xy[None]
         near = (d[..., 0] ** 2 + d[..., 1] ** 2) <= self._service_radius ** 2
         hits = near & request[:, None] & (self._serviced == 0.0)
+        now = physics.step_time()
         for k, i in zip(*np.nonzero(hits)):
+            if self._world is not None:
+                code = self._world.refusal(int(i), now)
+                if code:
+                    self._refused[k, i] = float(code)
+                    continue
             self._serviced[k, i] = 1.0
-            errand = self._world.target_errand[i]
+            errand = self._layout.target_errand[i]
             self._errands_done[k, errand] = 1.0
-            item = self._world.errand_item[errand]
-            effect, amount = self._world.errand_effect[errand]
+            item = self._layout.errand_item[errand]
+            effect, amount = self._layout.errand_effect[errand]
             if effect == "set":
                 self._carrying[k, item] = amount
             else:
@@ -998,8 +1131,21 @@ class Errands(base.Task):
         # One fresh array holds the whole observation: one record per courier (a structured
         # view, `self._row_dtype`), then the time; every entry is a view of it. Few NumPy
         # calls: each costs a microsecond or two (see Physics.observation_values).
-        flat = np.array(physics.observation_values(_K_NEAREST, extra=self._state.tolist()))
+        if self._world is None:
+            flat = physics.observation_flat(_K_NEAREST, self._state)
+        else:
+            extra = self._state.tolist()
+            static = physics.static_boxes()
+            refused = self._refused.tolist()
+            for k, (x, y, yaw) in enumerate(physics.courier_poses().tolist()):
+                extra[k] += refused[k] + self._world.perceived(x, y, math.cos(yaw),
+                                                               math.sin(yaw), static)
+            flat = np.array(physics.observation_values(_K_NEAREST, extra=extra))
         rows = np.frombuffer(flat, self._row_dtype, self._n)
+        if self._world is not None:
+            return collections.OrderedDict(
+                [(name, rows[name]) for name in self._row_dtype.names]
+                + [("time", flat[-1:])])
         return collections.OrderedDict([
             ("pose", rows["pose"]),
             ("wheel_speed", rows["wheel_speed"]),
@@ -1011,6 +1157,15 @@ class Errands(base.Task):
             ("carrying", rows["carrying"]),
             ("time", flat[-1:]),
         ])
+
+    def after_step(self, physics):
+        if self._world is not None:
+            self._world.update_blockers(physics, physics.step_time())
+
+    @property
+    def world_events(self):
+        """The declared world events (a tuple; empty without events)."""
+        return () if self._world is None else self._world.events
 
     def get_reward(self, physics):
         return self._reward
