@@ -362,3 +362,17 @@ def test_the_suite_invariants_hold_in_every_world(worlds, name):
     for a, b in zip(trajectory(), trajectory()):
         for key in a:
             np.testing.assert_array_equal(a[key], b[key], key)
+
+
+def test_world_events_are_checked_against_the_world():
+    """World events (hdca_mj.suite.events) name the world's own segments and targets."""
+    env = suite.load("office", "errands", task_kwargs={"world": "clinic", "events": [
+        {"type": "hallway_blocked", "hallway": ["I03", "I13"]},
+        {"type": "target_closed", "target": "pharmacy", "until": 30.0}]})
+    assert env.reset().observation["refused"].shape == (1, 7)
+    for events, words in (([{"type": "hallway_blocked", "hallway": ["I11", "I12"]}],
+                           "not a hallway segment"),           # the clinic's closed hallway
+                          ([{"type": "target_closed", "target": "payroll", "until": 5.0}],
+                           "valid choices are lab")):
+        with pytest.raises(ValueError, match=words):
+            suite.load("office", "errands", task_kwargs={"world": "clinic", "events": events})
