@@ -774,15 +774,20 @@ def mean_ci95(values: list[float]) -> list[float] | None:
     return [round(float(lo), 3), round(float(hi), 3)]
 
 
+def first_redundant_set(domain: Domain) -> list[str]:
+    """The domain's first redundancy set, its preferred task (highest initial intention)
+    first: the tasks the summary's redundant-task columns count (the office: AO, SC)."""
+    first = domain.redundancy_sets[0] if domain.redundancy_sets else ()
+    return [domain.tasks[a] for a in sorted(first, key=lambda a: -domain.initial_intentions[a])]
+
+
 def summarise(records: list[dict], agents: tuple[str, ...], domain: Domain | None = None) -> dict:
     """Per agent: runs, mean completion time, redundant-task counts (the office: pen tasks),
     runs doing the first redundancy set's preferred task (highest initial intention; the
     office: AO and not SC) and not the others, runs doing one task of every set, statuses."""
     domain = domain or load_domain()
-    first = domain.redundancy_sets[0] if domain.redundancy_sets else ()
-    ranked = sorted(first, key=lambda a: -domain.initial_intentions[a])
-    preferred = domain.tasks[ranked[0]] if ranked else None
-    others = [domain.tasks[a] for a in ranked[1:]]
+    ranked = first_redundant_set(domain)
+    preferred, others = (ranked[0], ranked[1:]) if ranked else (None, [])
     out = {}
     for agent in agents:
         rs = [r for r in records if r["agent"] == agent]
@@ -924,6 +929,7 @@ def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, di
         **({"case": exp.case} if exp.case else {}),
         **({"events": [e.to_dict() for e in exp.events]} if exp.events else {}),
         "summary": summarise(records, exp.agents, exp.domain),
+        "redundant_set": first_redundant_set(exp.domain),
         "runs": records,
     }
     if extra:

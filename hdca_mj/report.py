@@ -32,6 +32,17 @@ def claims_table(claims: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _set_headings(tasks: list[str] | None) -> tuple[str, str, str, str]:
+    """Headings of the columns on the domain's first redundancy set (preferred task first;
+    the office: "exactly one of AO/SC", "all of AO/SC", "AO and not SC", "AO/SC tasks")."""
+    if not tasks:                                   # a result written before the field
+        return ("exactly one redundant task", "every redundant task",
+                "the preferred redundant task only", "redundant tasks")
+    names = [ABBREVIATIONS.get(t, t) for t in tasks]
+    return (f"exactly one of {'/'.join(names)}", f"all of {'/'.join(names)}",
+            f"{names[0]} and not {'/'.join(names[1:])}", f"{'/'.join(names)} tasks")
+
+
 def experiment_markdown(result: dict) -> str:
     out = [f"# Experiment `{result['experiment']}` ({section_label(result['section'])})", "",
            result["description"], "",
@@ -40,17 +51,19 @@ def experiment_markdown(result: dict) -> str:
            f"{result['training'].get('stopped')}.", ""]
     runs = result["training"].get("runs") or []
     if runs:
-        out += ["| training run | time (s) | pen tasks | sequence | criterion |",
+        count = _set_headings(result.get("redundant_set"))[3]
+        out += [f"| training run | time (s) | {count} | sequence | criterion |",
                 "|---|---|---|---|---|"]
         for r in runs:
             out.append(f"| {r['run']} | {r['completion_time_s']} | {r['pen_tasks']} | "
                        f"{'-'.join(ABBREVIATIONS.get(t, t) for t in r['sequence'])} | "
                        f"{'met' if r['criterion_met'] else ''} |")
         out.append("")
+    one, both, preferred, count = _set_headings(result.get("redundant_set"))
     out += ["## Summary per agent", "",
             "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
             "| sd (s) | range (s) "
-            "| exactly one pen | both pens | AO and not SC | one of each redundant set "
+            f"| {one} | {both} | {preferred} | one of each redundant set "
             "| deliberated transitions | decided by the tie-break |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for agent, s in result["summary"].items():
@@ -66,7 +79,7 @@ def experiment_markdown(result: dict) -> str:
     out += ["", "## Claims", "", claims_table(result["claims"]), ""]
     out += pictures_markdown(result)
     out += ["## Runs", "",
-            "| agent | start | seed | status | time (s) | sequence | pen tasks |",
+            f"| agent | start | seed | status | time (s) | sequence | {count} |",
             "|---|---|---|---|---|---|---|"]
     for r in result["runs"] + result.get("extra_runs", []):
         out.append(f"| {r['agent']} | {r['start']} | {r.get('seed', 0)} | {r['status']} | "

@@ -121,3 +121,11 @@ def test_section_label_names_paper_sections_and_our_own():
     assert section_label("5.3") == "paper section 5.3"
     assert section_label("geo") == "not in the paper: geo"
     assert section_label("") == "not in the paper"
+
+
+def test_summary_headings_name_the_domains_first_redundancy_set():
+    from hdca_mj.report import _set_headings
+    one, every, preferred, count = _set_headings(["GetSuppliesFromWest", "GetSuppliesFromEast"])
+    assert one == "exactly one of GetSuppliesFromWest/GetSuppliesFromEast"
+    assert preferred == "GetSuppliesFromWest and not GetSuppliesFromEast"
+    assert _set_headings(["GetPensFromAO", "GetPensFromSC"])[2] == "AO and not SC"
