@@ -774,11 +774,24 @@ def mean_ci95(values: list[float]) -> list[float] | None:
     return [round(float(lo), 3), round(float(hi), 3)]
 
 
+def redundant_sets(domain: Domain) -> list[list[str]]:
+    """The domain's redundancy sets, each with its preferred task (highest initial
+    intention) first (the office: [[GetPensFromAO, GetPensFromSC]])."""
+    return [[domain.tasks[a] for a in sorted(members, key=lambda a: -domain.initial_intentions[a])]
+            for members in domain.redundancy_sets]
+
+
 def first_redundant_set(domain: Domain) -> list[str]:
-    """The domain's first redundancy set, its preferred task (highest initial intention)
-    first: the tasks the summary's redundant-task columns count (the office: AO, SC)."""
-    first = domain.redundancy_sets[0] if domain.redundancy_sets else ()
-    return [domain.tasks[a] for a in sorted(first, key=lambda a: -domain.initial_intentions[a])]
+    """The tasks the summary's redundant-task columns count: the first redundancy set."""
+    sets = redundant_sets(domain)
+    return sets[0] if sets else []
+
+
+def _first_set_count(record: Mapping) -> int:
+    """How many tasks of the first redundancy set a run did (records written before the
+    per-set counts: the count over every set, the same with one set)."""
+    per_set = record.get("redundant_tasks")
+    return per_set[0] if per_set else record["pen_tasks"]
 
 
 def summarise(records: list[dict], agents: tuple[str, ...], domain: Domain | None = None) -> dict:
@@ -801,8 +814,9 @@ def summarise(records: list[dict], agents: tuple[str, ...], domain: Domain | Non
             "mean_completion_ci95_s": mean_ci95(times),
             "sd_completion_s": round(float(np.std(times, ddof=1)), 3) if len(times) > 1 else None,
             "range_completion_s": [round(min(times), 3), round(max(times), 3)] if times else None,
-            "exactly_one_pen": sum(r["pen_tasks"] == 1 for r in rs),
-            "both_pens": sum(r["pen_tasks"] == 2 for r in rs),
+            # Of the first redundancy set (the office: the pen tasks): exactly one, all.
+            "exactly_one_pen": sum(_first_set_count(r) == 1 for r in rs),
+            "both_pens": sum(_first_set_count(r) == len(ranked) for r in rs) if ranked else 0,
             "ao_not_sc": sum((preferred in s and not any(o in s for o in others))
                              for s in seqs) if preferred else 0,
             "one_of_each_set": sum(all(n == 1 for n in r.get("redundant_tasks", [r["pen_tasks"]]))
@@ -929,7 +943,7 @@ def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, di
         **({"case": exp.case} if exp.case else {}),
         **({"events": [e.to_dict() for e in exp.events]} if exp.events else {}),
         "summary": summarise(records, exp.agents, exp.domain),
-        "redundant_set": first_redundant_set(exp.domain),
+        "redundant_sets": redundant_sets(exp.domain),
         "runs": records,
     }
     if extra:

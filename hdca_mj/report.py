@@ -32,15 +32,17 @@ def claims_table(claims: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _set_headings(tasks: list[str] | None) -> tuple[str, str, str, str]:
-    """Headings of the columns on the domain's first redundancy set (preferred task first;
-    the office: "exactly one of AO/SC", "all of AO/SC", "AO and not SC", "AO/SC tasks")."""
-    if not tasks:                                   # a result written before the field
+def _set_headings(sets: list[list[str]] | None) -> tuple[str, str, str, str]:
+    """Headings of the redundant-task columns: the summary's three on the domain's first
+    redundancy set (preferred task first), and the runs' count over every set (the office,
+    one set: "exactly one of AO/SC", "all of AO/SC", "AO and not SC", "AO/SC tasks")."""
+    if not sets:                                    # a result written before the field
         return ("exactly one redundant task", "every redundant task",
                 "the preferred redundant task only", "redundant tasks")
-    names = [ABBREVIATIONS.get(t, t) for t in tasks]
+    names = [ABBREVIATIONS.get(t, t) for t in sets[0]]
+    count = f"{'/'.join(names)} tasks" if len(sets) == 1 else "redundant tasks (every set)"
     return (f"exactly one of {'/'.join(names)}", f"all of {'/'.join(names)}",
-            f"{names[0]} and not {'/'.join(names[1:])}", f"{'/'.join(names)} tasks")
+            f"{names[0]} and not {'/'.join(names[1:])}", count)
 
 
 def experiment_markdown(result: dict) -> str:
@@ -51,7 +53,7 @@ def experiment_markdown(result: dict) -> str:
            f"{result['training'].get('stopped')}.", ""]
     runs = result["training"].get("runs") or []
     if runs:
-        count = _set_headings(result.get("redundant_set"))[3]
+        count = _set_headings(result.get("redundant_sets"))[3]
         out += [f"| training run | time (s) | {count} | sequence | criterion |",
                 "|---|---|---|---|---|"]
         for r in runs:
@@ -59,7 +61,7 @@ def experiment_markdown(result: dict) -> str:
                        f"{'-'.join(ABBREVIATIONS.get(t, t) for t in r['sequence'])} | "
                        f"{'met' if r['criterion_met'] else ''} |")
         out.append("")
-    one, both, preferred, count = _set_headings(result.get("redundant_set"))
+    one, both, preferred, count = _set_headings(result.get("redundant_sets"))
     out += ["## Summary per agent", "",
             "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
             "| sd (s) | range (s) "

@@ -125,7 +125,20 @@ def test_section_label_names_paper_sections_and_our_own():
 
 def test_summary_headings_name_the_domains_first_redundancy_set():
     from hdca_mj.report import _set_headings
-    one, every, preferred, count = _set_headings(["GetSuppliesFromWest", "GetSuppliesFromEast"])
+    one, every, preferred, count = _set_headings([["GetSuppliesFromWest", "GetSuppliesFromEast"],
+                                                  ["GetCoffeeFromKitchen", "GetCoffeeFromCafe"]])
     assert one == "exactly one of GetSuppliesFromWest/GetSuppliesFromEast"
     assert preferred == "GetSuppliesFromWest and not GetSuppliesFromEast"
-    assert _set_headings(["GetPensFromAO", "GetPensFromSC"])[2] == "AO and not SC"
+    assert count == "redundant tasks (every set)"
+    assert _set_headings([["GetPensFromAO", "GetPensFromSC"]])[2:] == ("AO and not SC",
+                                                                      "AO/SC tasks")
+
+
+def test_summary_counts_the_first_redundancy_set_of_each_run():
+    from hdca_mj.experiments import summarise
+    from hdca_mj.agent.domain import load_domain
+    runs = [{"agent": "AR", "status": "completed", "completion_time_s": 60.0 + i,
+             "sequence": [], "pen_tasks": sum(c), "redundant_tasks": c, "transitions": [],
+             "min_clearance_m": 0.2} for i, c in enumerate([[1, 1], [2, 0], [1, 0]])]
+    s = summarise(runs, ("AR",), load_domain())["AR"]
+    assert (s["exactly_one_pen"], s["both_pens"], s["one_of_each_set"]) == (2, 1, 1)
