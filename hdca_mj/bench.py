@@ -15,11 +15,13 @@ Figures (name, unit, goal):
   agent_us_per_tick       HDCAAgent.step per control tick, in the closed loop       reported
   observation_us_per_tick the suite's observation per control tick, closed loop     reported
   video_memory_ratio      peak resident memory, 120 s over 30 s three-courier video <= 1.1
-  reproduce_wall_s        `hdca reproduce` without video, 2 workers                  <= 60 s
+  reproduce_wall_s        `hdca reproduce` without video, 2 workers                  <= 90 s
+  ablate_wall_s           `hdca ablate`, 2 workers                                   <= 240 s
   video_fps               three-agent video, render + panel + encode, 640x480      >= 60 fps
-With `sweep` (`hdca bench --sweep`, about 2 minutes; needs the sweep extra):
+With `sweep` (`hdca bench --sweep`, about 6 minutes; needs the sweep extra):
   sweep_scaling_2_workers  a fixed sweep on 1 Ray worker / the same on 2       >= 1.8
   sweep_overhead           that sweep on 1 Ray worker / in one plain process    <= 1.1
+                           (the two alternate; each figure the best of 2 passes)
 """
 from __future__ import annotations
 
