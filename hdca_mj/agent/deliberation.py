@@ -96,7 +96,7 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
     options = [int(a) for a in candidates(intentions, remaining)
                if a not in precluded and a not in later]
     utilities, before, terms, metres = {}, {}, {}, {}
-    for a in options:
+    for a in options + later:
         before[a] = u = float(intentions[a])
         terms[a] = 0.0
         if distance_bias:
@@ -105,19 +105,10 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
             u -= terms[a]
         utilities[a] = u
     # Decreasing utility; exactly equal utilities by standing priority (None: none), then
-    # file order.
+    # file order; deferred tasks after every other candidate, in the same order.
     prio = priorities if priorities is not None else np.zeros(len(intentions))
-    sequence = sorted(options, key=lambda a: (-utilities[a], -prio[a], a))
-    if later:
-        for a in later:
-            before[a] = u = float(intentions[a])
-            terms[a] = 0.0
-            if distance_bias:
-                metres[a] = float(distances[a])
-                terms[a] = p.distance_weight * metres[a]
-                u -= terms[a]
-            utilities[a] = u
-        sequence += sorted(later, key=lambda a: (-utilities[a], -prio[a], a))
+    order = lambda a: (-utilities[a], -prio[a], a)
+    sequence = sorted(options, key=order) + sorted(later, key=order)
     tie = len(sequence) > 1 and utilities[sequence[0]] == utilities[sequence[1]]
     for rank, a in enumerate(sequence):
         intentions[a] = max(p.top_level - rank * p.level_step, 0.5 * p.level_step)

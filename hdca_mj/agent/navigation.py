@@ -44,6 +44,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from hdca_mj.geometry import segment_clear
+
 
 @dataclasses.dataclass(frozen=True)
 class HeadingParams:
@@ -253,25 +255,7 @@ class HallwayGraph:
 
     def visible(self, a: Sequence[float], b: Sequence[float]) -> bool:
         """Whether the straight segment from a to b (m) misses every box (slab test)."""
-        ax, ay = float(a[0]), float(a[1])
-        dx, dy = float(b[0]) - ax, float(b[1]) - ay
-        for lx, ly, hx, hy in self._boxes:
-            t0, t1 = 0.0, 1.0
-            for p, d, lo, hi in ((ax, dx, lx, hx), (ay, dy, ly, hy)):
-                if d == 0.0:
-                    if not lo < p < hi:
-                        t0, t1 = 1.0, 0.0
-                        break
-                    continue
-                u, w = (lo - p) / d, (hi - p) / d
-                if u > w:
-                    u, w = w, u
-                t0, t1 = max(t0, u), min(t1, w)
-                if t0 >= t1:
-                    break
-            if t0 < t1:
-                return False
-        return True
+        return segment_clear(float(a[0]), float(a[1]), float(b[0]), float(b[1]), self._boxes)
 
     def node_path(self, a: int, b: int) -> list[int]:
         path = [a]

@@ -46,6 +46,7 @@ import numbers
 import xml.etree.ElementTree as ET
 from typing import Any, Mapping, Sequence
 
+from hdca_mj.geometry import segment_clear
 from hdca_mj.resources import data_dir
 
 EVENT_TYPES = ("hallway_blocked", "target_closed", "target_stock")
@@ -218,30 +219,6 @@ def insert_blockers(xml: str, events: Sequence) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _segment_clear(ax, ay, bx, by, boxes) -> bool:
-    """Whether the segment from (ax, ay) to (bx, by) misses the interior of every box
-    (lo x, lo y, hi x, hi y, ...): the slab test."""
-    dx, dy = bx - ax, by - ay
-    for box in boxes:
-        lx, ly, hx, hy = box[:4]
-        t0, t1 = 0.0, 1.0
-        for p, d, lo, hi in ((ax, dx, lx, hx), (ay, dy, ly, hy)):
-            if d == 0.0:
-                if not lo < p < hi:
-                    t0, t1 = 1.0, 0.0
-                    break
-                continue
-            u, w = (lo - p) / d, (hi - p) / d
-            if u > w:
-                u, w = w, u
-            t0, t1 = max(t0, u), min(t1, w)
-            if t0 >= t1:
-                break
-        if t0 < t1:
-            return False
-    return True
-
-
 class World:
     """The events of one episode: which blockers stand, what each target still holds, and
     what a courier perceives of them. The suite's `Errands` owns one (None without events)."""
@@ -289,7 +266,7 @@ class World:
         for b, on in zip(self.blockers, self.standing):
             dx, dy = b.center[0] - x, b.center[1] - y
             if (on and math.hypot(dx, dy) <= self.range
-                    and _segment_clear(x, y, b.center[0], b.center[1], static_boxes)):
+                    and segment_clear(x, y, b.center[0], b.center[1], static_boxes)):
                 seen.append(1.0)
                 offsets += (dx * c + dy * s, dy * c - dx * s)
             else:
