@@ -75,6 +75,24 @@ _EDGE_CELL = 0.5       # m, cell size of `HallwayGraph.locate`'s candidate block
 _EDGE_CELL_INV = 1.0 / _EDGE_CELL
 
 
+def _block_length(nodes: np.ndarray, a: int, b: int) -> float:
+    """Length (m) of the hallway block between intersections a and b."""
+    return float(np.hypot(*(nodes[a] - nodes[b])))
+
+
+def _shortest_paths(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All-pairs shortest distances and next hops (Floyd-Warshall) from the block lengths
+    `dist` (inf: no block; 0 on the diagonal)."""
+    n = len(dist)
+    nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
+    for k in range(n):
+        via = dist[:, k:k + 1] + dist[k:k + 1, :]
+        better = via < dist
+        dist = np.where(better, via, dist)
+        nxt = np.where(better, nxt[:, k:k + 1], nxt)
+    return dist, nxt
+
+
 @functools.lru_cache(maxsize=8)
 def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple) -> dict:
     """`HallwayGraph`'s tables for a map (hashable arguments): nodes, edges, all-pairs
@@ -96,17 +114,12 @@ def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple)
                     edges.append((a, b))
     else:
         for a, b in segments:
-            dist[a, b] = dist[b, a] = float(np.hypot(*(nodes[a] - nodes[b])))
+            dist[a, b] = dist[b, a] = _block_length(nodes, a, b)
             edges.append((a, b))
     if not edges:
         raise ValueError("world map: no hallway segments between intersections")
     edges = np.array(edges)
-    nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
-    for k in range(n):  # Floyd-Warshall with next hops
-        via = dist[:, k:k + 1] + dist[k:k + 1, :]
-        better = via < dist
-        dist = np.where(better, via, dist)
-        nxt = np.where(better, nxt[:, k:k + 1], nxt)
+    dist, nxt = _shortest_paths(dist)
     a_end = nodes[edges[:, 0]]
     ab = nodes[edges[:, 1]] - a_end
     tables = {"names": names, "nodes": nodes, "edges": edges, "dist": dist, "_next": nxt,
@@ -205,14 +218,8 @@ class HallwayGraph:
         np.fill_diagonal(dist, 0.0)
         for e, (a, b) in enumerate(self.edges.tolist()):
             if e not in g._blocks:
-                dist[a, b] = dist[b, a] = float(np.linalg.norm(self.nodes[a] - self.nodes[b]))
-        nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
-        for k in range(n):  # Floyd-Warshall with next hops
-            via = dist[:, k:k + 1] + dist[k:k + 1, :]
-            better = via < dist
-            dist = np.where(better, via, dist)
-            nxt = np.where(better, nxt[:, k:k + 1], nxt)
-        g.dist, g._next = dist, nxt
+                dist[a, b] = dist[b, a] = _block_length(self.nodes, a, b)
+        g.dist, g._next = _shortest_paths(dist)
         return g
 
     def _open_ends(self, e: int, point) -> list[int]:
