@@ -38,6 +38,12 @@ def _suffix(path: str, suffix: str, option: str) -> Path:
     return p
 
 
+def _print_claim(c: dict) -> None:
+    """One claim's line: its verdict, section, text, our figure and the paper's."""
+    mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
+    _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} (paper {c['paper']})")
+
+
 def _print(msg: str) -> None:
     print(msg, flush=True)
 
@@ -158,9 +164,7 @@ def cmd_experiment(args) -> None:
         if len(results) > 1:
             _print(f"{result['experiment']}:")
         for c in result["claims"]:
-            mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
-            _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} "
-                   f"(paper {c['paper']})")
+            _print_claim(c)
         _print(f"wrote {out / (result['experiment'] + '.json')}, "
                f"{out / (result['experiment'] + '.md')}")
     if any("case" in r for r in results):
@@ -219,9 +223,7 @@ def cmd_reproduce(args) -> None:
     held = [c for r in results for c in r["claims"] if c["holds"] is not None]
     for r in results:
         for c in r["claims"]:
-            mark = {True: "holds", False: "DOES NOT HOLD", None: "reported"}[c["holds"]]
-            _print(f"  [{mark}] {c['section']} {c['claim']}: ours {c['ours']} "
-                   f"(paper {c['paper']})")
+            _print_claim(c)
     _print(f"{sum(c['holds'] for c in held)}/{len(held)} claims hold; "
            f"{time.perf_counter() - t0:.1f} s; wrote {out / 'report.md'}")
 
