@@ -73,14 +73,18 @@ def test_heading_command_integrates_the_dynamics_over_the_tick():
     assert 0.0 < many < initial
 
 
+def _bits(x: float) -> int:
+    return int(np.float64(x).view(np.int64))
+
+
 def test_heading_command_equals_the_reference_integration():
-    """The inlined sub-step integration (repellers outside their window for the whole tick
-    dropped once) against the plain one (`turn_rate` at every sub-step), to the last bit, over
-    random scenes: obstacles near and far, ahead, beside, behind, touching; waypoints all
-    round; the attractor faded."""
+    """The compiled sub-step integration (`kernels.heading_command`: repellers outside their
+    window for the whole tick dropped once) against the plain one (`turn_rate` at every
+    sub-step), as bit patterns, over random scenes: obstacles near and far, ahead, beside,
+    behind, touching; waypoints all round; the attractor faded; 2 to 6 sub-steps."""
     from hdca_mj.agent.navigation import heading_command, reference_heading_command
     rng = np.random.default_rng(7)
-    for _ in range(3000):
+    for i in range(6000):
         yaw = rng.uniform(-np.pi, np.pi)
         position = rng.uniform(-5.0, 5.0, 2)
         waypoint = position + rng.uniform(-3.0, 3.0, 2)
@@ -90,9 +94,46 @@ def test_heading_command_equals_the_reference_integration():
         bearing = rng.uniform(-np.pi, np.pi, k)
         obstacles = np.c_[distance * np.cos(bearing), distance * np.sin(bearing)]
         weight = float(rng.choice([1.0, rng.uniform(0.0, 1.0), 0.0]))
-        fast = heading_command(yaw, position, waypoint, obstacles, P, 0.1, 4, weight)
-        slow = reference_heading_command(yaw, position, waypoint, obstacles, P, 0.1, 4, weight)
-        assert fast == slow, (yaw, position, waypoint, obstacles)
+        substeps = 4 if i % 2 else int(rng.integers(2, 7))
+        fast = heading_command(yaw, position, waypoint, obstacles, P, 0.1, substeps, weight)
+        slow = reference_heading_command(yaw, position, waypoint, obstacles, P, 0.1, substeps,
+                                         weight)
+        assert _bits(fast) == _bits(slow), (yaw, position, waypoint, obstacles, substeps)
+
+
+def test_compiled_hypot_is_pythons_bit_for_bit():
+    """`kernels.hypot` (CPython's algorithm, compiled) against the running Python's
+    `math.hypot` as bit patterns: a million pairs at the scales of obstacle offsets and far
+    beyond, subnormals, zeros, infinities and NaN; the C library's hypot (NumPy's) differs
+    on some of the same pairs, so the check can fail."""
+    import math
+    import numba
+    from hdca_mj.agent import kernels
+
+    @numba.njit
+    def compiled(x, y):
+        out = np.empty(x.size)
+        for i in range(x.size):
+            out[i] = kernels.hypot(x[i], y[i])
+        return out
+
+    rng = np.random.default_rng(11)
+    n = 250_000
+    x = np.concatenate([rng.uniform(-5.0, 5.0, n), rng.uniform(-0.5, 0.5, n),
+                        rng.normal(size=2 * n) * 10.0 ** rng.uniform(-310, 300, 2 * n)])
+    y = np.concatenate([rng.uniform(-5.0, 5.0, n), rng.uniform(-10.0, 10.0, n),
+                        rng.normal(size=2 * n) * 10.0 ** rng.uniform(-310, 300, 2 * n)])
+    special = np.array([0.0, -0.0, 3.0, 4.0, 5e-324, 2.0 ** -1022, 1e308, np.inf, -np.inf,
+                        np.nan, 1.0, 0.1])
+    x = np.concatenate([x, np.repeat(special, special.size)])
+    y = np.concatenate([y, np.tile(special, special.size)])
+    python = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist())])
+    ours = compiled(x, y)
+    nan = np.isnan(python)
+    assert np.array_equal(np.isnan(ours), nan)
+    assert np.array_equal(ours[~nan].view(np.int64), python[~nan].view(np.int64))
+    libm = np.hypot(x, y)
+    assert np.any(libm[~nan].view(np.int64) != python[~nan].view(np.int64))
 
 
 def test_locate_by_cells_equals_locate_over_every_block():

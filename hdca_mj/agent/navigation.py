@@ -39,11 +39,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from math import asin, atan2, copysign, cos, exp, hypot, sin, tanh
 from typing import Mapping, Sequence
 
 import numpy as np
 
+from hdca_mj.agent import kernels
 from hdca_mj.geometry import segment_clear
 
 
@@ -377,64 +377,21 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     the command is the mean rate: a long control tick then follows the same dynamics as a
     short one, where a single step of steep repellers would overshoot.
 
-    `turn_rate`'s arithmetic, operation for operation, inlined into the sub-steps
-    (`reference_heading_command` calls `turn_rate` per sub-step; tests/test_navigation.py
-    checks the two agree to the last bit), with one saving: the heading moves at most
-    max_turn_rate * dt over the tick, so a repeller whose angular window is below the cut
-    (window argument < -4, W_i < 3e-4, where `turn_rate` skips it) for every heading within
-    that reach adds nothing at any sub-step and is dropped once, before them.
+    `reference_heading_command` is that integration the plain way (`turn_rate` at every
+    sub-step); this is its compiled form (`kernels.heading_command`), the same arithmetic to
+    the last bit (tests/test_navigation.py).
     """
     if substeps <= 1:
         return turn_rate(yaw, position, waypoint, obstacles_local, p, target_weight)
-    h = dt / substeps
-    radius = p.robot_radius
-    floor = radius * 1.001
-    h1, margin, d0 = p.repeller_window, p.repeller_window_margin, p.repeller_range
-    # Obstacle points fixed in the world; the ones that can enter their window this tick.
-    # cos(phi - psi_i) <= cos(max(0, |yaw - psi_i| - reach)) for |phi - yaw| <= reach; the
-    # 1e-6 covers rounding, so a dropped repeller would have been skipped at every sub-step.
-    # The window's cos(2 dpsi + sigma) is at most cos(sigma), so only a point whose bound is
-    # below cos(sigma) - 4 / h1 can be dropped: one ahead of the courier (x >= 0) never is.
-    reach = p.max_turn_rate * dt
-    droppable = cos(margin) - 4.0 / h1
-    c, s = cos(yaw), sin(yaw)
-    world = []
-    for x, y in obstacles_local.tolist():
-        if x < 0.0:
-            r = hypot(x, y)
-            d = r if r > floor else floor
-            bound = (r / d) * cos(max(0.0, abs(atan2(y, x)) - reach))
-            if (bound < droppable
-                    and h1 * (bound - cos(2.0 * asin(radius / d) + margin)) < -4.0 - 1e-6):
-                continue
-        world.append((c * x - s * y, s * x + c * y))
-    psi_tar = atan2(waypoint[1] - position[1], waypoint[0] - position[0])
-    attract = -target_weight * p.attractor_strength
-    gain, w_obs, top = p.heading_gain, p.repeller_weight, p.max_turn_rate
-    phi = yaw
-    for _ in range(substeps):
-        # turn_rate(phi, ...) on the obstacles seen from phi.
-        delta_tar = phi - psi_tar
-        sin_tar = sin(delta_tar)
-        if cos(delta_tar) < 0.0:
-            sin_tar = copysign(1.0, sin_tar)
-        f_tar = attract * sin_tar
-        f_obs = 0.0
-        c, s = cos(phi), sin(phi)
-        for wx, wy in world:
-            x, y = c * wx + s * wy, -s * wx + c * wy
-            d = max(hypot(x, y), floor)
-            dpsi = asin(radius / d)
-            window_arg = h1 * (x / d - cos(2.0 * dpsi + margin))
-            if window_arg < -4.0:
-                continue
-            delta = -atan2(y, x)
-            f_obs += ((delta / dpsi) * exp(1.0 - abs(delta) / dpsi)        # R_i
-                      * (0.5 * (tanh(window_arg) + 1.0))                  # W_i
-                      * exp(-(d - radius) / d0))                          # D_i
-        rate = gain * (f_tar + w_obs * f_obs)
-        phi += h * min(top, max(-top, rate))
-    return (phi - yaw) / dt
+    return kernels.heading_command(
+        yaw, float(position[0]), float(position[1]), float(waypoint[0]), float(waypoint[1]),
+        np.asarray(obstacles_local, dtype=float).reshape(-1, 2), heading_array(p), dt,
+        substeps, target_weight)
+
+
+def heading_array(p: HeadingParams) -> np.ndarray:
+    """`p`'s fields in the layout of `kernels.heading_command`'s parameter array."""
+    return np.array([getattr(p, name) for name in kernels.PARAMS], dtype=float)
 
 
 def reference_heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
@@ -501,6 +458,7 @@ class Navigator:
         self.dt, self.substeps = dt, substeps
         self.waypoint_radius, self.replan_every, self.hysteresis = (
             waypoint_radius, replan_every, hysteresis)
+        self._heading_array = heading_array(heading)
         self.reset()
 
     def reset(self) -> None:
@@ -545,6 +503,12 @@ class Navigator:
         v = forward_speed(*free.tolist(), self.speed)
         if v < self.speed.speed:
             self.braking_ticks += 1
-        omega = heading_command(yaw, position, route[0], obstacles, self.heading, self.dt,
-                                self.substeps, target_weight(v, self.speed))
+        if self.substeps > 1:
+            waypoint = route[0]
+            omega = kernels.heading_command(yaw, x, y, waypoint[0], waypoint[1], obstacles,
+                                            self._heading_array, self.dt, self.substeps,
+                                            target_weight(v, self.speed))
+        else:
+            omega = turn_rate(yaw, position, route[0], obstacles, self.heading,
+                              target_weight(v, self.speed))
         return wheel_speeds(v, omega, self.heading)

@@ -1,0 +1,170 @@
+"""The heading dynamics' per-tick integration, compiled (numba).
+
+`heading_command` is `navigation.reference_heading_command` (the heading dynamics of
+`navigation.turn_rate`, integrated over one control tick in Euler sub-steps) to the last
+bit: the same IEEE double operations in the same order, no fast-math, Python's `min`/`max`
+tie rules, and the same libm functions (sin, cos, atan2, asin, exp, tanh are the C
+library's on both sides). tests/test_navigation.py checks the two agree bit for bit over
+random scenes.
+
+One function differs between the C library and CPython: `math.hypot`. CPython computes it
+with its own algorithm (correctly rounded in almost every case) and numba's `math.hypot` is
+the C library's, which differs in the last bit on about 0.3% of pairs. `hypot` below is
+CPython's two-argument algorithm (Python 3.10 and 3.11, `vector_norm` in
+Modules/mathmodule.c): scale by a power of two, square each part exactly by Veltkamp-Dekker
+splitting, sum with compensation, take the square root, then one differential correction.
+tests/test_navigation.py compares it with `math.hypot` of the running Python, as bit
+patterns, on a million pairs.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_SPLIT = 134217729.0        # 2**27 + 1: Veltkamp's constant, splits a double into 26-bit halves
+
+# The layout of `heading_command`'s parameter array (`navigation.HeadingParams`' fields).
+PARAMS = ("robot_radius", "repeller_window", "repeller_window_margin", "repeller_range",
+          "attractor_strength", "heading_gain", "repeller_weight", "max_turn_rate")
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _py_max(a, b):
+    """Python's max(a, b): the first argument unless the second is greater."""
+    return b if b > a else a
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _py_min(a, b):
+    """Python's min(a, b): the first argument unless the second is less."""
+    return b if b < a else a
+
+
+@numba.njit(cache=True, nogil=True)
+def hypot(x, y):
+    """CPython's `math.hypot(x, y)`, bit for bit (see the module's docstring)."""
+    x, y = abs(x), abs(y)
+    big = _py_max(_py_max(0.0, x), y)         # NaN never counts as the largest
+    if math.isinf(big):
+        return big
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if big == 0.0:
+        return big
+    _, exponent = math.frexp(big)
+    if exponent < -1023:                      # subnormal: the unscaled form
+        csum, frac = 1.0, 0.0
+        for v in (x, y):
+            v = v / big
+            v = v * v
+            old = csum
+            csum += v
+            frac += (old - csum) + v
+        return big * math.sqrt(csum - 1.0 + frac)
+    scale = math.ldexp(1.0, -exponent)
+    csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
+    for v in (x, y):
+        v *= scale                            # exact
+        t = v * _SPLIT
+        hi = t - (t - v)
+        lo = v - hi                           # v = hi + lo, each half 26 bits
+        v = hi * hi
+        old = csum
+        csum += v
+        frac1 += (old - csum) + v
+        v = 2.0 * hi * lo
+        old = csum
+        csum += v
+        frac2 += (old - csum) + v
+        frac3 += lo * lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    t = h * _SPLIT                            # the residual csum - h**2, exactly as above
+    hi = t - (t - h)
+    lo = h - hi
+    v = -hi * hi
+    old = csum
+    csum += v
+    frac1 += (old - csum) + v
+    v = -2.0 * hi * lo
+    old = csum
+    csum += v
+    frac2 += (old - csum) + v
+    frac3 -= lo * lo
+    v = csum - 1.0 + (frac1 + frac2 + frac3)
+    return (h + v / (2.0 * h)) / scale
+
+
+@numba.njit(cache=True, nogil=True)
+def heading_command(yaw, x0, y0, goal_x, goal_y, obstacles, params, dt, substeps,
+                    target_weight):
+    """The turn rate (rad/s) to hold for one control tick of `dt` s: the heading dynamics
+    integrated from `yaw` in `substeps` (>= 2) Euler steps, obstacle points and waypoint
+    held fixed in the world; the mean rate over the tick.
+
+    Args:
+      yaw: heading phi (rad, world).
+      x0, y0: the courier's position (m, world); goal_x, goal_y: the attractor (m, world).
+      obstacles: (K, 2) nearest obstacle points in the courier frame (m).
+      params: the `PARAMS` values in that order.
+      target_weight: |w_tar| in [0, 1].
+
+    `navigation.reference_heading_command`'s arithmetic, with one saving: the heading moves
+    at most max_turn_rate * dt over the tick, so an obstacle point whose angular window
+    stays below the cut (window argument < -4, W_i < 3e-4, where `turn_rate` skips it) for
+    every heading within that reach adds nothing at any sub-step and is dropped once.
+    """
+    radius, h1, margin, d0 = params[0], params[1], params[2], params[3]
+    strength, gain, w_obs, top = params[4], params[5], params[6], params[7]
+    h = dt / substeps
+    floor = radius * 1.001
+    # cos(phi - psi_i) <= cos(max(0, |yaw - psi_i| - reach)) for |phi - yaw| <= reach; the
+    # 1e-6 covers rounding. The window's cos(2 dpsi + sigma) is at most cos(sigma), so only
+    # a point whose bound is below cos(sigma) - 4 / h1 can be dropped: one ahead of the
+    # courier (x >= 0) never is.
+    reach = top * dt
+    droppable = math.cos(margin) - 4.0 / h1
+    c, s = math.cos(yaw), math.sin(yaw)
+    n = obstacles.shape[0]
+    world = np.empty((n, 2))
+    kept = 0
+    for i in range(n):
+        x, y = obstacles[i, 0], obstacles[i, 1]
+        if x < 0.0:
+            r = hypot(x, y)
+            d = r if r > floor else floor
+            bound = (r / d) * math.cos(_py_max(0.0, abs(math.atan2(y, x)) - reach))
+            if (bound < droppable
+                    and h1 * (bound - math.cos(2.0 * math.asin(radius / d) + margin))
+                    < -4.0 - 1e-6):
+                continue
+        world[kept, 0] = c * x - s * y            # into the world frame
+        world[kept, 1] = s * x + c * y
+        kept += 1
+    psi_tar = math.atan2(goal_y - y0, goal_x - x0)
+    attract = -target_weight * strength
+    phi = yaw
+    for _ in range(substeps):
+        delta_tar = phi - psi_tar
+        sin_tar = math.sin(delta_tar)
+        if math.cos(delta_tar) < 0.0:                 # behind: full strength
+            sin_tar = math.copysign(1.0, sin_tar)
+        f_tar = attract * sin_tar
+        f_obs = 0.0
+        c, s = math.cos(phi), math.sin(phi)
+        for i in range(kept):
+            wx, wy = world[i, 0], world[i, 1]
+            x, y = c * wx + s * wy, -s * wx + c * wy  # seen from phi
+            d = _py_max(hypot(x, y), floor)
+            dpsi = math.asin(radius / d)
+            window_arg = h1 * (x / d - math.cos(2.0 * dpsi + margin))
+            if window_arg < -4.0:
+                continue
+            delta = -math.atan2(y, x)                 # phi - psi_i
+            f_obs += ((delta / dpsi) * math.exp(1.0 - abs(delta) / dpsi)      # R_i
+                      * (0.5 * (math.tanh(window_arg) + 1.0))                 # W_i
+                      * math.exp(-(d - radius) / d0))                         # D_i
+        rate = gain * (f_tar + w_obs * f_obs)
+        phi += h * _py_min(top, _py_max(-top, rate))
+    return (phi - yaw) / dt
