@@ -153,3 +153,37 @@ def test_locate_by_cells_equals_locate_over_every_block():
         e, proj = graph.locate(p)
         e_all, proj_all = graph.locate_all(p)
         assert e == e_all and proj.tolist() == proj_all.tolist(), p
+
+
+def test_compiled_line_of_sight_equals_the_slab_test():
+    """`kernels.segment_clear` (the planner's line of sight) against the readable
+    `geometry.segment_clear`: random segments over the office's own boxes and random ones,
+    with ends on box edges and axis-parallel or zero-length segments (the d == 0 branches);
+    both answers occur."""
+    from hdca_mj.agent import kernels
+    from hdca_mj.geometry import segment_clear
+    from hdca_mj import rollout
+    office_map = rollout.make_env("I00").physics.office_map()
+    graph = HallwayGraph(office_map["intersections"], office_map["pitch"],
+                         office_map["obstacles"])
+    rng = np.random.default_rng(3)
+    answers = set()
+    for i in range(4000):
+        if i % 2:
+            boxes = graph._boxes
+        else:
+            lo = rng.uniform(-2.0, 2.0, (int(rng.integers(0, 5)), 2))
+            boxes = [tuple(b) for b in np.c_[lo, lo + rng.uniform(0.1, 2.0, lo.shape)].tolist()]
+        a = rng.uniform(-3.0, 21.0, 2) if i % 2 else rng.uniform(-3.0, 3.0, 2)
+        b = a + rng.uniform(-6.0, 6.0, 2)
+        if i % 5 == 0:
+            b[int(rng.integers(0, 2))] = a[int(rng.integers(0, 2))]    # axis-parallel
+        if i % 7 == 0 and boxes:
+            a[0] = boxes[0][0]                                       # on a box's edge
+        if i % 11 == 0:
+            b = a.copy()
+        array = np.array(boxes, dtype=float).reshape(-1, 4)
+        expected = segment_clear(*a.tolist(), *b.tolist(), boxes)
+        assert kernels.segment_clear(*a.tolist(), *b.tolist(), array) == expected, (a, b, boxes)
+        answers.add(expected)
+    assert answers == {True, False}

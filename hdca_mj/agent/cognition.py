@@ -35,6 +35,7 @@ import dataclasses
 
 import numpy as np
 
+from hdca_mj.agent import kernels
 from hdca_mj.agent.domain import ACTIVATION_BOUND, Coefficients, Domain
 
 BELIEF_TRUE = 10.0
@@ -121,19 +122,20 @@ class CognitiveSystem:
     when the beliefs change. sigma is read at every step (Hebbian learning changes it during
     a run); the other coefficients are read once, at construction.
 
-    The two sums over other elements (sigma I and k t D) are NumPy matrix products; the rest
-    is plain floats per element, the equation as written: with five intentions and four
-    desires, a NumPy call costs more than its arithmetic.
+    The two sums over other elements (sigma I and k t D) are NumPy matrix products (NumPy's
+    BLAS sums differ from a plain sum in the last bit, so they stay NumPy's); the rest of
+    each element's rate, the Euler step and the clip are one compiled call
+    (`kernels.euler_step`), the equation as written per element.
     """
 
     def __init__(self, coefficients: Coefficients, dt: float, eps: float):
         self.coefficients = coefficients
         self.dt, self.eps = dt, eps
         self._desire_k = coefficients.desire * coefficients.trigger
-        self._self_by_mode = {m: self_coefficients(coefficients, m).tolist()
+        self._self_by_mode = {m: self_coefficients(coefficients, m)
                               for m in [None, *range(len(coefficients.intention_self))]}
-        self._self_d = coefficients.desire_self.tolist()
-        self._ground_k = coefficients.ground.tolist()
+        self._self_d = np.array(coefficients.desire_self, dtype=float)
+        self._ground_k = np.array(coefficients.ground, dtype=float)
         # The links that are zero in most domains (the paper's office): their matrix
         # products run only where some entry is not 0, so the others' arithmetic is unchanged.
         self._ground_cross = (coefficients.ground_cross
@@ -144,51 +146,35 @@ class CognitiveSystem:
         self._key = b""
         self._drive_i = self._drive_d = None
 
-    def _belief_drives(self, state: CognitiveState) -> tuple[list, list]:
+    def _belief_drives(self, state: CognitiveState) -> tuple[np.ndarray, np.ndarray]:
         key = state.beliefs.tobytes()
         if key != self._key:
             k = self.coefficients
             bracket = belief_factor(k, state.beliefs_bar)
             self._drive_i = ((k.belief * bracket) @ state.beliefs
-                             + (k.belief_bar * bracket) @ state.beliefs_bar).tolist()
+                             + (k.belief_bar * bracket) @ state.beliefs_bar)
             drive_d = k.belief_bar_desire @ state.beliefs_bar
             if np.any(k.belief_desire):
                 drive_d = drive_d + k.belief_desire @ state.beliefs
-            self._drive_d = drive_d.tolist()
+            self._drive_d = drive_d
             self._key = key
         return self._drive_i, self._drive_d
 
     def step(self, state: CognitiveState, mode: int | None = None) -> None:
-        """One forward-Euler step in `mode`, in place, then the clip; equals `reference_step`."""
+        """One forward-Euler step in `mode`, in place, then the clip; equals `reference_step`.
+
+        The sums over other elements are NumPy matrix products here; the rest of each
+        element's rate, the Euler step and the clip are `kernels.euler_step`."""
         drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
-        # Per intention a (zip over tasks): its self term s_a (+ c_a in its own mode), sum_b
-        # sigma_ab I_b (sigma_aa = 0), sum_d k_ad t_ad D_d, the belief drives, g_a G_a.
-        sigma_i = (self.coefficients.sigma @ i).tolist()
-        desire_drive = (self._desire_k @ d).tolist()
-        I, D = i.tolist(), d.tolist()
         if self._ground_cross is not None:          # G_b of other tasks' targets on I_a
-            drive_i = (np.array(drive_i) + self._ground_cross @ state.ground).tolist()
+            drive_i = drive_i + self._ground_cross @ state.ground
         if self._intention_desire is not None:      # eq. 1's a3/a5: intentions on desires
-            drive_d = (np.array(drive_d) + self._intention_desire @ i).tolist()
-        total = sum([abs(x) for x in I]) + self.eps                       # eq. 3's sum
-        self_i = self._self_by_mode[mode if mode is not None and mode >= 0 else None]
-        dt, bound, pf = self.dt, ACTIVATION_BOUND, self._pf
-        new_i = [_bounded(I_a + dt * (s_a * I_a                                        # eq. 2
-                                      + ((1.0 - abs(I_a) / total) if pf else 1.0) * sig_a
-                                      + des_a + bel_a + g_a * G_a), bound)
-                 for I_a, s_a, sig_a, des_a, bel_a, g_a, G_a in zip(
-                     I, self_i, sigma_i, desire_drive, drive_i, self._ground_k,
-                     state.ground.tolist())]
-        new_d = [_bounded(D_d + dt * (s_d * D_d + q_d), bound)
-                 for D_d, s_d, q_d in zip(D, self._self_d, drive_d)]
-        i[:] = new_i
-        d[:] = new_d
-
-
-def _bounded(x: float, bound: float) -> float:
-    """x clipped to [-bound, bound]; NaN stays NaN (as np.clip), so a failing run shows it."""
-    return bound if x > bound else (-bound if x < -bound else x)
+            drive_d = drive_d + self._intention_desire @ i
+        kernels.euler_step(
+            i, d, state.ground, self.coefficients.sigma @ i, self._desire_k @ d, drive_i,
+            drive_d, self._self_by_mode[mode if mode is not None and mode >= 0 else None],
+            self._self_d, self._ground_k, self.dt, ACTIVATION_BOUND, self._pf, self.eps)
 
 
 def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,

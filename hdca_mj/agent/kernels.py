@@ -168,3 +168,60 @@ def heading_command(yaw, x0, y0, goal_x, goal_y, obstacles, params, dt, substeps
         rate = gain * (f_tar + w_obs * f_obs)
         phi += h * _py_min(top, _py_max(-top, rate))
     return (phi - yaw) / dt
+
+
+@numba.njit(cache=True, nogil=True)
+def _bounded(x, bound):
+    """x clipped to [-bound, bound]; NaN stays NaN (`cognition._bounded`)."""
+    return bound if x > bound else (-bound if x < -bound else x)
+
+
+@numba.njit(cache=True, nogil=True)
+def euler_step(intentions, desires, ground, sigma_i, desire_drive, drive_i, drive_d,
+               self_i, self_d, ground_k, dt, bound, persistence, eps):
+    """One forward-Euler step of eqs. 1-3 and 5 in place, then the clip
+    (`cognition.CognitiveSystem.step` computes the two sums over other elements, sigma I and
+    k t D, and the belief drives; this is the rest, per element, in its order):
+
+      I_a += dt (s_a I_a + PF_a sum_b sigma_ab I_b + sum_d k_ad t_ad D_d + beliefs_a + g_a G_a)
+      D_d += dt (s_d D_d + drive_d),   PF_a = 1 - |I_a| / (sum_b |I_b| + eps)  (1 when off)
+    """
+    total = 0.0
+    for a in range(intentions.shape[0]):
+        total += abs(intentions[a])
+    total += eps
+    for a in range(intentions.shape[0]):
+        value = intentions[a]
+        pf = (1.0 - abs(value) / total) if persistence else 1.0
+        intentions[a] = _bounded(value + dt * (self_i[a] * value + pf * sigma_i[a]
+                                               + desire_drive[a] + drive_i[a]
+                                               + ground_k[a] * ground[a]), bound)
+    for d in range(desires.shape[0]):
+        value = desires[d]
+        desires[d] = _bounded(value + dt * (self_d[d] * value + drive_d[d]), bound)
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_clear(ax, ay, bx, by, boxes):
+    """`hdca_mj.geometry.segment_clear` (the slab test) over the rows (lo x, lo y, hi x,
+    hi y) of `boxes`, the same comparisons and divisions in the same order."""
+    dx, dy = bx - ax, by - ay
+    for i in range(boxes.shape[0]):
+        t0, t1 = 0.0, 1.0
+        for axis in range(2):
+            p, d = (ax, dx) if axis == 0 else (ay, dy)
+            lo, hi = boxes[i, axis], boxes[i, axis + 2]
+            if d == 0.0:
+                if not lo < p < hi:
+                    t0, t1 = 1.0, 0.0
+                    break
+                continue
+            u, w = (lo - p) / d, (hi - p) / d
+            if u > w:
+                u, w = w, u
+            t0, t1 = _py_max(t0, u), _py_min(t1, w)
+            if t0 >= t1:
+                break
+        if t0 < t1:
+            return False
+    return True

@@ -44,7 +44,6 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from hdca_mj.agent import kernels
-from hdca_mj.geometry import segment_clear
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,6 +129,8 @@ def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple)
         if isinstance(value, np.ndarray):
             value.setflags(write=False)
     tables["names"], tables["_boxes"] = tuple(names), tuple(tables["_boxes"])
+    tables["_box_array"] = np.array(tables["_boxes"], dtype=float).reshape(-1, 4)
+    tables["_box_array"].setflags(write=False)
     return tables
 
 
@@ -261,8 +262,10 @@ class HallwayGraph:
         return e, proj[e]
 
     def visible(self, a: Sequence[float], b: Sequence[float]) -> bool:
-        """Whether the straight segment from a to b (m) misses every box (slab test)."""
-        return segment_clear(float(a[0]), float(a[1]), float(b[0]), float(b[1]), self._boxes)
+        """Whether the straight segment from a to b (m) misses every box (the slab test,
+        `geometry.segment_clear`, compiled: `kernels.segment_clear`)."""
+        return kernels.segment_clear(float(a[0]), float(a[1]), float(b[0]), float(b[1]),
+                                     self._box_array)
 
     def node_path(self, a: int, b: int) -> list[int]:
         path = [a]

@@ -330,6 +330,7 @@ class Physics(mujoco.Physics):
             self._d.qpos, self._d.sensordata, self._d.ctrl)
         self._rk4 = m.opt.integrator == mj.mjtIntegrator.mjINT_RK4
         self._timestep = m.opt.timestep        # read once: `m.opt` builds a wrapper per access
+        self._step_times: dict[int, float] = {}  # `step_time` per number of steps taken
 
         def oid(objtype, name):
             i = mj.mj_name2id(m, objtype, name)
@@ -607,8 +608,11 @@ class Physics(mujoco.Physics):
     def step_time(self):
         """Simulated time from the number of physics steps taken (MuJoCo's `time` adds the
         timestep at every step, so it drifts: 33.19999999999853 for 33.2)."""
-        dt = self._timestep
-        return round(round(self._d.time / dt) * dt, 9)
+        steps = round(self._d.time / self._timestep)
+        t = self._step_times.get(steps)
+        if t is None:
+            t = self._step_times[steps] = round(steps * self._timestep, 9)
+        return t
 
     def _nearest_offsets(self, x, y, c, s, k_nearest):
         """Flat [x0, y0, x1, y1, ...]: offsets from the point (x, y) to the nearest points of
