@@ -144,3 +144,25 @@ def test_bi_learned_inhibition_acts_only_after_the_partner_is_done(domain):
     learned.step(state)
     untrained.step(plain)
     assert state.intentions[sc] < plain.intentions[sc] - 0.1
+
+
+def test_compiled_perception_equals_update_ground():
+    """`kernels.perceive_targets` (the agent's per-tick perception) against the distances
+    sqrt(x^2 + y^2) and `cognition.update_ground`, as bit patterns, inside and outside r_p
+    and while a ground concept falls to 0."""
+    from hdca_mj.agent import kernels
+    rng = np.random.default_rng(2)
+    ground_ref = np.zeros(5)
+    ground_fast = np.zeros(5)
+    falling = set()
+    for i in range(500):
+        offsets = rng.uniform(-9.0, 9.0, (5, 2)) * rng.choice([0.1, 1.0], (5, 1))
+        if i >= 460:                                  # every target out of range: all fall
+            offsets += 20.0
+        distances = [float(np.sqrt(x * x + y * y)) for x, y in offsets.tolist()]
+        cognition.update_ground(ground_ref, distances, 0.1, 6.0, 5.0, 2.0)
+        got = kernels.perceive_targets(offsets, ground_fast, 0.1, 6.0, 5.0, 2.0)
+        assert got.view(np.int64).tolist() == np.array(distances).view(np.int64).tolist()
+        assert ground_fast.view(np.int64).tolist() == ground_ref.view(np.int64).tolist()
+        falling.update(g for g in ground_ref.tolist() if 0.0 < g < 5.0)
+    assert falling and ground_ref.tolist() == [0.0] * 5

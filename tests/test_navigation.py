@@ -187,3 +187,35 @@ def test_compiled_line_of_sight_equals_the_slab_test():
         assert kernels.segment_clear(*a.tolist(), *b.tolist(), array) == expected, (a, b, boxes)
         answers.add(expected)
     assert answers == {True, False}
+
+
+def test_compiled_wheel_command_equals_the_readable_drive():
+    """`kernels.wheel_command` against `forward_speed`, `target_weight`,
+    `reference_heading_command` and `wheel_speeds` in turn, as bit patterns: free space,
+    braking, boxed in, backing off, and wheel speeds at their limit."""
+    from hdca_mj.agent import kernels
+    from hdca_mj.agent.navigation import (SpeedParams, forward_speed, heading_array,
+                                          reference_heading_command, target_weight)
+    S = SpeedParams(speed=1.0, stop_distance=0.05, braking_time=0.2, reverse_speed=0.3)
+    drive = np.array([S.speed, S.stop_distance, S.braking_time, S.reverse_speed,
+                      P.axle_track, P.wheel_radius, P.wheel_speed_limit])
+    rng = np.random.default_rng(13)
+    speeds = set()
+    for _ in range(3000):
+        yaw = rng.uniform(-np.pi, np.pi)
+        position = rng.uniform(-5.0, 5.0, 2)
+        waypoint = position + rng.uniform(-3.0, 3.0, 2)
+        k = int(rng.integers(0, 7))
+        distance = rng.uniform(0.0, 2.0, k)
+        bearing = rng.uniform(-np.pi, np.pi, k)
+        obstacles = np.c_[distance * np.cos(bearing), distance * np.sin(bearing)]
+        free = rng.choice([0.0, 0.03, 0.1, 0.2, 5.0], 2) + rng.uniform(0.0, 0.05, 2)
+        v = forward_speed(*free.tolist(), S)
+        omega = reference_heading_command(yaw, position, waypoint, obstacles, P, 0.1, 4,
+                                          target_weight(v, S))
+        expected = (*wheel_speeds(v, omega, P), v)
+        got = kernels.wheel_command(yaw, *position.tolist(), *waypoint.tolist(), obstacles,
+                                    free, heading_array(P), drive, 0.1, 4)
+        assert [_bits(g) for g in got] == [_bits(e) for e in expected], (free, obstacles)
+        speeds.add("free" if v == 1.0 else ("back" if v < 0 else "slow"))
+    assert speeds == {"free", "back", "slow"}

@@ -17,13 +17,12 @@ its courier's row of `pose`, `target_offset`, `obstacle_offset`, `serviced` and 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Mapping
 
 import numpy as np
 
-from hdca_mj.agent import (automaton, cognition, deliberation, learning, mechanisms, navigation,
-                           perception)
+from hdca_mj.agent import (automaton, cognition, deliberation, kernels, learning, mechanisms,
+                           navigation, perception)
 from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode_name
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
@@ -203,13 +202,12 @@ class HDCAAgent:
 
     def perceive(self, observation: Mapping[str, np.ndarray]) -> list[float]:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
-        (m) from the courier to each task's target, a list of T floats."""
+        (m) from the courier to each task's target, a (T,) array."""
         offsets = observation["target_offset"][self.courier]
         if self._target_rows is not None:
             offsets = offsets[self._target_rows]
-        distances = [math.sqrt(x * x + y * y) for x, y in offsets.tolist()]
-        cognition.update_ground(self.state.ground, distances, self._dt, *self._ground)
-        return distances
+        # cognition.update_ground on the distances, compiled.
+        return kernels.perceive_targets(offsets, self.state.ground, self._dt, *self._ground)
 
     # -------------------------------------------------------------------- internals
     def _select(self, cause: str, force_deliberation: bool = False) -> None:

@@ -225,3 +225,45 @@ def segment_clear(ax, ay, bx, by, boxes):
         if t0 < t1:
             return False
     return True
+
+
+@numba.njit(cache=True, nogil=True)
+def perceive_targets(offsets, ground, dt, radius_of_perception, boost, decay_time):
+    """The distance (m) to each target from its offset (T, 2), and the ground concepts
+    updated in place as `cognition.update_ground` does (the boost inside r_p, a linear
+    fall to 0 outside it). Returns the (T,) distances."""
+    fall = dt * boost / decay_time
+    distances = np.empty(offsets.shape[0])
+    for a in range(offsets.shape[0]):
+        x, y = offsets[a, 0], offsets[a, 1]
+        r = math.sqrt(x * x + y * y)
+        distances[a] = r
+        ground[a] = boost if r <= radius_of_perception else _py_max(ground[a] - fall, 0.0)
+    return distances
+
+
+@numba.njit(cache=True, nogil=True)
+def wheel_command(yaw, x0, y0, goal_x, goal_y, obstacles, free, params, speed_params, dt,
+                  substeps):
+    """One tick of the reactive drive: the forward speed (`navigation.forward_speed`), the
+    attractor's weight (`navigation.target_weight`), the turn rate (`heading_command`) and
+    the differential drive (`navigation.wheel_speeds`), the same arithmetic as those.
+    `free`: the free distance ahead and behind (m).
+    `speed_params`: v_free, s_stop, tau, v_reverse (m/s, m, s, m/s), then the axle track,
+    wheel radius and wheel speed limit (m, m, rad/s). Returns (left, right, v)."""
+    v_free, stop, tau, reverse = (speed_params[0], speed_params[1], speed_params[2],
+                                  speed_params[3])
+    upper = _py_min(v_free, (free[0] - stop) / tau)
+    room = (stop - free[1]) / tau
+    if upper >= room:
+        v = _py_max(upper, -reverse)
+    else:
+        v = _py_max(0.5 * (upper + room), -reverse)
+    weight = _py_min(1.0, _py_max(0.0, v / v_free))
+    omega = heading_command(yaw, x0, y0, goal_x, goal_y, obstacles, params, dt, substeps,
+                            weight)
+    half = 0.5 * omega * speed_params[4]
+    lim = speed_params[6]
+    left = _py_min(lim, _py_max(-lim, (v - half) / speed_params[5]))
+    right = _py_min(lim, _py_max(-lim, (v + half) / speed_params[5]))
+    return left, right, v

@@ -462,6 +462,9 @@ class Navigator:
         self.waypoint_radius, self.replan_every, self.hysteresis = (
             waypoint_radius, replan_every, hysteresis)
         self._heading_array = heading_array(heading)
+        self._drive_array = np.array([speed.speed, speed.stop_distance, speed.braking_time,
+                                      speed.reverse_speed, heading.axle_track,
+                                      heading.wheel_radius, heading.wheel_speed_limit])
         self.reset()
 
     def reset(self) -> None:
@@ -503,15 +506,16 @@ class Navigator:
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
             route.pop(0)
-        v = forward_speed(*free.tolist(), self.speed)
+        if self.substeps > 1:    # forward_speed, target_weight, heading_command, wheel_speeds
+            waypoint = route[0]
+            left, right, v = kernels.wheel_command(
+                yaw, x, y, waypoint[0], waypoint[1], obstacles, free, self._heading_array,
+                self._drive_array, self.dt, self.substeps)
+        else:
+            v = forward_speed(*free.tolist(), self.speed)
+            left, right = wheel_speeds(v, turn_rate(yaw, position, route[0], obstacles,
+                                                    self.heading, target_weight(v, self.speed)),
+                                       self.heading)
         if v < self.speed.speed:
             self.braking_ticks += 1
-        if self.substeps > 1:
-            waypoint = route[0]
-            omega = kernels.heading_command(yaw, x, y, waypoint[0], waypoint[1], obstacles,
-                                            self._heading_array, self.dt, self.substeps,
-                                            target_weight(v, self.speed))
-        else:
-            omega = turn_rate(yaw, position, route[0], obstacles, self.heading,
-                              target_weight(v, self.speed))
-        return wheel_speeds(v, omega, self.heading)
+        return left, right
