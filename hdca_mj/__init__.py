@@ -2,7 +2,7 @@
 
 Layout:
   hdca_mj.suite      the office world as a dm-control suite (knows MuJoCo, knows no BDI)
-  hdca_mj.agent      the HDCA agent (plain NumPy, knows no MuJoCo)
+  hdca_mj.agent      the HDCA agent (NumPy and numba kernels, knows no MuJoCo)
   hdca_mj.rollout    couples the two
   hdca_mj.policy     HDCA agents as a dm_env policy (TimeStep -> action) for your own loop
   hdca_mj.gym        the suite as a Gymnasium environment (the `gym` extra)
