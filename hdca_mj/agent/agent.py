@@ -200,7 +200,7 @@ class HDCAAgent:
                              and (self.perception is None
                                   or self.perception.may_ask(self.mode)))
 
-    def perceive(self, observation: Mapping[str, np.ndarray]) -> list[float]:
+    def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
         (m) from the courier to each task's target, a (T,) array."""
         offsets = observation["target_offset"][self.courier]
