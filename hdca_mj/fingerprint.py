@@ -20,7 +20,8 @@ from hdca_mj.resources import data_dir
 _PACKAGE = Path(hdca_mj.__file__).resolve().parent
 # The modules a training or test run executes (reports, plots, video and the CLI do not
 # change a run's record).
-_RUN_SOURCES = ("agent", "suite", "rollout.py", "experiments.py", "atomic.py")
+_RUN_SOURCES = ("agent", "suite", "rollout.py", "experiments.py", "atomic.py", "geometry.py",
+                "pyfloat.py")
 
 
 def digest(*parts: Any) -> str:

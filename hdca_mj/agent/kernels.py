@@ -23,23 +23,13 @@ import math
 import numba
 import numpy as np
 
+from hdca_mj.pyfloat import py_max as _py_max, py_min as _py_min
+
 _SPLIT = 134217729.0        # 2**27 + 1: Veltkamp's constant, splits a double into 26-bit halves
 
 # The layout of `heading_command`'s parameter array (`navigation.HeadingParams`' fields).
 PARAMS = ("robot_radius", "repeller_window", "repeller_window_margin", "repeller_range",
           "attractor_strength", "heading_gain", "repeller_weight", "max_turn_rate")
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _py_max(a, b):
-    """Python's max(a, b): the first argument unless the second is greater."""
-    return b if b > a else a
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _py_min(a, b):
-    """Python's min(a, b): the first argument unless the second is less."""
-    return b if b < a else a
 
 
 @numba.njit(cache=True, nogil=True)
