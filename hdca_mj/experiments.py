@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
-import multiprocessing.pool
+import multiprocessing.queues
 import os
 import signal
 import time
@@ -517,13 +517,22 @@ def _test_jobs(exp: Experiment, learned: Mapping) -> list[tuple]:
             for agent in exp.agents for start, seed in pairs]
 
 
+# The pool's queue operations: a worker in one of them may hold the queue's lock.
+_QUEUE_CODES = (multiprocessing.queues.SimpleQueue.get.__code__,
+                multiprocessing.queues.SimpleQueue.put.__code__)
+
+
 def _worker_exit(signum, frame):
-    """SIGTERM in a worker: SystemExit while in the pool's worker loop (unwinding releases
-    the task-queue lock an idle worker holds); an immediate exit once the loop has ended
-    (the interpreter's exit handlers are running: an exception there would print)."""
+    """SIGTERM in a worker. In a queue operation of the pool's worker loop (waiting for a
+    task, or handing back a result) it raises SystemExit, whose unwinding releases the
+    queue's lock the worker may hold: a worker gone with the lock held would leave the
+    pool's terminate waiting for it forever. Anywhere else the worker holds no queue lock
+    and exits at once: an exception raised inside a run could be swallowed where the run's
+    code calls back from C (numba's compiled-code cache does, through ctypes), leaving the
+    worker alive with SIGTERM ignored, and the pool's terminate waiting for it."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     while frame is not None:
-        if frame.f_code is multiprocessing.pool.worker.__code__:
+        if frame.f_code in _QUEUE_CODES:
             raise SystemExit(128 + signum)
         frame = frame.f_back
     os._exit(128 + signum)

@@ -172,3 +172,50 @@ def test_provenance_in_every_output_and_not_in_the_hashes(small, tmp_path, monke
     assert again["runs"] == first["runs"] and again["provenance"]["command"].endswith("--resume")
     footer = provenance.markdown_footer(again["provenance"])
     assert "Provenance" in footer and "mujoco" in footer and "office.xml" in footer
+
+
+def _sleep_in_c_callback(job: tuple[str, float]) -> str:
+    """A pool task that sleeps inside a ctypes callback (libc's qsort calls it), as numba's
+    compiled-code cache calls back into Python while a run loads its kernels. `job`: a
+    marker file written once inside, and the seconds to sleep."""
+    import ctypes
+    import time
+    from pathlib import Path
+    marker, seconds = job
+
+    def compare(a, b):
+        Path(marker).write_text("in the callback")
+        time.sleep(seconds)
+        return 0
+
+    callback = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)(compare)
+    values = (ctypes.c_int * 2)(1, 2)
+    ctypes.CDLL(None).qsort(values, 2, ctypes.sizeof(ctypes.c_int), callback)
+    time.sleep(seconds)       # reached only if the worker outlived its SIGTERM
+    return "done"
+
+
+def test_terminate_stops_a_worker_inside_a_c_callback(tmp_path):
+    """Stopping the worker pool (a write error, Ctrl-C) while a worker is inside a callback
+    from C: an exception raised there is swallowed, so the worker must exit at once instead,
+    and the pool's terminate returns within seconds (it used to wait for the worker)."""
+    import threading
+    import time
+    marker = tmp_path / "marker"
+    runner = experiments._Runner(2)
+    try:
+        runner.submit(_sleep_in_c_callback, (str(marker), 20.0))
+        deadline = time.monotonic() + 60.0
+        while not marker.exists():
+            assert time.monotonic() < deadline, "the task never started"
+            time.sleep(0.05)
+        stopper = threading.Thread(target=runner.terminate, daemon=True)
+        t0 = time.monotonic()
+        stopper.start()
+        stopper.join(15.0)
+        assert not stopper.is_alive(), "terminate still waiting for the worker"
+        assert time.monotonic() - t0 < 10.0
+    finally:
+        for process in getattr(runner.pool, "_pool", []):
+            if process.is_alive():
+                process.kill()
