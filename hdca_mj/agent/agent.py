@@ -124,7 +124,7 @@ class HDCAAgent:
         self._interrupted: str | None = None
         self._position = [0.0, 0.0]
         self._trace_t: list[float] = []
-        self._trace_x: list[np.ndarray] = []
+        self._trace_x: list[float] = []          # every tick's state vector, one after another
         self._trace_mode: list[int] = []
         self._trace_pos: list[list[float]] = []
 
@@ -259,6 +259,6 @@ class HDCAAgent:
     def _record(self) -> None:
         s = self.state
         self._trace_t.append(self.time)
-        self._trace_x.append(s.vector())
+        self._trace_x += s.values()
         self._trace_mode.append(-2 if self.mode is None else self.mode)
         self._trace_pos.append(self._position)

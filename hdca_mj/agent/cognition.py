@@ -72,9 +72,15 @@ class CognitiveState:
         self.beliefs[task] = BELIEF_TRUE
         self.beliefs_bar[task] = BELIEF_FALSE
 
+    def values(self) -> list[float]:
+        """Every activation as a list: intentions, desires, beliefs, belief complements,
+        ground concepts (the order of `element_names`)."""
+        return (self.intentions.tolist() + self.desires.tolist() + self.beliefs.tolist()
+                + self.beliefs_bar.tolist() + self.ground.tolist())
+
     def vector(self) -> np.ndarray:
-        return np.concatenate([self.intentions, self.desires, self.beliefs, self.beliefs_bar,
-                               self.ground])
+        """`values` as an array."""
+        return np.array(self.values())
 
 
 def element_names(domain: Domain) -> list[str]:

@@ -422,7 +422,7 @@ class Physics(mujoco.Physics):
                                    / _CELL).astype(int).tolist()
         self._candidates = {}
         self._ahead_cells = None
-        self._flat = {}                         # `observation_flat`'s arrays, per K
+        self._flat = {}                         # `observation_flat`'s arguments, per (K, E)
         target_sites = [oid(mj.mjtObj.mjOBJ_SITE, f"target_{t}") for t in targets]
         self._target_xy = scratch.site_xpos[target_sites, :2].copy()               # (T, 2)
 
@@ -573,14 +573,17 @@ class Physics(mujoco.Physics):
         axis-aligned and no world-event blocker stands; `extra` is an (n, E) array."""
         if self._box_tuples is None or self._event_boxes:
             return np.array(self.observation_values(k_nearest, extra=extra.tolist()))
-        args = self._flat.get(k_nearest)
-        if args is None:
-            args = self._flat[k_nearest] = self._kernel_arrays(k_nearest)
-        row = 3 + self._sensed_index.shape[1] + 2 * k_nearest + 2 + extra.shape[1]
-        out = np.empty(self._n * row + 1)
-        kernels.observe(self._qpos_view, self._qpos_start_array, self._sensor_view,
-                        self._sensed_index, *args, k_nearest, self.footprint_radius,
-                        FREE_DISTANCE_RANGE, extra, self.step_time(), out)
+        key = (k_nearest, extra.shape[1])
+        bound = self._flat.get(key)
+        if bound is None:   # the arguments that stay the same, and the observation's length
+            bound = self._flat[key] = (
+                (self._qpos_view, self._qpos_start_array, self._sensor_view,
+                 self._sensed_index, *self._kernel_arrays(k_nearest), k_nearest,
+                 self.footprint_radius, FREE_DISTANCE_RANGE),
+                self._n * (3 + self._sensed_index.shape[1] + 2 * k_nearest + 2
+                           + extra.shape[1]) + 1)
+        out = np.empty(bound[1])
+        kernels.observe(*bound[0], extra, self.step_time(), out)
         return out
 
     def _kernel_arrays(self, k_nearest):
