@@ -1,11 +1,15 @@
-"""The heading dynamics' per-tick integration, compiled (numba).
+"""The agent's per-tick arithmetic, compiled (numba): each kernel gives its readable
+Python form's numbers to the last bit (the same IEEE double operations in the same order, no
+fast-math, Python's `min`/`max` tie rules from `hdca_mj.pyfloat`, and the same libm
+functions: sin, cos, atan2, asin, exp, tanh are the C library's on both sides); the tests
+compare each with its readable form as bit patterns, `euler_step` excepted:
 
-`heading_command` is `navigation.reference_heading_command` (the heading dynamics of
-`navigation.turn_rate`, integrated over one control tick in Euler sub-steps) to the last
-bit: the same IEEE double operations in the same order, no fast-math, Python's `min`/`max`
-tie rules, and the same libm functions (sin, cos, atan2, asin, exp, tanh are the C
-library's on both sides). tests/test_navigation.py checks the two agree bit for bit over
-random scenes.
+  heading_command   `navigation.reference_heading_command` (tests/test_navigation.py)
+  wheel_command     forward_speed, target_weight, the heading, wheel_speeds (same file)
+  segment_clear     `geometry.segment_clear`, the planner's line of sight (same file)
+  perceive_targets  target distances and `cognition.update_ground` (tests/test_cognition.py)
+  euler_step        `CognitiveSystem.step`'s per-element rates, Euler step and clip (its
+                    matrix products stay NumPy's; `reference_step` is its test, to 1e-12)
 
 One function differs between the C library and CPython: `math.hypot`. CPython computes it
 with its own algorithm (correctly rounded in almost every case) and numba's `math.hypot` is
