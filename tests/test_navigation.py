@@ -155,6 +155,74 @@ def test_locate_by_cells_equals_locate_over_every_block():
         assert e == e_all and proj.tolist() == proj_all.tolist(), p
 
 
+def _numpy_route(graph, start, goal):
+    """`HallwayGraph.route` as it was written on NumPy arrays (np.linalg.norm, NumPy
+    scalars): the reference of the plain-float form."""
+    es, ps = graph.locate_all(np.asarray(start, dtype=float))
+    eg, pg = graph.locate_all(np.asarray(goal, dtype=float))
+    to_goal = {b: np.linalg.norm(graph.nodes[b] - pg) for b in graph.edges[eg]}
+
+    def ends(e, point):
+        cut = graph._blocks.get(e)
+        if cut is None:
+            return list(graph.edges[e])
+        t = np.dot(point - graph._a[e], graph._ab[e]) / graph._len2[e]
+        return [graph.edges[e][0]] if t < cut else [graph.edges[e][1]]
+
+    starts, goals = ends(es, ps), ends(eg, pg)
+    if es == eg and (es not in graph._blocks or starts == goals):
+        return float(np.linalg.norm(pg - ps)), [pg]
+    best, best_pair = np.inf, None
+    for a in starts:
+        from_start = np.linalg.norm(ps - graph.nodes[a])
+        for b in goals:
+            length = from_start + graph.dist[a, b] + to_goal[b]
+            if length < best:
+                best, best_pair = length, (a, b)
+    if best_pair is None:
+        return float("inf"), [pg]
+    return float(best), [graph.nodes[n] for n in graph.node_path(*best_pair)] + [pg]
+
+
+def test_plain_float_norm_is_numpys_here():
+    """The planner's distances are sqrt(dx*dx + dy*dy) in plain floats; NumPy's 2-vector norm
+    (a BLAS dot) gives the same bits where the dot is a plain sum of products, as on the
+    machines this is run on. A fused multiply-add would differ on several percent of these."""
+    from hdca_mj.agent.navigation import _norm2
+    rng = np.random.default_rng(11)
+    v = rng.normal(size=(50000, 2)) * rng.choice([1e-3, 1.0, 30.0], size=(50000, 1))
+    assert all(_bits(_norm2(x, y)) == _bits(float(np.linalg.norm(r)))
+               for (x, y), r in zip(v.tolist(), v))
+
+
+def test_plain_float_route_equals_the_numpy_route():
+    """Route lengths and waypoints to the last bit, against the NumPy form: random starts
+    and goals over the office (off the hallways too), on the whole graph and on one with cut
+    blocks (world events), where some goals cannot be reached."""
+    from hdca_mj import rollout
+    office_map = rollout.make_env("I00").physics.office_map()
+    graph = HallwayGraph(office_map["intersections"], office_map["pitch"],
+                         office_map["obstacles"])
+    # Both blocks at a corner intersection cut halfway: the corner is an island.
+    corner = [e for e, ends in enumerate(graph.edges.tolist()) if 0 in ends]
+    cut = graph.without({e: graph._a[e] + 0.5 * graph._ab[e] for e in corner + [7]})
+    rng = np.random.default_rng(12)
+    goals = [rng.uniform(-1.0, 19.0, 2) for _ in range(30)]
+    goals += [np.array(t["approach"], dtype=float) for t in office_map["targets"].values()]
+    goals += [graph.nodes[0] + 0.2 * (graph.nodes[b] - graph.nodes[0])
+              for b in (sum(graph.edges[e].tolist()) for e in corner)]
+    unreachable = 0
+    for g in (graph, cut):
+        for goal in goals:
+            for start in rng.uniform(-2.0, 20.0, (40, 2)):
+                length, waypoints = g.route(start, goal)
+                want, want_points = _numpy_route(g, start, goal)
+                assert _bits(length) == _bits(want), (start, goal)
+                assert [tuple(w) for w in waypoints] == [tuple(w.tolist()) for w in want_points]
+                unreachable += math.isinf(want)
+    assert unreachable > 0           # the cut graph's dead ends were reached
+
+
 def test_compiled_line_of_sight_equals_the_slab_test():
     """`kernels.segment_clear` (the planner's line of sight) against the readable
     `geometry.segment_clear`: random segments over the office's own boxes and random ones,
@@ -187,6 +255,21 @@ def test_compiled_line_of_sight_equals_the_slab_test():
         assert kernels.segment_clear(*a.tolist(), *b.tolist(), array) == expected, (a, b, boxes)
         answers.add(expected)
     assert answers == {True, False}
+
+
+def test_compiled_route_length_equals_numpys():
+    """`kernels.polyline_length` (the re-planner's length of the route ahead) against
+    `navigation.route_length` (np.hypot, np.sum) as bit patterns: 1 to 4099 waypoints, so
+    that each branch of NumPy's pairwise summation is taken, over scales 1e-6 to 1e6."""
+    from hdca_mj.agent import kernels
+    from hdca_mj.agent.navigation import route_length
+    rng = np.random.default_rng(13)
+    for n in [*range(1, 34), 127, 128, 129, 136, 300, 1000, 4099]:
+        for _ in range(60):
+            points = rng.uniform(-20.0, 20.0, (n, 2)) * rng.choice([1e-6, 1.0, 1e6], (n, 1))
+            x, y = rng.uniform(-20.0, 20.0, 2).tolist()
+            want = route_length(np.array([x, y]), [tuple(p) for p in points.tolist()])
+            assert _bits(kernels.polyline_length(x, y, points)) == _bits(want), n
 
 
 def test_compiled_wheel_command_equals_the_readable_drive():

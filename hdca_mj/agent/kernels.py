@@ -7,6 +7,8 @@ compare each with its readable form as bit patterns, `euler_step` excepted:
   heading_command   `navigation.reference_heading_command` (tests/test_navigation.py)
   wheel_command     forward_speed, target_weight, the heading, wheel_speeds (same file)
   segment_clear     `geometry.segment_clear`, the planner's line of sight (same file)
+  polyline_length   `navigation.route_length`, the re-planner's length of the route ahead
+                    (np.hypot, NumPy's pairwise sum; same file)
   perceive_targets  target distances and `cognition.update_ground` (tests/test_cognition.py)
   euler_step        `CognitiveSystem.step`'s per-element rates, Euler step and clip (its
                     matrix products stay NumPy's; `reference_step` is its test, to 1e-12)
@@ -261,3 +263,84 @@ def wheel_command(yaw, x0, y0, goal_x, goal_y, obstacles, free, params, speed_pa
     left = _py_min(lim, _py_max(-lim, (v - half) / speed_params[5]))
     right = _py_min(lim, _py_max(-lim, (v + half) / speed_params[5]))
     return left, right, v
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_sum(values, lo, n):
+    """NumPy's float64 sum of values[lo:lo + n], n <= 128: a plain loop below 8 terms, else 8
+    interleaved partial sums, combined pairwise, then the rest."""
+    if n < 8:
+        total = 0.0
+        for i in range(lo, lo + n):
+            total += values[i]
+        return total
+    r0, r1, r2, r3 = values[lo], values[lo + 1], values[lo + 2], values[lo + 3]
+    r4, r5, r6, r7 = values[lo + 4], values[lo + 5], values[lo + 6], values[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        r0 += values[lo + i]
+        r1 += values[lo + i + 1]
+        r2 += values[lo + i + 2]
+        r3 += values[lo + i + 3]
+        r4 += values[lo + i + 4]
+        r5 += values[lo + i + 5]
+        r6 += values[lo + i + 6]
+        r7 += values[lo + i + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        total += values[lo + i]
+        i += 1
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def _pairwise_sum(values):
+    """NumPy's float64 sum of `values` (its pairwise summation): above 128 terms, the sum of
+    the two halves (the first rounded down to a multiple of 8), each summed the same way.
+    That recursion is walked here with an explicit stack (numba's cache does not keep
+    recursive functions)."""
+    n = values.shape[0]
+    if n <= 128:
+        return _block_sum(values, 0, n)
+    lo = np.empty(64, np.int64)       # each open range: start, length, its left half's sum
+    size = np.empty(64, np.int64)
+    left = np.empty(64)
+    done_left = np.zeros(64, np.bool_)
+    top = 0
+    lo[0], size[0], done_left[0] = 0, n, False
+    while True:
+        if size[top] > 128:                    # open a range: its left half first
+            half = size[top] // 2
+            half -= half % 8
+            lo[top + 1], size[top + 1], done_left[top + 1] = lo[top], half, False
+            top += 1
+            continue
+        value = _block_sum(values, lo[top], size[top])
+        while True:                            # hand the sum up to the enclosing range
+            if top == 0:
+                return value
+            top -= 1
+            if not done_left[top]:             # it was the left half: now the right half
+                half = size[top] // 2
+                half -= half % 8
+                left[top], done_left[top] = value, True
+                lo[top + 1], size[top + 1] = lo[top] + half, size[top] - half
+                done_left[top + 1] = False
+                top += 1
+                break
+            value = left[top] + value          # it was the right half: this range is summed
+
+
+@numba.njit(cache=True, nogil=True)
+def polyline_length(x, y, points):
+    """`navigation.route_length` from (x, y) through the rows of `points` (n, 2): each
+    segment's length by the C library's hypot (NumPy's `np.hypot`), summed as NumPy sums."""
+    n = points.shape[0]
+    lengths = np.empty(n)
+    ax, ay = x, y
+    for i in range(n):
+        bx, by = points[i, 0], points[i, 1]
+        lengths[i] = math.hypot(bx - ax, by - ay)
+        ax, ay = bx, by
+    return _pairwise_sum(lengths)

@@ -125,6 +125,7 @@ def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple)
               "_boxes": [(cx - hx, cy - hy, cx + hx, cy + hy) for (cx, cy), (hx, hy) in boxes],
               "_a": a_end, "_ab": ab, "_len2": np.einsum("ij,ij->i", ab, ab)}
     tables.update(_edge_cells(a_end, ab, tables["_len2"], nodes))
+    tables.update(_route_tables(nodes, edges, dist, nxt))
     for value in tables.values():
         if isinstance(value, np.ndarray):
             value.setflags(write=False)
@@ -132,6 +133,23 @@ def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple)
     tables["_box_array"] = np.array(tables["_boxes"], dtype=float).reshape(-1, 4)
     tables["_box_array"].setflags(write=False)
     return tables
+
+
+def _route_tables(nodes: np.ndarray, edges: np.ndarray, dist: np.ndarray, nxt: np.ndarray
+                  ) -> dict:
+    """`route`'s tables as plain floats and ints (nested tuples): it runs at every re-plan,
+    and NumPy scalars cost more than the arithmetic on them."""
+    return {"_node_xy": tuple(tuple(xy) for xy in nodes.tolist()),
+            "_ends": tuple(tuple(e) for e in edges.tolist()),
+            "_dist_rows": tuple(tuple(row) for row in dist.tolist()),
+            "_next_rows": tuple(tuple(row) for row in nxt.tolist())}
+
+
+def _norm2(dx: float, dy: float) -> float:
+    """The length of (dx, dy) as `np.linalg.norm` of a 2-vector computes it where NumPy's
+    BLAS dot is a plain sum of products (sqrt(dx*dx + dy*dy), no fused multiply-add; this
+    machine's, tests/test_navigation.py), in plain floats."""
+    return math.sqrt(dx * dx + dy * dy)
 
 
 def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.ndarray) -> dict:
@@ -221,11 +239,12 @@ class HallwayGraph:
             if e not in g._blocks:
                 dist[a, b] = dist[b, a] = _block_length(self.nodes, a, b)
         g.dist, g._next = _shortest_paths(dist)
+        g.__dict__.update(_route_tables(self.nodes, self.edges, g.dist, g._next))
         return g
 
     def _open_ends(self, e: int, point) -> list[int]:
         """The ends of block e reachable from `point` on it (both, unless e is cut)."""
-        ends = self.edges[e].tolist()
+        ends = self._ends[e]
         cut = self._blocks.get(e)
         if cut is None:
             return ends
@@ -239,11 +258,16 @@ class HallwayGraph:
         `locate_all`'s arithmetic in plain floats over the blocks that can be nearest
         anywhere in the point's cell (`_edge_cells`); the same block and projection to the
         last bit (tests/test_navigation.py checks it)."""
-        x, y = float(point[0]), float(point[1])
+        e, xy = self._locate_xy(float(point[0]), float(point[1]))
+        return e, np.array(xy)
+
+    def _locate_xy(self, x: float, y: float) -> tuple[int, tuple[float, float]]:
+        """`locate` of (x, y), the projection as an (x, y) pair."""
         ox, oy, nx, ny = self._cell_grid
         fx, fy = (x - ox) * _EDGE_CELL_INV, (y - oy) * _EDGE_CELL_INV
         if not (0.0 <= fx < nx and 0.0 <= fy < ny):         # off the grid (or NaN)
-            return self.locate_all(np.asarray(point, dtype=float))
+            e, proj = self.locate_all(np.array([x, y]))
+            return e, tuple(proj.tolist())
         best = best_e = best_p = None
         for e, ax, ay, abx, aby, len2 in self._edge_cells[int(fx)][int(fy)]:
             t = ((x - ax) * abx + (y - ay) * aby) / len2
@@ -252,7 +276,7 @@ class HallwayGraph:
             d2 = (px - x) * (px - x) + (py - y) * (py - y)
             if best is None or d2 < best:
                 best, best_e, best_p = d2, e, (px, py)
-        return best_e, np.array(best_p)
+        return best_e, best_p
 
     def locate_all(self, point: np.ndarray) -> tuple[int, np.ndarray]:
         """`locate` over every hallway block, vectorised (the reference form)."""
@@ -268,55 +292,59 @@ class HallwayGraph:
                                      self._box_array)
 
     def node_path(self, a: int, b: int) -> list[int]:
-        path = [a]
+        path, nxt = [a], self._next_rows
         while path[-1] != b:
-            path.append(int(self._next[path[-1], b]))
+            path.append(nxt[path[-1]][b])
         return path
 
-    def route(self, start: np.ndarray, goal: np.ndarray) -> tuple[float, list[np.ndarray]]:
-        """Path length (m) and waypoints (intersections then `goal`) from start to goal."""
-        es, ps = self.locate(np.asarray(start, dtype=float))
+    def route(self, start: Sequence[float], goal: Sequence[float]
+              ) -> tuple[float, list[tuple[float, float]]]:
+        """Path length (m) and waypoints (intersections then `goal`'s projection onto its
+        block, as (x, y) pairs) from start to goal.
+
+        Plain floats: the start and goal are projected onto their hallway blocks (`locate`),
+        and the length is the shortest over the pairs of block ends of start to end, end to
+        end (`dist`) and end to goal."""
+        es, (sx, sy) = self._locate_xy(float(start[0]), float(start[1]))
         eg, pg, to_goal = self._goal_side(goal)
         if self._blocks:
-            return self._route_around(es, ps, eg, pg, to_goal)
+            return self._route_around(es, sx, sy, eg, pg, to_goal)
         if es == eg:
-            return float(np.linalg.norm(pg - ps)), [pg]
-        best, best_pair = np.inf, None
-        for a in self.edges[es]:
-            from_start = np.linalg.norm(ps - self.nodes[a])
-            for b in self.edges[eg]:
-                length = from_start + self.dist[a, b] + to_goal[b]
-                if length < best:
-                    best, best_pair = length, (a, b)
-        waypoints = [self.nodes[n] for n in self.node_path(*best_pair)] + [pg]
-        return float(best), waypoints
+            return _norm2(pg[0] - sx, pg[1] - sy), [pg]
+        return self._best_route(self._ends[es], sx, sy, self._ends[eg], pg, to_goal)
 
-    def _route_around(self, es, ps, eg, pg, to_goal) -> tuple[float, list[np.ndarray]]:
-        """`route` on a graph with cut blocks (`without`). No route: (inf, [goal])."""
-        starts, goals = self._open_ends(es, ps), self._open_ends(eg, pg)
-        if es == eg and (es not in self._blocks or starts == goals):
-            return float(np.linalg.norm(pg - ps)), [pg]
-        best, best_pair = np.inf, None
+    def _best_route(self, starts, sx, sy, goals, pg, to_goal):
+        nodes, dist = self._node_xy, self._dist_rows
+        best, best_pair = math.inf, None
         for a in starts:
-            from_start = np.linalg.norm(ps - self.nodes[a])
+            ax, ay = nodes[a]
+            from_start = _norm2(sx - ax, sy - ay)
+            row = dist[a]
             for b in goals:
-                length = from_start + self.dist[a, b] + to_goal[b]
+                length = from_start + row[b] + to_goal[b]
                 if length < best:
                     best, best_pair = length, (a, b)
         if best_pair is None:
-            return float("inf"), [pg]
-        return float(best), [self.nodes[n] for n in self.node_path(*best_pair)] + [pg]
+            return math.inf, [pg]
+        return best, [nodes[n] for n in self.node_path(*best_pair)] + [pg]
 
-    def _goal_side(self, goal) -> tuple[int, np.ndarray, dict]:
+    def _route_around(self, es, sx, sy, eg, pg, to_goal):
+        """`route` on a graph with cut blocks (`without`). No route: (inf, [goal])."""
+        starts, goals = self._open_ends(es, (sx, sy)), self._open_ends(eg, pg)
+        if es == eg and (es not in self._blocks or starts == goals):
+            return _norm2(pg[0] - sx, pg[1] - sy), [pg]
+        return self._best_route(starts, sx, sy, goals, pg, to_goal)
+
+    def _goal_side(self, goal) -> tuple[int, tuple[float, float], dict]:
         """The goal's hallway block, its projection and the distance from each end of the
         block to it; kept per goal (a courier plans to the same goal many times)."""
         key = (float(goal[0]), float(goal[1]))
         side = self._goals.get(key)
         if side is None:
-            eg, pg = self.locate(np.asarray(goal, dtype=float))
-            pg.setflags(write=False)       # shared by every route to this goal
-            side = self._goals[key] = (eg, pg, {b: np.linalg.norm(self.nodes[b] - pg)
-                                                for b in self.edges[eg]})
+            eg, pg = self._locate_xy(*key)
+            side = self._goals[key] = (eg, pg, {
+                b: _norm2(self._node_xy[b][0] - pg[0], self._node_xy[b][1] - pg[1])
+                for b in self._ends[eg]})
         return side
 
 
@@ -442,11 +470,6 @@ def wheel_speeds(speed: float, omega: float, p: HeadingParams) -> tuple[float, f
     return left, right
 
 
-def _points(waypoints: list[np.ndarray]) -> list[tuple[float, float]]:
-    """Waypoints as (x, y) float pairs: the per-tick arithmetic on them is then plain floats."""
-    return [tuple(w.tolist()) for w in waypoints]
-
-
 class Navigator:
     """The deliberative path planner and the reactive heading and speed control, per tick.
 
@@ -473,6 +496,11 @@ class Navigator:
         self._ticks = 0
         self.braking_ticks = 0   # ticks below the free speed (the speed bound acting)
 
+    def _follow(self, route: list[tuple[float, float]]) -> None:
+        """Follows `route` (waypoints, m): `route` ahead, `_route_xy[_passed:]` the same
+        as an array."""
+        self.route, self._route_xy, self._passed = route, np.array(route), 0
+
     def forget_route(self) -> None:
         """Plans anew on the next tick (the goal may be the same)."""
         self.route = []
@@ -492,20 +520,22 @@ class Navigator:
         self._ticks += 1
         goal_key = (float(goal[0]), float(goal[1]))
         if not self.route or goal_key != self.goal:
-            self.route = _points(self.graph.route(position, goal)[1])
+            self._follow(self.graph.route(position, goal)[1])
             self.goal = goal_key
         elif self._ticks % self.replan_every == 0:
             # Re-plan from where the courier is, but keep the route it follows unless the new
             # one is clearly shorter (two equal routes must not take turns at an intersection)
             # or its next waypoint is out of sight (the courier was pushed round a corner).
+            # (`route_length` of the route ahead, compiled: `kernels.polyline_length`.)
             length, route = self.graph.route(position, goal)
-            if (length < route_length(position, self.route) - self.hysteresis
-                    or not self.graph.visible(position, self.route[0])):
-                self.route = _points(route)
+            if (length < kernels.polyline_length(x, y, self._route_xy[self._passed:])
+                    - self.hysteresis or not self.graph.visible(position, self.route[0])):
+                self._follow(route)
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
             route.pop(0)
+            self._passed += 1
         if self.substeps > 1:    # forward_speed, target_weight, heading_command, wheel_speeds
             waypoint = route[0]
             left, right, v = kernels.wheel_command(
