@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import operator
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -134,10 +135,14 @@ def check_domain_world(domain: Domain, office_map: Mapping | None = None,
 CONTACT_CHECK_MARGIN = 0.02
 
 
-def _finite_state(agent) -> bool:
-    state = getattr(agent, "state", None)
-    return state is None or math.isfinite(sum(state.intentions.tolist())
-                                          + sum(state.desires.tolist()))
+def _state_sum(agent) -> float:
+    """The sum of a cognitive agent's intentions and desires (bounded: finite unless one of
+    them is not)."""
+    state = agent.state
+    return sum(state.intentions.tolist()) + sum(state.desires.tolist())
+
+
+_is_finished = operator.attrgetter("finished")
 
 
 def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict:
@@ -187,22 +192,28 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         obs = timestep.observation
         for k, agent in enumerate(agents):
             action[3 * k:3 * k + 3] = agent.step(obs)
-        if not (math.isfinite(sum(action.tolist()) + sum(obs["pose"].ravel().tolist()))
-                and all(_finite_state(a) for a in cognitive)):
+        # (one sum: of bounded values it is finite exactly when every one of them is)
+        total = sum(action.tolist()) + sum(obs["pose"].ravel().tolist())
+        for a in cognitive:
+            total += _state_sum(a)
+        if not math.isfinite(total):
             failure = (f"non-finite activation, action or pose at t = "
                        f"{float(obs['time'][0]):.2f} s")
             break
-        if all(a.finished for a in agents):
+        if all(map(_is_finished, agents)):
             break
         try:
             timestep = env.step(action)
         except PhysicsError as e:
             failure = f"physics: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
             break
-        clearance = clearances(timestep.observation)
-        # (as np.minimum: a NaN clearance, of a pose gone non-finite, is kept, and looked at)
-        min_clearance = [b if b < a or b != b else a for a, b in zip(min_clearance, clearance)]
-        if any(not c >= check_below for c in clearance) or any(in_contact):
+        near = False
+        for k, c in enumerate(clearances(timestep.observation)):
+            # (as np.minimum: a NaN clearance, of a pose gone non-finite, is kept, and looked at)
+            if c < min_clearance[k] or c != c:
+                min_clearance[k] = c
+            near = near or not c >= check_below
+        if near or any(in_contact):
             touching = physics.wall_contacts().tolist()
             now = float(timestep.observation["time"][0])
             for k in ks:

@@ -87,10 +87,13 @@ def continuous_guard(intentions: np.ndarray, mode: int, remaining: np.ndarray) -
     current = values[mode]
     if current <= 0.0:
         return "dropped"
-    others = [values[a] for a in remaining.tolist()]
-    if max(others) > current and all(v == v for v in others):   # NaN: no maximum (NumPy's)
-        return "overtaken"
-    return None
+    above = False
+    for a in remaining.tolist():
+        v = values[a]
+        if v != v:                      # NaN: no maximum (NumPy's), so none rose above
+            return None
+        above = above or v > current
+    return "overtaken" if above else None
 
 
 def next_mode(intentions: np.ndarray, options: np.ndarray) -> int:

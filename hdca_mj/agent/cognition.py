@@ -174,12 +174,13 @@ class CognitiveSystem:
         drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
         if self._ground_cross is not None:          # G_b of other tasks' targets on I_a
-            drive_i = drive_i + self._ground_cross @ state.ground
+            drive_i = drive_i + self._ground_cross.dot(state.ground)
         if self._intention_desire is not None:      # eq. 1's a3/a5: intentions on desires
-            drive_d = drive_d + self._intention_desire @ i
+            drive_d = drive_d + self._intention_desire.dot(i)
+        # (`a.dot(x)` is `a @ x`, the same BLAS matrix-vector product, with less dispatch.)
         kernels.euler_step(
-            i, d, state.ground, self.coefficients.sigma @ i, self._desire_k @ d, drive_i,
-            drive_d, self._self_by_mode[mode if mode is not None and mode >= 0 else None],
+            i, d, state.ground, self.coefficients.sigma.dot(i), self._desire_k.dot(d),
+            drive_i, drive_d, self._self_by_mode[mode if mode is not None and mode >= 0 else None],
             self._self_d, self._ground_k, self.dt, ACTIVATION_BOUND, self._pf, self.eps)
 
 

@@ -1149,21 +1149,10 @@ class Errands(base.Task):
                                                                math.sin(yaw), static)
             flat = np.array(physics.observation_values(_K_NEAREST, extra=extra))
         rows = np.frombuffer(flat, self._row_dtype, self._n)
-        if self._world is not None:
-            return collections.OrderedDict(
-                [(name, rows[name]) for name in self._row_dtype.names]
-                + [("time", flat[-1:])])
-        return collections.OrderedDict([
-            ("pose", rows["pose"]),
-            ("wheel_speed", rows["wheel_speed"]),
-            ("target_offset", rows["target_offset"]),
-            ("obstacle_offset", rows["obstacle_offset"]),
-            ("free_distance", rows["free_distance"]),
-            ("serviced", rows["serviced"]),
-            ("errands_done", rows["errands_done"]),
-            ("carrying", rows["carrying"]),
-            ("time", flat[-1:]),
-        ])
+        names = self._row_dtype.names     # pose, wheel_speed, target_offset, ..., carrying
+        observation = collections.OrderedDict(zip(names, map(rows.__getitem__, names)))
+        observation["time"] = flat[-1:]
+        return observation
 
     def after_step(self, physics):
         if self._world is not None:
