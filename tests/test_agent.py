@@ -69,3 +69,40 @@ def test_reactive_agents_never_deliberate(office_map):
     agent, _ = run(domain, "ANH", office_map, "I12", interrupt_at=5.0)
     assert not any(t.deliberated for t in agent.transitions)
     assert agent.finished
+
+
+def test_guards_on_their_own():
+    """The completed guard (serviced > 0.5, not yet believed done) and the continuous guard
+    (dropped, overtaken; a NaN intention is no maximum, as NumPy's)."""
+    from hdca_mj.agent import automaton
+    done = np.array([10.0, -10.0, -10.0])
+    assert automaton.completed_guard(np.array([1.0, 0.0, 0.0]), done, 1).tolist() == []
+    assert automaton.completed_guard(np.array([1.0, 0.7, 0.5]), done, 1).tolist() == [1]
+    assert automaton.completed_guard(np.array([1.0, np.nan, 1.0]), done, 1).tolist() == [2]
+    assert automaton.completed_guard(np.array([0.0, 0.0, 0.0]), -done, 0).tolist() == []
+    remaining = np.array([1, 2])
+    assert automaton.continuous_guard(np.array([0.0, 3.0, 2.0]), 1, remaining) is None
+    assert automaton.continuous_guard(np.array([9.0, 0.0, 2.0]), 1, remaining) == "dropped"
+    assert automaton.continuous_guard(np.array([9.0, 3.0, 3.5]), 1, remaining) == "overtaken"
+    assert automaton.continuous_guard(np.array([9.0, 3.0, 3.0]), 1, remaining) is None
+    assert automaton.continuous_guard(np.array([0.0, 3.0, np.nan]), 1, remaining) is None
+    assert automaton.continuous_guard(np.array([0.0, 3.0, 4.0, np.nan]), 1,
+                                      np.array([1, 2, 3])) is None
+
+
+def test_packed_state_values_follow_every_array():
+    """`CognitiveState.values` reads the initial state's buffer in one call; after an array
+    is replaced (not written in place) it reads the arrays one by one."""
+    from hdca_mj.agent import cognition, load_domain
+    state = cognition.CognitiveState.initial(load_domain())
+
+    def by_array(s):
+        return np.concatenate([s.intentions, s.desires, s.beliefs, s.beliefs_bar,
+                               s.ground]).tolist()
+    state.intentions[0] = 3.5
+    state.ground[-1] = 1.25
+    state.set_done(1)
+    assert state.values() == by_array(state)
+    state.desires = state.desires + 1.0
+    assert state.values() == by_array(state)
+    assert state.copy().values() == by_array(state)

@@ -217,7 +217,8 @@ def test_compiled_perception_equals_update_ground():
             offsets += 20.0
         distances = [float(np.sqrt(x * x + y * y)) for x, y in offsets.tolist()]
         cognition.update_ground(ground_ref, distances, 0.1, 6.0, 5.0, 2.0)
-        got = kernels.perceive_targets(offsets, ground_fast, 0.1, 6.0, 5.0, 2.0)
+        got = np.full(5, np.nan)
+        kernels.perceive_targets(offsets, ground_fast, 0.1, 6.0, 5.0, 2.0, got)
         assert got.view(np.int64).tolist() == np.array(distances).view(np.int64).tolist()
         assert ground_fast.view(np.int64).tolist() == ground_ref.view(np.int64).tolist()
         falling.update(g for g in ground_ref.tolist() if 0.0 < g < 5.0)

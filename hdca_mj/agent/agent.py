@@ -103,6 +103,7 @@ class HDCAAgent:
                         domain.param("cognition", "ground_decay_time"))
         self._waypoint_radius = domain.param("navigation", "waypoint_radius")
         self._service_radius = domain.param("navigation", "service_request_radius")
+        self._distances = np.zeros(len(domain.targets))     # `perceive`'s, every tick
         self.reset()
 
     # ------------------------------------------------------------------ state and record
@@ -202,12 +203,15 @@ class HDCAAgent:
 
     def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """Target proximity sensors -> ground concepts (in place). Returns the distances
-        (m) from the courier to each task's target, a (T,) array."""
+        (m) from the courier to each task's target, a (T,) array (the agent's own, which the
+        next tick overwrites)."""
         offsets = observation["target_offset"][self.courier]
         if self._target_rows is not None:
             offsets = offsets[self._target_rows]
         # cognition.update_ground on the distances, compiled.
-        return kernels.perceive_targets(offsets, self.state.ground, self._dt, *self._ground)
+        kernels.perceive_targets(offsets, self.state.ground, self._dt, *self._ground,
+                                 self._distances)
+        return self._distances
 
     # -------------------------------------------------------------------- internals
     def _select(self, cause: str, force_deliberation: bool = False) -> None:

@@ -58,12 +58,13 @@ def completed_guard(serviced: np.ndarray, beliefs: np.ndarray, n_completed: int
     """The *completed* guard: the tasks the world reports serviced (serviced > 0.5) that
     the agent does not yet believe done (beliefs "task done" not positive). `n_completed`
     (tasks already reset) makes the usual case, nothing new, a single count."""
-    if sum([v > 0.5 for v in serviced.tolist()]) == n_completed:
+    if len(list(filter(_ABOVE_HALF, serviced.tolist()))) == n_completed:
         return _NONE
     return np.flatnonzero((serviced > 0.5) & ~(beliefs > 0))
 
 
 _NONE = np.zeros(0, dtype=int)
+_ABOVE_HALF = (0.5).__lt__      # v > 0.5 (False for NaN), as a C-level filter
 
 
 def discrete_guard(mode: int | None, newly_completed: np.ndarray,

@@ -58,12 +58,15 @@ class CognitiveState:
 
     @classmethod
     def initial(cls, domain: Domain) -> "CognitiveState":
-        n = len(domain.tasks)
-        return cls(intentions=domain.initial_intentions.copy(),
-                   desires=domain.initial_desires.copy(),
-                   beliefs=np.full(n, BELIEF_FALSE),
-                   beliefs_bar=np.full(n, BELIEF_TRUE),
-                   ground=np.zeros(n))
+        """The domain's initial activations, every array a view of one buffer in the order
+        of `values` (which then reads them in one call)."""
+        n, n_d = len(domain.tasks), len(domain.desires)
+        packed = np.concatenate([domain.initial_intentions, domain.initial_desires,
+                                 np.full(n, BELIEF_FALSE), np.full(n, BELIEF_TRUE),
+                                 np.zeros(n)]).astype(float)
+        state = cls(*np.split(packed, np.cumsum([n, n_d, n, n])))
+        state._packed = packed
+        return state
 
     def copy(self) -> "CognitiveState":
         return CognitiveState(*(getattr(self, f.name).copy() for f in dataclasses.fields(self)))
@@ -72,9 +75,16 @@ class CognitiveState:
         self.beliefs[task] = BELIEF_TRUE
         self.beliefs_bar[task] = BELIEF_FALSE
 
+    _packed = None      # `initial`'s buffer, of which the five arrays are views in order
+
     def values(self) -> list[float]:
         """Every activation as a list: intentions, desires, beliefs, belief complements,
         ground concepts (the order of `element_names`)."""
+        p = self._packed
+        if (p is not None and self.intentions.base is p and self.desires.base is p
+                and self.beliefs.base is p and self.beliefs_bar.base is p
+                and self.ground.base is p):      # (no array was replaced)
+            return p.tolist()
         return (self.intentions.tolist() + self.desires.tolist() + self.beliefs.tolist()
                 + self.beliefs_bar.tolist() + self.ground.tolist())
 

@@ -224,18 +224,18 @@ def segment_clear(ax, ay, bx, by, boxes):
 
 
 @numba.njit(cache=True, nogil=True)
-def perceive_targets(offsets, ground, dt, radius_of_perception, boost, decay_time):
-    """The distance (m) to each target from its offset (T, 2), and the ground concepts
-    updated in place as `cognition.update_ground` does (the boost inside r_p, a linear
-    fall to 0 outside it). Returns the (T,) distances."""
+def perceive_targets(offsets, ground, dt, radius_of_perception, boost, decay_time,
+                     distances):
+    """The distance (m) to each target from its offset (T, 2), into `distances` (T,), and
+    the ground concepts updated in place as `cognition.update_ground` does (the boost inside
+    r_p, a linear fall to 0 outside it). (The caller's array: a new one returned to Python
+    would cost more than the arithmetic.)"""
     fall = dt * boost / decay_time
-    distances = np.empty(offsets.shape[0])
     for a in range(offsets.shape[0]):
         x, y = offsets[a, 0], offsets[a, 1]
         r = math.sqrt(x * x + y * y)
         distances[a] = r
         ground[a] = boost if r <= radius_of_perception else _py_max(ground[a] - fall, 0.0)
-    return distances
 
 
 @numba.njit(cache=True, nogil=True)
