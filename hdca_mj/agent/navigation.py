@@ -314,6 +314,9 @@ class HallwayGraph:
         return self._best_route(self._ends[es], sx, sy, self._ends[eg], pg, to_goal)
 
     def _best_route(self, starts, sx, sy, goals, pg, to_goal):
+        """The shortest route from (sx, sy) on its block through one of `starts` (block ends)
+        and one of `goals` to `pg` (`to_goal`: each goal end's distance to it); none:
+        (inf, [pg])."""
         nodes, dist = self._node_xy, self._dist_rows
         best, best_pair = math.inf, None
         for a in starts:
