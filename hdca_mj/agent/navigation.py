@@ -351,8 +351,9 @@ class HallwayGraph:
         return side
 
 
-def route_length(position: np.ndarray, waypoints: list[np.ndarray]) -> float:
-    """Length (m) of the polyline from `position` through `waypoints`."""
+def route_length(position: Sequence[float], waypoints: Sequence[Sequence[float]]) -> float:
+    """Length (m) of the polyline from `position` through `waypoints`: the readable form of
+    `kernels.polyline_length`, which the re-planner calls, and its test."""
     points = np.array([position, *waypoints], dtype=float)
     step = points[1:] - points[:-1]
     return float(np.hypot(step[:, 0], step[:, 1]).sum())
