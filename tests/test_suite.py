@@ -376,6 +376,34 @@ def test_normalized_actions_are_speed_and_turn_rate():
                                physical.step([30.0, 30.0, 0.0]).observation["pose"], atol=1e-12)
 
 
+@pytest.mark.parametrize("normalized", [False, True])
+@pytest.mark.parametrize("n_robots", [1, 3])
+def test_compiled_action_equals_the_python_one(normalized, n_robots):
+    """`before_step`'s compiled action (`kernels.apply_action`) against `reference_action`:
+    the wheel commands written to MuJoCo's actuators, as bit patterns, and whether service is
+    asked, for random actions in and out of range and on the bounds."""
+    env = suite.load("office", "errands", task_kwargs={"normalized_actions": normalized,
+                                                       "n_robots": n_robots})
+    env.reset()
+    task, physics = env.task, env.physics
+    spec = env.action_spec()
+    asked = []
+    task._service = lambda physics_, request: asked.append(request.tolist())
+    rng = np.random.default_rng(4)
+    threshold = 0.0 if normalized else 0.5
+    for i in range(400):
+        action = rng.uniform(-2.0, 2.0, spec.shape) * spec.maximum
+        if i % 4 == 0:
+            action = np.where(rng.random(spec.shape) < 0.5, spec.minimum, spec.maximum)
+        wheels, service = task.reference_action(action)
+        asked.clear()
+        task.before_step(action, physics)
+        ctrl = physics.data.ctrl[physics._ctrl_index]
+        assert ctrl.view(np.int64).tolist() == np.array(wheels).view(np.int64).tolist(), i
+        want = [v > threshold for v in service]
+        assert asked == ([want] if any(want) else []), i
+
+
 @pytest.mark.parametrize("action", [np.zeros(2), np.zeros(6), np.zeros((1, 3)), [],
                                     [0.0, np.nan, 0.0], [np.inf, 0.0, 0.0], ["a", 0, 0], None])
 def test_bad_actions_raise_one_line_naming_the_expected_shape(action):

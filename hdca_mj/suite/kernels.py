@@ -173,3 +173,36 @@ def flat_cells(cells) -> tuple[np.ndarray, np.ndarray]:
     start[1:] = np.cumsum([len(c) for c in lists])
     index = np.array([i for c in lists for i in c], dtype=np.int64)
     return start, index
+
+
+@numba.njit(cache=True, nogil=True)
+def apply_action(action, lo, hi, normalized, wheel_limit, threshold, ctrl, ctrl_index):
+    """`office.Errands.before_step`'s arithmetic on an action (3n,) of (left, right, service)
+    per courier, or (v, omega, service) when `normalized`: each value clipped to [lo, hi]
+    (`l if v < l else (h if v > h else v)`), the wheel speeds (rad/s; `wheel_limit` x
+    (v - omega), (v + omega) when normalized) written to `ctrl[ctrl_index[2k]]` and
+    `ctrl[ctrl_index[2k + 1]]`. Returns 1 if some courier's clipped service value exceeds
+    `threshold`, else 0; -1, writing nothing, if the action is not finite (its sum, taken
+    in order as Python's `sum`, is not)."""
+    total = 0.0
+    for i in range(action.shape[0]):
+        total += action[i]
+    if not math.isfinite(total):
+        return -1
+    asked = 0
+    for k in range(action.shape[0] // 3):
+        a, b, c = 3 * k, 3 * k + 1, 3 * k + 2
+        first = _clipped(action[a], lo[a], hi[a])       # left wheel, or v
+        second = _clipped(action[b], lo[b], hi[b])      # right wheel, or omega
+        if normalized:
+            first, second = (wheel_limit * (first - second), wheel_limit * (first + second))
+        ctrl[ctrl_index[2 * k]] = first
+        ctrl[ctrl_index[2 * k + 1]] = second
+        if _clipped(action[c], lo[c], hi[c]) > threshold:
+            asked = 1
+    return asked
+
+
+@numba.njit(cache=True, nogil=True)
+def _clipped(x, low, high):
+    return low if x < low else (high if x > high else x)

@@ -356,6 +356,7 @@ class Physics(mujoco.Physics):
             dtype=int).reshape(n, 2)
         self._ctrl_in_order = (m.nu == 2 * n
                                and np.array_equal(self._act_idx.ravel(), np.arange(2 * n)))
+        self._ctrl_index = self._act_idx.ravel().copy()   # ctrl of courier k's wheels: 2k, 2k+1
         world = self.world = _world_of(m)
         targets = world.targets
         to_target = np.array([[oid(S, f"courier{k}_to_{t}") for t in targets] for k in ks],
@@ -806,6 +807,14 @@ class Physics(mujoco.Physics):
         else:
             self._d.ctrl[self._act_idx] = np.reshape(speeds, (self._n, 2))
 
+    def apply_action(self, action, lo, hi, normalized, wheel_limit, threshold):
+        """An errand action (3n,) float64 into the wheel actuators (`kernels.apply_action`:
+        clipped to [lo, hi], (v, omega) turned into wheel speeds when `normalized`). Returns
+        1 if a courier asks for service (> threshold), 0 if none does, -1 (nothing written)
+        if the action is not finite."""
+        return kernels.apply_action(action, lo, hi, normalized, wheel_limit, threshold,
+                                    self._ctrl_view, self._ctrl_index)
+
     def place_courier(self, k, x, y, yaw, forward=True):
         """Put courier k at (x, y) with heading yaw, at rest; recompute kinematics and sensors."""
         q = self._d.qpos
@@ -1086,9 +1095,24 @@ class Errands(base.Task):
         if array.shape != self._action_shape:
             raise ValueError(f"action shape {array.shape}: expected {self._action_shape} "
                              f"({self._action_names})")
-        values = array.tolist()
-        if not math.isfinite(sum(values)):
-            raise self._bad_action(values)
+        # Clipped to the action spec, (v, omega) to wheel speeds if normalized, into the
+        # actuators: one compiled call (`reference_action` is the same in Python, its test).
+        threshold = 0.0 if self._normalized else 0.5
+        asked = physics.apply_action(array, self._action_min, self._action_max,
+                                     self._normalized, self._wheel_limit, threshold)
+        if asked < 0:
+            raise self._bad_action(array.tolist())
+        if self._world is not None:
+            self._refused[:] = 0.0
+        if asked:
+            service = np.clip(array[2::3], self._action_min[2::3], self._action_max[2::3])
+            self._service(physics, service > threshold)
+
+    def reference_action(self, action):
+        """`before_step`'s action arithmetic in plain Python (its test's reference): the
+        wheel speeds (2n,) it commands and the service values (n,) it compares, for a finite
+        (3n,) action."""
+        values = np.asarray(action, dtype=float).tolist()
         lo, hi = self._lo, self._hi
         values = [l if v < l else (h if v > h else v) for v, l, h in zip(values, lo, hi)]
         service = values[2::3]
@@ -1099,16 +1123,7 @@ class Errands(base.Task):
             for v, w in zip(values[0::2], values[1::2]):
                 wheels += (w_max * (v - w), w_max * (v + w))
             values = wheels
-            request = max(service) > 0.0
-            threshold = 0.0
-        else:
-            request = max(service) > 0.5
-            threshold = 0.5
-        physics.set_all_wheel_speeds(values)
-        if self._world is not None:
-            self._refused[:] = 0.0
-        if request:
-            self._service(physics, np.array(service) > threshold)
+        return values, service
 
     def _service(self, physics, request):
         xy = physics.courier_poses()[:, :2]
