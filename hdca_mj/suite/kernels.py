@@ -1,4 +1,4 @@
-"""The suite's per-tick observation geometry, compiled (numba).
+"""The suite's per-tick observation geometry and action, compiled (numba).
 
 `observe` computes the same numbers as `office.Physics.observation_values` (pose, sensors,
 the K nearest boxes, the free distance ahead and behind, the task's state, the time), to the
@@ -11,6 +11,10 @@ boxes are those of its cell of the office's grid (`office.Physics._candidate_cel
 `_cells_within`), stored as flat index arrays: cell (i, j)'s candidates are
 `index[start[i * ny + j]:start[i * ny + j + 1]]`, in the order of the Python lists. Outside
 the grid (or at a NaN pose) every box is a candidate, as in the Python.
+
+`apply_action` is `office.Errands.before_step`'s action arithmetic (clip, normalized
+(v, omega) to wheel speeds, the actuator write); `Errands.reference_action` is its readable
+form, and tests/test_suite.py compares the two bit for bit.
 """
 from __future__ import annotations
 
