@@ -31,11 +31,11 @@ __all__ = ["HDCAPolicy", "agent", "gym", "load_domain", "policy", "rollout", "su
            "__version__"]
 
 # Loaded on first use (`import hdca_mj` stays cheap and sets MUJOCO_GL first).
-_LAZY = {"policy": ("hdca_mj.policies", "policy"),
-         "HDCAPolicy": ("hdca_mj.policies", "HDCAPolicy"),
+_LAZY = {"policy": ("hdca_mj.adapters.policy", "policy"),
+         "HDCAPolicy": ("hdca_mj.adapters.policy", "HDCAPolicy"),
          "load_domain": ("hdca_mj.agent.domain", "load_domain"),
          "agent": ("hdca_mj.agent", None),
-         "gym": ("hdca_mj.gym", None),
+         "gym": ("hdca_mj.adapters.gym", None),
          "rollout": ("hdca_mj.rollout", None),
          "suite": ("hdca_mj.suite", None)}
 

@@ -28,7 +28,7 @@ class Terminated(BaseException):
     up as for Ctrl-C."""
 
 
-MAX_VIDEO_SIZE = 3840  # pixels (hdca_mj.video.MAX_SIZE)
+MAX_VIDEO_SIZE = 3840  # pixels (hdca_mj.outputs.video.MAX_SIZE)
 
 
 def _suffix(path: str, suffix: str, option: str) -> Path:
@@ -50,7 +50,7 @@ def _print(msg: str) -> None:
 
 def _domain(args):
     from hdca_mj.agent.domain import load_domain
-    from hdca_mj.experiments import domain_file
+    from hdca_mj.harness.experiments import domain_file
     return load_domain(domain_file(args.domain))
 
 
@@ -75,14 +75,15 @@ def _learned(args, domain):
 
 def _learned_per_agent(args, domain, kinds):
     """Per agent its learned coefficients: --coefficients, or trained first (one line)."""
-    from hdca_mj.experiments import learned_per_agent
+    from hdca_mj.harness.experiments import learned_per_agent
     return learned_per_agent(domain, kinds, _learned(args, domain), _print)
 
 
 def cmd_run(args) -> None:
-    from hdca_mj import plots, rollout, traces
-    from hdca_mj.atomic import atomic_paths, json_text
-    from hdca_mj.experiments import start_yaw
+    from hdca_mj import rollout, traces
+    from hdca_mj.outputs import plots
+    from hdca_mj.util.atomic import atomic_paths, json_text
+    from hdca_mj.harness.experiments import start_yaw
     domain = _domain(args)
     domain.agent(args.agent)
     world = _world(args)
@@ -93,7 +94,7 @@ def cmd_run(args) -> None:
                          "existing folder")
     video_path = _suffix(args.video, ".mp4", "--video") if args.video else None
     if video_path:
-        from hdca_mj import video
+        from hdca_mj.outputs import video
         video.check_options(args.fps, args.width, args.height)
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
                            domain.param("cognition", "dt"), world=world)
@@ -108,7 +109,7 @@ def cmd_run(args) -> None:
     # only once every one is complete.
     with atomic_paths(paths, suffixes) as tmps:
         if video_path:
-            from hdca_mj import video
+            from hdca_mj.outputs import video
             results = video.record(domain, [args.agent], args.start, tmps[3], learned=learned,
                                    time_limit=args.time_limit, fps=args.fps, width=args.width,
                                    height=args.height, seed=args.seed, world=world)
@@ -117,7 +118,7 @@ def cmd_run(args) -> None:
             result, _ = rollout.run_errands(domain, args.agent, args.start, learned=learned,
                                             time_limit=args.time_limit, env=env)
         result.record["seed"] = args.seed
-        from hdca_mj import provenance
+        from hdca_mj.harness import provenance
         inputs = {"domain": domain.path, "world": provenance.world_file(world)}
         if args.coefficients:
             inputs["coefficients"] = args.coefficients
@@ -135,13 +136,14 @@ def cmd_run(args) -> None:
 
 
 def cmd_train(args) -> None:
-    from hdca_mj import experiments, plots
-    from hdca_mj.atomic import write_json_atomic
+    from hdca_mj.harness import experiments
+    from hdca_mj.outputs import plots
+    from hdca_mj.util.atomic import write_json_atomic
     out = _suffix(args.out, ".json", "--out")
     if out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a folder; valid choices are a .json file")
     exp = experiments.load_experiment(args.name, args.world, args.domain)
-    from hdca_mj import provenance
+    from hdca_mj.harness import provenance
     learned = experiments.train(exp, _print)
     learned["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     write_json_atomic(out, learned)
@@ -154,7 +156,7 @@ def cmd_train(args) -> None:
 
 
 def cmd_experiment(args) -> None:
-    from hdca_mj import experiments
+    from hdca_mj.harness import experiments
     out = Path(args.out)
     # One result, or one per case of an experiment with cases (NAME.CASE).
     results = experiments.run_experiments([args.name], out, workers=args.workers,
@@ -168,16 +170,18 @@ def cmd_experiment(args) -> None:
         _print(f"wrote {out / (result['experiment'] + '.json')}, "
                f"{out / (result['experiment'] + '.md')}")
     if any("case" in r for r in results):
-        from hdca_mj import report
-        from hdca_mj.atomic import write_text_atomic
+        from hdca_mj.outputs import report
+        from hdca_mj.util.atomic import write_text_atomic
         name = experiments.experiment_path(args.name).stem
         write_text_atomic(out / f"{name}.md", report.cases_markdown(name, results))
         _print(f"wrote {out / (name + '.md')} (the cases side by side)")
 
 
 def cmd_reproduce(args) -> None:
-    from hdca_mj import experiments, report, rollout
-    from hdca_mj.atomic import write_text_atomic
+    from hdca_mj import rollout
+    from hdca_mj.harness import experiments
+    from hdca_mj.outputs import report
+    from hdca_mj.util.atomic import write_text_atomic
     out = Path(args.out)
     t0 = time.perf_counter()
     world = _world(args) if args.world is not None else None
@@ -185,7 +189,7 @@ def cmd_reproduce(args) -> None:
         from hdca_mj.suite.world import load_world
         args.video_start = load_world(world).showcase_start
     if not args.no_video:
-        from hdca_mj import video
+        from hdca_mj.outputs import video
         video.check_options(args.fps, args.width, args.height)
         try:
             rollout.check_start(args.video_start, world)
@@ -199,22 +203,22 @@ def cmd_reproduce(args) -> None:
                                           domain_path=args.domain)
     extras = {}
     if not args.no_video:
-        from hdca_mj import video
+        from hdca_mj.outputs import video
         from hdca_mj.agent.domain import load_domain
         from hdca_mj.agent.learning import load_learned
-        from hdca_mj.experiments import domain_file
+        from hdca_mj.harness.experiments import domain_file
         domain = load_domain(domain_file(args.domain))
         learned = load_learned(out / "hbi.coefficients.json", domain)
         path = out / "errands.mp4"
         video.record(domain, ["AR", "ANR", "AL"], args.video_start, path, learned=learned,
                      fps=args.fps, width=args.width, height=args.height, world=world)
         extras["three-agent video (section 1 example)"] = path.name
-    from hdca_mj import provenance
+    from hdca_mj.harness import provenance
     text = report.reproduce_markdown(results, extras) + "\n" + provenance.markdown_footer(
         _provenance_of(results))
     previous = out / "report.md"
     if previous.is_file():  # keep `hdca ablate`'s section of an earlier report
-        from hdca_mj.ablations import SECTION
+        from hdca_mj.studies.ablate import SECTION
         kept = report.section_of(previous.read_text(), SECTION)
         text = report.splice_section(text, SECTION, kept)
     write_text_atomic(out / "report.md", text)
@@ -230,7 +234,7 @@ def cmd_reproduce(args) -> None:
 
 def _provenance_of(results: list[dict]) -> dict:
     """One provenance for a report of several experiments: every input of each."""
-    from hdca_mj import provenance
+    from hdca_mj.harness import provenance
     inputs = {}
     for r in results:
         for label, f in r["provenance"]["inputs"].items():
@@ -242,8 +246,9 @@ def _provenance_of(results: list[dict]) -> dict:
 
 
 def cmd_ablate(args) -> None:
-    from hdca_mj import ablations, report
-    from hdca_mj.atomic import write_text_atomic
+    from hdca_mj.studies import ablate as ablations
+    from hdca_mj.outputs import report
+    from hdca_mj.util.atomic import write_text_atomic
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
@@ -251,7 +256,7 @@ def cmd_ablate(args) -> None:
     t0, c0 = time.perf_counter(), _cpu_seconds()
     results = ablations.run(out, workers=args.workers, resume=args.resume, progress=_print)
     wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
-    from hdca_mj import provenance
+    from hdca_mj.harness import provenance
     text = ablations.markdown(results, f"`hdca ablate`: {len(results)} experiments, "
                                        f"{wall:.1f} s wall, {cpu:.1f} s CPU.\n\n"
                               + provenance.markdown_footer(_provenance_of(results)))
@@ -286,7 +291,7 @@ def _video_events(text: str | None) -> list | None:
     """--events EXPERIMENT[.CASE]: the world events of an experiment (of one of its cases)."""
     if not text:
         return None
-    from hdca_mj import experiments
+    from hdca_mj.harness import experiments
     name, _, case = text.partition(".") if not text.endswith(".toml") else (text, "", "")
     exp = experiments.load_experiment(name)
     cases = {c.case: c for c in experiments.with_cases(exp)}
@@ -300,7 +305,7 @@ def _video_events(text: str | None) -> list | None:
 
 
 def cmd_video(args) -> None:
-    from hdca_mj import video
+    from hdca_mj.outputs import video
     _suffix(args.out, ".mp4", "--out")
     domain = _domain(args)
     agents = _couriers(args, domain)
@@ -323,8 +328,8 @@ def cmd_video(args) -> None:
 
 
 def cmd_stress(args) -> None:
-    from hdca_mj import stress
-    from hdca_mj.atomic import write_json_atomic, write_text_atomic
+    from hdca_mj.studies import stress
+    from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
     domain = _domain(args)
     agents = tuple(a.strip() for a in args.agents.split(",") if a.strip()) if args.agents else ()
     for a in agents:
@@ -345,8 +350,8 @@ def cmd_stress(args) -> None:
     def progress(done, total):
         if done % step == 0 or done == total:
             _print(f"stress: {done}/{total} cases, {time.perf_counter() - t0:.0f} s")
-    from hdca_mj.experiments import worker_count
-    from hdca_mj.experiments import domain_file
+    from hdca_mj.harness.experiments import worker_count
+    from hdca_mj.harness.experiments import domain_file
     path = domain_file(args.domain)
     results = stress.run_stress(cases, None if path is None else str(path),
                                 worker_count(args.workers, len(cases)), progress, world)
@@ -360,8 +365,8 @@ def cmd_stress(args) -> None:
 
 
 def cmd_view(args) -> None:
-    from hdca_mj import view
-    from hdca_mj.experiments import start_yaw
+    from hdca_mj.adapters import view
+    from hdca_mj.harness.experiments import start_yaw
     from hdca_mj.rollout import make_env
     domain = _domain(args)
     agents = _couriers(args, domain)
@@ -376,18 +381,18 @@ def cmd_view(args) -> None:
 
 
 def cmd_bench(args) -> None:
-    from hdca_mj import bench
+    from hdca_mj.studies import bench
     bench.run(Path(args.out), quick=args.quick, progress=_print, sweep=args.sweep)
 
 
 def cmd_sweep(args) -> None:
-    from hdca_mj import sweep
+    from hdca_mj.studies import sweep
     sweep.run_sweep(args.file, Path(args.out), workers=args.workers, address=args.address,
                     resume=args.resume, serial=args.serial, say=_print)
 
 
 def cmd_sensitivity(args) -> None:
-    from hdca_mj import sensitivity
+    from hdca_mj.studies import sensitivity
     sensitivity.run(Path(args.out), all_experiments=args.all, workers=args.workers,
                     address=args.address, resume=args.resume, serial=args.serial, say=_print,
                     seeds=args.seeds)
@@ -618,7 +623,7 @@ def _signal_exit(command: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from hdca_mj.agent.domain import DomainError
-    from hdca_mj.atomic import OutputError
+    from hdca_mj.util.atomic import OutputError
     try:
         args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or an argparse error already printed

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hdca_mj.atomic import atomic_path
+from hdca_mj.util.atomic import atomic_path
 
 
 def write_trace(path: str | Path, trace: dict) -> None:

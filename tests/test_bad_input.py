@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hdca_mj import cli, experiments
+from hdca_mj import cli
+from hdca_mj.harness import experiments
 from hdca_mj.agent.domain import default_domain_path
 
 DOMAIN = default_domain_path().read_text()

@@ -2,7 +2,7 @@
 asserted by a timed test)."""
 import json
 
-from hdca_mj import bench
+from hdca_mj.studies import bench
 
 
 def test_bench_quick_writes_every_figure(tmp_path):

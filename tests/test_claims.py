@@ -1,9 +1,9 @@
-"""Claims as data (hdca_mj/claims.py) on synthetic runs: each predicate, thresholds,
+"""Claims as data (hdca_mj/harness/claims.py) on synthetic runs: each predicate, thresholds,
 validation, and an experiment with other agents that declares no claims."""
 import pytest
 
-from hdca_mj import claims
-from hdca_mj.claims import ClaimSpec
+from hdca_mj.harness import claims
+from hdca_mj.harness.claims import ClaimSpec
 
 ML, RC, SC, AO, GC = "MailLetter", "RetrieveCheck", "GetPensFromSC", "GetPensFromAO", "GetChild"
 
@@ -84,7 +84,7 @@ def test_same_start_within_one_control_step():
 ])
 def test_bad_claims_fail_naming_the_field(tmp_path, spec, field):
     from hdca_mj.agent.domain import DomainError
-    from hdca_mj.experiments import load_experiment
+    from hdca_mj.harness.experiments import load_experiment
     lines = [f'{k} = {v!r}'.replace("'", '"').replace("True", "true") for k, v in spec.items()]
     p = tmp_path / "x.toml"
     p.write_text('base = "hbi"\n[[claims]]\nid = "c"\nclaim = "c"\n' + "\n".join(lines) + "\n")
@@ -95,7 +95,7 @@ def test_bad_claims_fail_naming_the_field(tmp_path, spec, field):
 
 def test_unknown_predicate_names_the_valid_ones(tmp_path):
     from hdca_mj.agent.domain import DomainError
-    from hdca_mj.experiments import load_experiment
+    from hdca_mj.harness.experiments import load_experiment
     p = tmp_path / "x.toml"
     p.write_text('base = "hbi"\n[[claims]]\nid = "c"\nclaim = "c"\nagent = "AL"\n'
                  'predicate = "fastest"\n')
@@ -105,7 +105,7 @@ def test_unknown_predicate_names_the_valid_ones(tmp_path):
 
 def test_an_experiment_with_other_agents_and_no_claims_gets_the_safety_claim(tmp_path):
     """A custom experiment (agents other than the paper's trio) is reported, no KeyError."""
-    from hdca_mj import experiments
+    from hdca_mj.harness import experiments
     p = tmp_path / "custom.toml"
     p.write_text('[experiment]\nmethod = "bi"\nlearner = "ABI"\nagents = ["ANR", "ABI"]\n'
                  '[training]\nstart = "I00"\n[testing]\nstarts = ["I00"]\n')
@@ -117,14 +117,14 @@ def test_an_experiment_with_other_agents_and_no_claims_gets_the_safety_claim(tmp
 
 
 def test_section_label_names_paper_sections_and_our_own():
-    from hdca_mj.report import section_label
+    from hdca_mj.outputs.report import section_label
     assert section_label("5.3") == "paper section 5.3"
     assert section_label("geo") == "not in the paper: geo"
     assert section_label("") == "not in the paper"
 
 
 def test_summary_headings_name_the_domains_first_redundancy_set():
-    from hdca_mj.report import _set_headings
+    from hdca_mj.outputs.report import _set_headings
     one, every, preferred, count = _set_headings([["GetSuppliesFromWest", "GetSuppliesFromEast"],
                                                   ["GetCoffeeFromKitchen", "GetCoffeeFromCafe"]])
     assert one == "exactly one of GetSuppliesFromWest/GetSuppliesFromEast"
@@ -135,7 +135,7 @@ def test_summary_headings_name_the_domains_first_redundancy_set():
 
 
 def test_summary_counts_the_first_redundancy_set_of_each_run():
-    from hdca_mj.experiments import summarise
+    from hdca_mj.harness.experiments import summarise
     from hdca_mj.agent.domain import load_domain
     runs = [{"agent": "AR", "status": "completed", "completion_time_s": 60.0 + i,
              "sequence": [], "pen_tasks": sum(c), "redundant_tasks": c, "transitions": [],

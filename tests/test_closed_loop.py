@@ -120,7 +120,8 @@ def test_5_3_is_also_reported_from_hallway_midpoints(reproduction):
 
 
 def test_report_verdicts_agree_with_the_runs(reproduction):
-    from hdca_mj import claims, experiments
+    from hdca_mj.harness import claims
+    from hdca_mj.harness import experiments
     for name in ("hebbian", "bi", "hbi"):
         result = reproduction[name]
         exp = experiments.load_experiment(name)
@@ -132,7 +133,8 @@ def test_report_verdicts_agree_with_the_runs(reproduction):
 
 def test_anr_scored_as_al_fails_the_al_claims(reproduction):
     """Negative control: the claims must tell ANR from AL."""
-    from hdca_mj import claims, experiments
+    from hdca_mj.harness import claims
+    from hdca_mj.harness import experiments
     result = dict(reproduction["hbi"])
     anr = [r for r in result["runs"] if r["agent"] == "ANR"]
     result["runs"] = ([r for r in result["runs"] if r["agent"] != "AL"]
@@ -148,7 +150,7 @@ def test_anr_scored_as_al_fails_the_al_claims(reproduction):
 def test_readme_results_table_is_a_fresh_runs(reproduction):
     """The README's results table is the one `hdca reproduce` writes (results.md)."""
     from pathlib import Path
-    from hdca_mj import report
+    from hdca_mj.outputs import report
     readme = (Path(__file__).parents[1] / "README.md").read_text()
     table = report.section_of(readme, report.RESULTS)
     fresh = report.results_markdown([reproduction[n] for n in ("hebbian", "bi", "hbi")])

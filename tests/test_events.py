@@ -5,7 +5,9 @@ deliberation."""
 import numpy as np
 import pytest
 
-from hdca_mj import claims, experiments, rollout, suite
+from hdca_mj import rollout, suite
+from hdca_mj.harness import claims
+from hdca_mj.harness import experiments
 from hdca_mj.agent.domain import load_domain
 from hdca_mj.agent.navigation import HallwayGraph
 

@@ -5,9 +5,9 @@ import os
 
 import pytest
 
-from hdca_mj import experiments
+from hdca_mj.harness import experiments
 from hdca_mj.agent.domain import DomainError
-from hdca_mj.atomic import OutputError, write_json_atomic
+from hdca_mj.util.atomic import OutputError, write_json_atomic
 
 SMALL = """
 [experiment]
@@ -143,7 +143,7 @@ def test_mean_ci95_is_students_t_interval():
 
 
 def test_provenance_in_every_output_and_not_in_the_hashes(small, tmp_path, monkeypatch):
-    from hdca_mj import provenance
+    from hdca_mj.harness import provenance
     out = tmp_path / "out"
     first = experiments.run_experiment(small, out, workers=1)
     for f in (out / "small.json", out / "small.coefficients.json"):

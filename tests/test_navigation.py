@@ -229,7 +229,7 @@ def test_compiled_line_of_sight_equals_the_slab_test():
     with ends on box edges and axis-parallel or zero-length segments (the d == 0 branches);
     both answers occur."""
     from hdca_mj.agent import kernels
-    from hdca_mj.geometry import segment_clear
+    from hdca_mj.util.geometry import segment_clear
     from hdca_mj import rollout
     office_map = rollout.make_env("I00").physics.office_map()
     graph = HallwayGraph(office_map["intersections"], office_map["pitch"],

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from hdca_mj import experiments, report
+from hdca_mj.harness import experiments
+from hdca_mj.outputs import report
 from hdca_mj.suite.world import load_world
 
 APPROACH_POINTS = dict(zip(load_world().targets, load_world().approach))

@@ -2,7 +2,8 @@
 import struct
 
 
-from hdca_mj import plots, rollout
+from hdca_mj import rollout
+from hdca_mj.outputs import plots
 from hdca_mj.agent.domain import load_domain
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

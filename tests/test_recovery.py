@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from hdca_mj import rollout, stress
+from hdca_mj import rollout
+from hdca_mj.studies import stress
 from hdca_mj.agent import load_domain
 from hdca_mj.agent.navigation import SpeedParams, forward_speed, target_weight
 from kinematic_office import KinematicOffice
@@ -80,7 +81,7 @@ def test_both_rays_in_one_pass_equal_two_single_rays():
                                            ((6.35, 3.74), -76.0),
                                            ((17.61, 5.17), 150.0)])
 def test_couriers_that_pinned_themselves_now_complete_without_contact(start, yaw_deg):
-    from hdca_mj.experiments import start_yaw
+    from hdca_mj.harness.experiments import start_yaw
     yaw = start_yaw(5) if yaw_deg is None else math.radians(yaw_deg)
     env = rollout.make_env(start, 1, 150.0, yaw, DT)
     result, _ = rollout.run_errands(DOMAIN, "AR", start, env=env)
@@ -137,8 +138,8 @@ NEAR_EQUAL = {"MailLetter": 5.2, "RetrieveCheck": 4.9, "GetPensFromAO": 5.1,
 def test_hbi_trained_al_with_near_equal_priorities_recovers_after_its_task_switch(tmp_path):
     """AL completes GetPensFromAO, turns to GetPensFromSC and is overtaken by RetrieveCheck
     next to the west wall: the U-turn there used to pin it against the wall."""
-    from hdca_mj import experiments
-    from hdca_mj.resources import data_dir
+    from hdca_mj.harness import experiments
+    from hdca_mj.util.resources import data_dir
     text = (data_dir("experiments") / "hbi.toml").read_text()
     text = text.replace('extra_starts = "midpoints"', "extra_starts = []")
     text += "\n[domain.initial.intentions]\n" + "".join(

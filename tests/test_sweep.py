@@ -10,7 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from hdca_mj import claims, cli, sensitivity, sweep
+from hdca_mj import cli
+from hdca_mj.harness import claims
+from hdca_mj.studies import sensitivity
+from hdca_mj.studies import sweep
 from hdca_mj.agent.domain import load_domain
 
 TINY_EXPERIMENT = """

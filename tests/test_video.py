@@ -3,7 +3,7 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from hdca_mj import video
+from hdca_mj.outputs import video
 from hdca_mj.agent.domain import load_domain
 
 FPS, W, H, T = 20, 320, 240, 4.0

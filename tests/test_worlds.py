@@ -14,7 +14,7 @@ import pytest
 from hdca_mj import rollout, suite
 from hdca_mj.agent.cognition import CognitiveState, CognitiveSystem, reference_step
 from hdca_mj.agent.domain import DomainError, load_domain
-from hdca_mj.resources import data_dir
+from hdca_mj.util.resources import data_dir
 from hdca_mj.suite.world import WorldError, load_world
 
 ASSETS = data_dir("assets")
@@ -309,7 +309,7 @@ def test_no_module_but_the_world_loader_knows_an_office_name():
 
 
 def test_the_clinic_experiment_names_its_world_and_domain():
-    from hdca_mj import experiments
+    from hdca_mj.harness import experiments
     exp = experiments.load_experiment("clinic_bi")
     assert exp.world.endswith("clinic.world.toml") and exp.domain_path.endswith("clinic_rounds.toml")
     assert len(exp.test_starts) == 15 and len(exp.domain.redundancy_sets) == 2

@@ -15,7 +15,7 @@ import numpy as np
 
 from hdca_mj.agent.mechanisms import Mechanisms
 from hdca_mj.agent import mechanisms as _mechanisms
-from hdca_mj.resources import data_dir
+from hdca_mj.util.resources import data_dir
 
 ACTIVATION_BOUND = 10.0
 LEARNING_KINDS = ("hebbian", "bi")
@@ -182,7 +182,7 @@ class Domain:
     coefficients: Coefficients
     parameters: dict[str, dict[str, Parameter]]
     agents: dict[str, AgentKind]
-    fingerprint: str = ""             # hash of the resolved file (hdca_mj.fingerprint)
+    fingerprint: str = ""             # hash of the resolved file (hdca_mj.harness.fingerprint)
     redundancy_sets: tuple = ()       # tuples of task indices, one per redundancy set
     world_beliefs: dict[str, WorldBelief] = dataclasses.field(default_factory=dict)
 
@@ -235,7 +235,7 @@ def load_domain(path: str | Path | None = None, overrides: Mapping | None = None
         domain = _build(raw, path)
     except DomainError as e:
         raise DomainError(f"{path}{' + ' + overrides_source if overrides else ''}: {e}") from None
-    from hdca_mj.fingerprint import digest
+    from hdca_mj.harness.fingerprint import digest
     domain.fingerprint = digest(raw)
     return domain
 

@@ -1,6 +1,6 @@
 """The agent's per-tick arithmetic, compiled (numba): each kernel gives its readable
 Python form's numbers to the last bit (the same IEEE double operations in the same order, no
-fast-math, Python's `min`/`max` tie rules from `hdca_mj.pyfloat`, and the same libm
+fast-math, Python's `min`/`max` tie rules from `hdca_mj.util.pyfloat`, and the same libm
 functions: sin, cos, atan2, asin, exp, tanh are the C library's on both sides); the tests
 compare each with its readable form as bit patterns, `euler_step` excepted:
 
@@ -29,7 +29,7 @@ import math
 import numba
 import numpy as np
 
-from hdca_mj.pyfloat import py_max as _py_max, py_min as _py_min
+from hdca_mj.util.pyfloat import py_max as _py_max, py_min as _py_min
 
 _SPLIT = 134217729.0        # 2**27 + 1: Veltkamp's constant, splits a double into 26-bit halves
 
@@ -199,7 +199,7 @@ def euler_step(intentions, desires, ground, sigma_i, desire_drive, drive_i, driv
 
 @numba.njit(cache=True, nogil=True)
 def segment_clear(ax, ay, bx, by, boxes):
-    """`hdca_mj.geometry.segment_clear` (the slab test) over the rows (lo x, lo y, hi x,
+    """`hdca_mj.util.geometry.segment_clear` (the slab test) over the rows (lo x, lo y, hi x,
     hi y) of `boxes`, the same comparisons and divisions in the same order."""
     dx, dy = bx - ax, by - ay
     for i in range(boxes.shape[0]):

@@ -14,7 +14,7 @@ run before it. The Hebbian training route ends where the route ends.
 
 Learned coefficients are saved as JSON (`learned_dict`, read back by `load_learned`, which
 validates the whole file) together with the training log and the `config_hash` of what made
-them (`hdca_mj.fingerprint`), and composed into an agent's coefficients by `coefficients_for`.
+them (`hdca_mj.harness.fingerprint`), and composed into an agent's coefficients by `coefficients_for`.
 The Hebbian training route (5.1) is `hdca_mj.agent.hebbian_route`.
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ import numpy as np
 from pydantic import Field
 
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain, DomainError
-from hdca_mj.schema import Strict, parse
+from hdca_mj.util.schema import Strict, parse
 
 FORMAT = "hdca-learned-coefficients/1"
 
@@ -127,7 +127,7 @@ class LearnedFile(Strict):
     belief_bar: list[list[float]]
     training: dict[str, Any] = Field(default_factory=dict)
     config_hash: str | None = None
-    provenance: dict[str, Any] | None = None   # hdca_mj.provenance (never hashed)
+    provenance: dict[str, Any] | None = None   # hdca_mj.harness.provenance (never hashed)
 
 
 def load_learned(path: str | Path, domain: Domain) -> dict:

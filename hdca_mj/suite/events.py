@@ -46,8 +46,8 @@ import numbers
 import xml.etree.ElementTree as ET
 from typing import Any, Mapping, Sequence
 
-from hdca_mj.geometry import segment_clear
-from hdca_mj.resources import data_dir
+from hdca_mj.util.geometry import segment_clear
+from hdca_mj.util.resources import data_dir
 
 EVENT_TYPES = ("hallway_blocked", "target_closed", "target_stock")
 REFUSAL_REASONS = ("closed", "empty")          # codes 1, 2 of the `refused` observation

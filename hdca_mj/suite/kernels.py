@@ -3,7 +3,7 @@
 `observe` computes the same numbers as `office.Physics.observation_values` (pose, sensors,
 the K nearest boxes, the free distance ahead and behind, the task's state, the time), to the
 last bit: the same IEEE double operations in the same order, no fast-math, and Python's
-`min`/`max` tie rules (`hdca_mj.pyfloat`). `observation_values` stays the readable
+`min`/`max` tie rules (`hdca_mj.util.pyfloat`). `observation_values` stays the readable
 reference, and tests/test_suite.py checks the two agree bit for bit over random poses.
 
 The static boxes are axis-aligned (lo x, lo y, hi x, hi y) rows; a courier's candidate
@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 
-from hdca_mj.pyfloat import py_max as _py_max, py_min as _py_min
+from hdca_mj.util.pyfloat import py_max as _py_max, py_min as _py_min
 
 
 @numba.njit(cache=True, nogil=True)

@@ -33,8 +33,8 @@ from typing import Annotated, Any
 
 from pydantic import Field, field_validator, model_validator
 
-from hdca_mj.resources import data_dir
-from hdca_mj.schema import Strict, parse
+from hdca_mj.util.resources import data_dir
+from hdca_mj.util.schema import Strict, parse
 
 DEFAULT_WORLD = "office"
 MAX_ROBOTS = 3

@@ -43,7 +43,7 @@ from typing import Any, Literal, Mapping
 import numpy as np
 from pydantic import Field
 
-from hdca_mj.schema import Strict
+from hdca_mj.util.schema import Strict
 
 RUN_PREDICATES = ("completed", "pen_tasks", "each_set", "does", "next_tasks", "interrupted")
 PAIR_PREDICATES = ("faster_than", "slower_than", "same_sequence_as", "behind_by_less_than",

@@ -10,7 +10,7 @@ from typing import Mapping
 
 import numpy as np
 
-from hdca_mj.atomic import atomic_path
+from hdca_mj.util.atomic import atomic_path
 
 FIGSIZE = (12.0, 9.0)   # inches
 DPI = 100

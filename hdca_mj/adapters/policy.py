@@ -56,7 +56,7 @@ class HDCAPolicy:
         rollout.check_control_step(env, self.domain)
         learned = (load_learned(coefficients, self.domain)
                    if isinstance(coefficients, (str, Path)) else coefficients)
-        from hdca_mj.experiments import learned_per_agent
+        from hdca_mj.harness.experiments import learned_per_agent
         per_agent = learned_per_agent(self.domain, kinds, learned, progress)
         office_map = physics.office_map()
         self.agents = [rollout.make_agent(self.domain, kind, office_map, per_agent[k], courier=k)
@@ -134,7 +134,7 @@ def policy(domain: Domain | str | Path | None, kinds: str | Sequence[str], env,
       env: an office errands environment (`hdca_mj.suite.load("office", "errands", ...)`),
         physical or normalised actions; its control step must be the domain's cognition.dt.
       coefficients: learned coefficients (a file written by `hdca train` or
-        `hdca_mj.experiments.train`, or its dict) for kinds that learn (AL, AH, ABI). Without
+        `hdca_mj.harness.experiments.train`, or its dict) for kinds that learn (AL, AH, ABI). Without
         them such a kind is trained first by the experiment that defines it (AL: hbi, about
         15 s), with one line through `progress` saying so.
 

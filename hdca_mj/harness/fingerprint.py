@@ -15,13 +15,13 @@ from pathlib import Path
 from typing import Any
 
 import hdca_mj
-from hdca_mj.resources import data_dir
+from hdca_mj.util.resources import data_dir
 
 _PACKAGE = Path(hdca_mj.__file__).resolve().parent
 # The modules a training or test run executes (reports, plots, video and the CLI do not
 # change a run's record).
-_RUN_SOURCES = ("agent", "suite", "rollout.py", "experiments.py", "atomic.py", "geometry.py",
-                "pyfloat.py")
+_RUN_SOURCES = ("agent", "suite", "rollout.py", "harness/experiments.py", "util/atomic.py",
+                "util/geometry.py", "util/pyfloat.py")
 
 
 def digest(*parts: Any) -> str:

@@ -39,7 +39,8 @@ def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None
     check_display()
     from dm_control.viewer import application, views
 
-    from hdca_mj import policies, suite
+    from hdca_mj import suite
+    from hdca_mj.adapters import policy as policies
 
     kinds = list(kinds)
     env = suite.load("office", "errands", task_kwargs={

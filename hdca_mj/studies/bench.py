@@ -38,7 +38,7 @@ import numpy as np
 
 from hdca_mj import rollout
 from hdca_mj.agent.domain import load_domain
-from hdca_mj.atomic import write_json_atomic
+from hdca_mj.util.atomic import write_json_atomic
 
 
 def _replay_ticks(env, initial: mujoco.MjData, controls: list[np.ndarray], n_sub: int
@@ -251,7 +251,7 @@ def video_memory_ratio(long_s: float = 120.0, short_s: float = 30.0, fps: float 
 
 
 def reproduce_wall(workers: int = 2) -> float:
-    from hdca_mj import experiments
+    from hdca_mj.harness import experiments
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         experiments.run_experiments(["hebbian", "bi", "hbi", "geography"], tmp,
@@ -261,7 +261,7 @@ def reproduce_wall(workers: int = 2) -> float:
 
 def ablate_wall(workers: int = 2) -> float:
     """`hdca ablate`'s experiments (experiments/ablations/*.toml), wall seconds."""
-    from hdca_mj import ablations
+    from hdca_mj.studies import ablate as ablations
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         ablations.run(Path(tmp), workers=workers, progress=lambda s: None)
@@ -294,7 +294,7 @@ def sweep_walls(progress: Callable[[str], None] = print, repeats: int = 2) -> di
     The machine is shared, so one slow pass says little: the plain-process and the 1-worker
     passes alternate `repeats` times (the Ray instance idles during the plain pass, so both
     see its background processes), and each figure is the best of its passes."""
-    from hdca_mj import sweep
+    from hdca_mj.studies import sweep
     walls: dict[str, list[float]] = {"serial": [], "ray1": [], "ray2": []}
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -330,7 +330,7 @@ def sweep_walls(progress: Callable[[str], None] = print, repeats: int = 2) -> di
 def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
         sweep: bool = False) -> dict:
     """Measures every figure, prints a table and writes OUT/bench.json."""
-    from hdca_mj import video
+    from hdca_mj.outputs import video
     figures = []
 
     def add(name, value, unit, goal, note=""):

@@ -4,7 +4,7 @@ coefficients files).
 The command line, the package version and git commit (when the package runs from a checkout,
 with a dirty flag), the versions of mujoco, dm-control and numpy, Python and the platform, and
 a SHA-256 of every input file (domain, experiment files with their bases, world). The hashes
-come from `hdca_mj.fingerprint.file_digest`, the one the resume hashes use. Provenance is
+come from `hdca_mj.harness.fingerprint.file_digest`, the one the resume hashes use. Provenance is
 never part of a `config_hash`: it says where a result came from, not what determines it, so
 it never stops `--resume` from reusing a result.
 """
@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Iterable, Mapping
 
 import hdca_mj
-from hdca_mj.fingerprint import file_digest
-from hdca_mj.resources import data_dir
+from hdca_mj.harness.fingerprint import file_digest
+from hdca_mj.util.resources import data_dir
 
 _PACKAGE = Path(hdca_mj.__file__).resolve().parent
 

@@ -34,10 +34,11 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco)
-from hdca_mj import experiments, fingerprint
+from hdca_mj.harness import experiments
+from hdca_mj.harness import fingerprint
 from hdca_mj.agent.domain import DomainError, default_domain_path, load_domain, read_toml
-from hdca_mj.atomic import write_json_atomic, write_text_atomic
-from hdca_mj.resources import data_dir
+from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
+from hdca_mj.util.resources import data_dir
 
 # Experiment fields a sweep may set (name -> (Experiment attribute, type check)).
 EXPERIMENT_FIELDS = {
@@ -611,7 +612,7 @@ def run_points(points: list[Point], out_dir: str | Path, engine, resume: bool = 
 
     def cell_result(pi, k):
         s = state[(pi, k)]
-        from hdca_mj import claims
+        from hdca_mj.harness import claims
         r = experiments.experiment_result(s["exp"], s["learned"], s["records"])
         r["figures"] = claims.figures(r)
         r["values"] = by_index[pi][0].cells[k].values
@@ -802,7 +803,7 @@ def sweep_plots(doc: dict, out_dir: Path) -> list[str]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from hdca_mj.atomic import atomic_path
+    from hdca_mj.util.atomic import atomic_path
     written = []
     for param in doc["parameters"]:
         others = [q for q in doc["parameters"] if q != param]

@@ -166,7 +166,7 @@ def run_stress(cases: list[Case], domain_path: str | None = None, workers: int =
                world: str | None = None) -> list[dict]:
     """Runs every case (on the experiments' worker pool when `workers` > 1: workers only
     compute, interrupts are the main process's); results in case order. Writes nothing."""
-    from hdca_mj.experiments import _Runner
+    from hdca_mj.harness.experiments import _Runner
     results: list[Any] = [None] * len(cases)
     runner = _Runner(workers)
     done = 0

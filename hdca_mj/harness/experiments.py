@@ -22,17 +22,18 @@ from typing import Annotated, Any, Callable, Literal, Mapping
 import numpy as np
 from pydantic import Field
 
-from hdca_mj import provenance, rollout
+from hdca_mj import rollout
+from hdca_mj.harness import provenance
 from hdca_mj.agent.domain import Domain, DomainError, load_domain, read_toml
 from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
 from hdca_mj.agent.learning import (bi_criterion_met, bi_update, hbi_criterion_met,
                                     learned_dict, load_learned)
-from hdca_mj.atomic import OutputError, write_json_atomic, write_text_atomic
-from hdca_mj.claims import ClaimSpec
-from hdca_mj.report import section_label
-from hdca_mj.fingerprint import code_version, digest, world_version
-from hdca_mj.resources import data_dir
-from hdca_mj.schema import Strict, parse
+from hdca_mj.util.atomic import OutputError, write_json_atomic, write_text_atomic
+from hdca_mj.harness.claims import ClaimSpec
+from hdca_mj.outputs.report import section_label
+from hdca_mj.harness.fingerprint import code_version, digest, world_version
+from hdca_mj.util.resources import data_dir
+from hdca_mj.util.schema import Strict, parse
 
 METHODS = ("hebbian", "bi", "hbi")
 
@@ -57,7 +58,7 @@ class Experiment:
     time_limit: float
     domain_overrides: dict
     domain: Domain
-    claims: tuple = ()            # ClaimSpec, in file order (hdca_mj.claims)
+    claims: tuple = ()            # ClaimSpec, in file order (hdca_mj.harness.claims)
     sources: tuple = ()           # the experiment file, then its bases (provenance)
     events: tuple = ()            # world events of every test run (hdca_mj.suite.events)
     cases: tuple = ()             # (name, description, events): one experiment each
@@ -284,7 +285,7 @@ def load_experiment(name_or_path: str | Path, world: str | None = None,
     extra_seeds = tuple(test.extra_seeds) if test.extra_seeds is not None else tuple(test.seeds)
     if len(set(extra_seeds)) != len(extra_seeds):
         raise DomainError(f"{path}: testing.extra_seeds: {list(extra_seeds)}: each seed once")
-    from hdca_mj import claims as claims_module
+    from hdca_mj.harness import claims as claims_module
     try:
         claims_module.validate(spec.claims, tuple(exp.agents), learner.name, domain.tasks,
                                bool(extra_starts), str(path))
@@ -669,7 +670,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     Writes, per experiment NAME: OUT/NAME.coefficients.json (the learned coefficients and
     training log), OUT/NAME.runs/*.json (each test run, as it finishes), OUT/NAME.json and
     OUT/NAME.md. With `resume`, coefficients and runs already written are reused if their
-    `config_hash` matches the current settings (see `hdca_mj.fingerprint`); others are
+    `config_hash` matches the current settings (see `hdca_mj.harness.fingerprint`); others are
     discarded and run again. Every experiment file (and every given coefficients file) is
     validated before the first run. Every file is written atomically by this process; a
     write that fails raises `OutputError` (naming the file) after stopping the workers.
@@ -883,7 +884,7 @@ def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
               out_dir: Path) -> dict:
     """The experiment's PNGs (trajectory map, learning curve, activation traces of one start);
     returns {caption: file name} for the reports."""
-    from hdca_mj import plots
+    from hdca_mj.outputs import plots
     pictures = {}
     runs = [(r["agent"], r, paths.get(_run_key(r["agent"], _start_key(r["start"]),
                                                 r.get("seed", 0))))
@@ -923,7 +924,7 @@ def claim_tolerance(exp: Experiment) -> float:
 
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
             out_dir: Path, paths: Mapping[str, dict] | None = None) -> dict:
-    from hdca_mj import report
+    from hdca_mj.outputs import report
     result = experiment_result(exp, learned, by_key)
     result["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     pictures = _pictures(exp, result, paths or {}, out_dir)
@@ -936,7 +937,7 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
 def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict]) -> dict:
     """An experiment's result (training log, runs, summaries, claims) from its learned
     coefficients and its test-run records by run key; writes nothing."""
-    from hdca_mj import claims
+    from hdca_mj.harness import claims
     order = lambda starts, seeds: [by_key[_run_key(a, s, seed)] for a in exp.agents
                                    for s in starts for seed in seeds]
     records = order(exp.test_starts, exp.seeds)

@@ -19,9 +19,10 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from hdca_mj import experiments, sweep
+from hdca_mj.harness import experiments
+from hdca_mj.studies import sweep
 from hdca_mj.agent.domain import DomainError
-from hdca_mj.atomic import atomic_path, write_json_atomic, write_text_atomic
+from hdca_mj.util.atomic import atomic_path, write_json_atomic, write_text_atomic
 
 FACTORS = (0.8, 1.25)
 ZERO_STEP = 0.1  # in the parameter's unit: the change of a parameter whose value is 0

@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from hdca_mj.resources import data_dir
+from hdca_mj.util.resources import data_dir
 
 SECTION = "what carries each result"
 
@@ -74,7 +74,7 @@ def markdown(results: list[dict], footer: str = "") -> str:
 
 def run(out_dir: Path, workers: int = 2, resume: bool = False,
         progress: Callable[[str], None] = print, files: list[Path] | None = None) -> list[dict]:
-    from hdca_mj import experiments
+    from hdca_mj.harness import experiments
     files = files if files is not None else ablation_files()
     return experiments.run_experiments(files, out_dir / "ablations", workers=workers,
                                        resume=resume, progress=progress)

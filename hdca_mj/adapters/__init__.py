@@ -1,0 +1,1 @@
+"""The suite and the agents for other loops: the dm_env policy, Gymnasium, the viewer. Adapters never import the harness."""

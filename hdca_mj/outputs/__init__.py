@@ -1,0 +1,1 @@
+"""What the harness and the studies write for people: reports, plots, videos."""

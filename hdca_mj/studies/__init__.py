@@ -1,0 +1,1 @@
+"""Studies built on the harness: ablations, sweeps, the sensitivity atlas, the navigation stress test, the benchmark."""

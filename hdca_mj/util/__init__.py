@@ -1,0 +1,1 @@
+"""Small utilities shared by every layer: atomic writes, data folders, file schemas, float rules, geometry."""
