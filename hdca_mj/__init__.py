@@ -9,7 +9,7 @@ Layout:
 
 ```python
 import hdca_mj
-env = hdca_mj.suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+env = hdca_mj.suite.load("courier", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
 policy = hdca_mj.policy(None, "AR", env)
 ```
 """

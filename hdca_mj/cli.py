@@ -98,7 +98,7 @@ def cmd_run(args) -> None:
         video.check_options(args.fps, args.width, args.height)
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
                            domain.param("cognition", "dt"), world=world)
-    rollout.check_domain_world(domain, env.physics.office_map())
+    rollout.check_domain_world(domain, env.physics.world_map())
     learned = _learned_per_agent(args, domain, [args.agent])[0]
     paths = [out / "run.json", out / "trace.npz", out / "trace.png"]
     suffixes = [".tmp", ".npz", ".tmp.png"]

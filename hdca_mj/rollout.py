@@ -69,8 +69,8 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
     none by default."""
     if control_timestep is None:
         control_timestep = (domain.param("cognition", "dt") if domain is not None
-                            else suite.office.DEFAULT_CONTROL_TIMESTEP)
-    env = suite.load("office", "errands",
+                            else suite.courier.DEFAULT_CONTROL_TIMESTEP)
+    env = suite.load("courier", "errands",
                       task_kwargs={"start": start_value(start), "n_robots": n_robots,
                                    "time_limit": time_limit, "start_yaw": start_yaw,
                                    "control_timestep": control_timestep,
@@ -97,16 +97,16 @@ def _world(manifest: str):
 def check_start(start: Any, world: Any = None) -> Any:
     """`start` (a name or an (x, y) point) if it is an intersection or a point in free
     hallway space of `world`; a ValueError naming the valid choices otherwise."""
-    from hdca_mj.suite import office
-    return office.check_start(start_value(start), world_physics(world))
+    from hdca_mj.suite import courier
+    return courier.check_start(start_value(start), world_physics(world))
 
 
-def check_domain_world(domain: Domain, office_map: Mapping | None = None,
+def check_domain_world(domain: Domain, world_map: Mapping | None = None,
                        world: Any = None) -> None:
     """The domain against the world: every task's target is a target of the world, and the
     world's couriers' wheels reach the cruise speed (speed <= wheel_speed_limit *
     wheel_radius). DomainError otherwise."""
-    m = office_map or world_physics(world).office_map()
+    m = world_map or world_physics(world).world_map()
     targets = list(m["targets"])
     for task, target in zip(domain.tasks, domain.targets):
         if target not in targets:
@@ -168,7 +168,7 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     for agent in agents:
         if isinstance(getattr(agent, "domain", None), Domain):
             check_control_step(env, agent.domain)
-    footprint = physics.office_map()["footprint_radius"]
+    footprint = physics.world_map()["footprint_radius"]
     check_below = physics.contact_margin() + CONTACT_CHECK_MARGIN
     timestep = env.reset()
     n = len(agents)
@@ -294,14 +294,14 @@ def run_status(finished: bool, errands_done: bool, contact_steps: int, pinned: b
     return "completed", None
 
 
-def make_agent(domain: Domain, kind_name: str, office_map: Mapping,
+def make_agent(domain: Domain, kind_name: str, world_map: Mapping,
                learned: Mapping | None = None, courier: int = 0,
                hebbian_c1: float | None = None, coefficients=None) -> HDCAAgent:
     kind = domain.agent(kind_name)
-    check_domain_world(domain, office_map)
+    check_domain_world(domain, world_map)
     if coefficients is None:
         coefficients = coefficients_for(domain, kind, learned)
-    return HDCAAgent(domain, kind, office_map, coefficients, courier=courier,
+    return HDCAAgent(domain, kind, world_map, coefficients, courier=courier,
                      hebbian_c1=hebbian_c1)
 
 
@@ -316,7 +316,7 @@ def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | N
     env = env or make_env(start, 1, time_limit,
                           control_timestep=domain.param("cognition", "dt"), world=world,
                           events=events)
-    agent = make_agent(domain, kind_name, env.physics.office_map(), learned,
+    agent = make_agent(domain, kind_name, env.physics.world_map(), learned,
                        hebbian_c1=hebbian_c1, coefficients=coefficients)
     outcome = rollout(env, [agent])
     return RunResult(run_record(agent, start, outcome), agent.trace()), agent
@@ -333,10 +333,10 @@ def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
     env = make_env(start, len(kind_names), time_limit, start_yaw=start_yaw,
                    control_timestep=domain.param("cognition", "dt"), world=world,
                    events=events)
-    office_map = env.physics.office_map()
+    world_map = env.physics.world_map()
     per_agent = (list(learned) if isinstance(learned, (list, tuple))
                  else [learned] * len(kind_names))
-    agents = [make_agent(domain, name, office_map, per_agent[k], courier=k)
+    agents = [make_agent(domain, name, world_map, per_agent[k], courier=k)
               for k, name in enumerate(kind_names)]
     outcome = rollout(env, agents, on_step)
     return [RunResult(run_record(a, start, outcome, k), a.trace())

@@ -1,7 +1,7 @@
 """A MuJoCo-free stand-in for the office suite: unicycle kinematics, the same observations.
 
 It lets the agent be tested alone (the agent must not need MuJoCo). Its map is taken from the
-real office (`office_map`), so both worlds share one geometry.
+real office (`world_map`), so both worlds share one geometry.
 """
 from __future__ import annotations
 
@@ -14,13 +14,13 @@ ERRANDS = ("mail_letter", "retrieve_check", "get_pens", "get_child")
 class KinematicOffice:
     """Differential-drive couriers moving exactly as their wheels say; no contacts."""
 
-    def __init__(self, office_map: dict, start_xy, n_robots: int = 1, start_yaw: float = 0.0,
+    def __init__(self, world_map: dict, start_xy, n_robots: int = 1, start_yaw: float = 0.0,
                  control_timestep: float = 0.05, service_radius: float = 1.2):
-        self.map = office_map
+        self.map = world_map
         self.dt = control_timestep
         self.service_radius = service_radius
-        self.targets = np.array([t["site"] for t in office_map["targets"].values()])
-        boxes = office_map["obstacles"]
+        self.targets = np.array([t["site"] for t in world_map["targets"].values()])
+        boxes = world_map["obstacles"]
         self.box_c = np.array([b["center"] for b in boxes], dtype=float)
         self.box_h = np.array([b["half_size"] for b in boxes], dtype=float)
         self.n = n_robots

@@ -10,16 +10,16 @@ PENS = {"GetPensFromSC", "GetPensFromAO"}
 
 
 @pytest.fixture(scope="module")
-def office_map():
-    from hdca_mj.suite import office
-    physics = office.Physics.from_xml_string(*office.get_model_and_assets(1))
-    return physics.office_map()
+def world_map():
+    from hdca_mj.suite import courier
+    physics = courier.Physics.from_xml_string(*courier.get_model_and_assets(1))
+    return physics.world_map()
 
 
-def run(domain, kind, office_map, start, interrupt_at=None, t_max=150.0):
-    world = KinematicOffice(office_map, office_map["intersections"][start],
+def run(domain, kind, world_map, start, interrupt_at=None, t_max=150.0):
+    world = KinematicOffice(world_map, world_map["intersections"][start],
                             control_timestep=domain.param("cognition", "dt"))
-    agent = HDCAAgent(domain, domain.agent(kind), office_map)
+    agent = HDCAAgent(domain, domain.agent(kind), world_map)
     obs = world.observation()
     while not agent.finished and world.time < t_max:
         if interrupt_at is not None and abs(world.time - interrupt_at) < 1e-9:
@@ -29,10 +29,10 @@ def run(domain, kind, office_map, start, interrupt_at=None, t_max=150.0):
 
 
 @pytest.mark.parametrize("start", ["I00", "I12", "I33"])
-def test_ar_and_anr_alone(office_map, start):
+def test_ar_and_anr_alone(world_map, start):
     domain = load_domain()
-    ar, _ = run(domain, "AR", office_map, start)
-    anr, _ = run(domain, "ANR", office_map, start)
+    ar, _ = run(domain, "AR", world_map, start)
+    anr, _ = run(domain, "ANR", world_map, start)
     ar_tasks = {n for n, _ in ar.completed}
     assert ar.finished and ar_tasks & PENS == {"GetPensFromAO"}
     assert {"MailLetter", "RetrieveCheck", "GetChild"} <= ar_tasks
@@ -40,9 +40,9 @@ def test_ar_and_anr_alone(office_map, start):
     assert ar.finish_time < anr.finish_time
 
 
-def test_completion_resets_and_every_transition_is_recorded(office_map):
+def test_completion_resets_and_every_transition_is_recorded(world_map):
     domain = load_domain()
-    agent, _ = run(domain, "ANR", office_map, "I12")
+    agent, _ = run(domain, "ANR", world_map, "I12")
     assert agent.mode == FINISHED
     assert np.all(agent.state.intentions <= 0) and np.all(agent.state.beliefs == 10)
     causes = [t.cause for t in agent.transitions]
@@ -55,18 +55,18 @@ def test_completion_resets_and_every_transition_is_recorded(office_map):
     assert np.all(np.abs(trace["values"]) <= 10.0)
 
 
-def test_interruption_forces_deliberation(office_map):
+def test_interruption_forces_deliberation(world_map):
     domain = load_domain()
-    agent, _ = run(domain, "ANR", office_map, "I12", interrupt_at=5.0)
+    agent, _ = run(domain, "ANR", world_map, "I12", interrupt_at=5.0)
     interrupted = [t for t in agent.transitions if t.cause == "interrupted"]
     assert len(interrupted) == 1 and interrupted[0].deliberated
     assert interrupted[0].time == pytest.approx(5.0, abs=0.11)
     assert agent.finished
 
 
-def test_reactive_agents_never_deliberate(office_map):
+def test_reactive_agents_never_deliberate(world_map):
     domain = load_domain()
-    agent, _ = run(domain, "ANH", office_map, "I12", interrupt_at=5.0)
+    agent, _ = run(domain, "ANH", world_map, "I12", interrupt_at=5.0)
     assert not any(t.deliberated for t in agent.transitions)
     assert agent.finished
 

@@ -247,7 +247,23 @@ def _temp_files(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob(".*"))
 
 
+_WARM = []
+
+
+def _warm_compiled_kernels() -> None:
+    """Compiles (and caches) the suite's kernels once, in a process of its own: a signal
+    that lands while numba writes its cache is swallowed by numba's ctypes callback, which
+    prints a traceback of its own; the signal tests measure the command, not a cold cache."""
+    if not _WARM:
+        subprocess.run([sys.executable, "-c", "from hdca_mj import rollout\n"
+                        "from hdca_mj.agent.domain import load_domain\n"
+                        "rollout.run_errands(load_domain(), 'AR', 'I12', time_limit=1.0)"],
+                       check=True, timeout=300)
+        _WARM.append(True)
+
+
 def _signal_run(case: Case, cwd: Path) -> tuple[int, str, str]:
+    _warm_compiled_kernels()
     proc = subprocess.Popen([_script(), *case.argv], cwd=cwd, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -312,7 +328,7 @@ def test_bad_input(case: Case, tmp_path, monkeypatch, capsys):
 # ---------------------------------------------------------------------- the Python API
 def _nan_action():
     from hdca_mj import suite
-    env = suite.load("office", "errands", task_kwargs={"start": "I12"})
+    env = suite.load("courier", "errands", task_kwargs={"start": "I12"})
     env.reset()
     env.step(np.array([math.nan, 1.0, 0.0]))
 
@@ -348,7 +364,7 @@ def test_non_finite_run_ends_failed_with_the_reason():
     from hdca_mj.agent.domain import load_domain
     domain = load_domain()
     env = rollout.make_env("I12", 1, 5.0, control_timestep=domain.param("cognition", "dt"))
-    agent = rollout.make_agent(domain, "AR", env.physics.office_map())
+    agent = rollout.make_agent(domain, "AR", env.physics.world_map())
     real = agent.step
 
     def poisoned(obs):

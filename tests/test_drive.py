@@ -5,15 +5,15 @@ import mujoco as mj
 import numpy as np
 import pytest
 
-from hdca_mj.suite import office
+from hdca_mj.suite import courier
 
 
 # Including the agent's top command: 1.0 m/s turning at 4.0 rad/s (4 m/s^2 sideways).
 @pytest.mark.parametrize("v,omega", [(1.0, 0.0), (1.0, 1.5), (0.5, -1.0), (1.0, 4.0),
                                      (1.0, -4.0)])
 def test_steady_state_speed_and_yaw_rate(v, omega):
-    physics = office.Physics.from_xml_string(*office.get_model_and_assets(1))
-    omap = physics.office_map()
+    physics = courier.Physics.from_xml_string(*courier.get_model_and_assets(1))
+    omap = physics.world_map()
     radius, track = omap["wheel_radius"], omap["axle_track"]
     m, d = physics.model.ptr, physics.data.ptr
     # Outside the office walls (the floor plane is infinite for collisions): nothing to hit.
@@ -40,10 +40,10 @@ def test_steady_state_speed_and_yaw_rate(v, omega):
 
 def test_straight_run_down_a_hallway():
     """In the office: 1 m/s east along hallway y = 12 (no obstacles) for 2 s."""
-    physics = office.Physics.from_xml_string(*office.get_model_and_assets(1))
+    physics = courier.Physics.from_xml_string(*courier.get_model_and_assets(1))
     m, d = physics.model.ptr, physics.data.ptr
     physics.place_courier(0, 1.0, 12.0, 0.0)
-    w = 1.0 / physics.office_map()["wheel_radius"]
+    w = 1.0 / physics.world_map()["wheel_radius"]
     physics.set_wheel_speeds(0, w, w)
     mj.mj_step(m, d, 400)
     x, y, yaw = physics.courier_poses()[0]
@@ -58,8 +58,8 @@ AGENT_TOP_SPEED, AGENT_TOP_TURN_RATE = 1.0, 4.0
 
 
 def test_wheel_ctrlrange_admits_the_agents_top_command():
-    physics = office.Physics.from_xml_string(*office.get_model_and_assets(3))
-    omap = physics.office_map()
+    physics = courier.Physics.from_xml_string(*courier.get_model_and_assets(3))
+    omap = physics.world_map()
     radius, track = omap["wheel_radius"], omap["axle_track"]
     assert (radius, track) == (pytest.approx(0.06), pytest.approx(0.30))
     v, omega = AGENT_TOP_SPEED, AGENT_TOP_TURN_RATE
@@ -76,6 +76,6 @@ def test_wheel_ctrlrange_admits_the_agents_top_command():
     assert omap["wheel_speed_limit"] >= fast
     # And the action spec lets the agent send it.
     from hdca_mj import suite
-    spec = suite.load("office", "errands", task_kwargs={"n_robots": 3}).action_spec()
+    spec = suite.load("courier", "errands", task_kwargs={"n_robots": 3}).action_spec()
     wheels = np.arange(spec.shape[0]) % 3 != 2
     assert np.all(spec.maximum[wheels] >= fast) and np.all(spec.minimum[wheels] <= -fast)

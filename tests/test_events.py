@@ -15,7 +15,7 @@ BLOCKED = [{"type": "hallway_blocked", "hallway": ["I12", "I13"], "from": 0.0, "
 
 
 def _env(events, n_robots=1, start="I12"):
-    return suite.load("office", "errands", task_kwargs={
+    return suite.load("courier", "errands", task_kwargs={
         "start": start, "start_yaw": 0.0, "events": events, "n_robots": n_robots})
 
 
@@ -51,7 +51,7 @@ def test_a_blocker_is_seen_by_the_sensors_touched_as_an_obstacle_and_parked_afte
 def test_a_closed_target_refuses_until_its_time_and_a_stock_runs_out():
     events = [{"type": "target_closed", "target": "payroll", "until": 1.0},
               {"type": "target_stock", "target": "mail_room", "items": 1}]
-    env = suite.load("office", "errands", task_kwargs={
+    env = suite.load("courier", "errands", task_kwargs={
         "start": (3.0, 12.0), "start_yaw": 0.0, "events": events, "n_robots": 2})
     ts = env.reset()
     ts = env.step([0, 0, 1, 0, 0, 1])                     # both ask at payroll: closed
@@ -88,7 +88,7 @@ def test_bad_events_are_one_line_errors_naming_the_field(events, message):
 
 
 def test_a_cut_block_is_routed_around_and_left_by_its_own_side():
-    m = rollout.make_env("I00").physics.office_map()
+    m = rollout.make_env("I00").physics.world_map()
     g = HallwayGraph(m["intersections"], m["pitch"], m["obstacles"])
     e, _ = g.locate((15.0, 12.0))
     cut = g.without({e: (15.0, 12.0)})

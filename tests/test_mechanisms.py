@@ -158,14 +158,14 @@ def test_learning_switches_use_only_the_learned_parts_named(domain):
 
 def test_agent_kind_overrides_and_agent_applies_them(domain):
     from hdca_mj.agent import HDCAAgent
-    from hdca_mj.suite import office
-    office_map = office.Physics.from_xml_string(*office.get_model_and_assets(1)).office_map
+    from hdca_mj.suite import courier
+    world_map = courier.Physics.from_xml_string(*courier.get_model_and_assets(1)).world_map
     d = load_domain(overrides={"agents": {"AR": {"mechanisms": {
         "commitment": False, "tie_break": "task_order", "tie_margin": 0.0}}}})
     kind = d.agent("AR")
     assert kind.mechanisms.off() == ["commitment", "intention_desire", "tie_break", "tie_margin"]
     assert d.agent("ANR").mechanisms == Mechanisms(intention_desire=False)
-    agent = HDCAAgent(d, kind, office_map())
+    agent = HDCAAgent(d, kind, world_map())
     assert not agent.coefficients.commitment.any() and d.coefficients.commitment.any()
     assert agent.deliberation.tie_margin == 0.0 and agent._priorities is None
     d2 = load_domain(overrides={"mechanisms": {"ground_intention": False}})

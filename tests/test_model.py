@@ -3,13 +3,13 @@ import mujoco as mj
 import numpy as np
 import pytest
 
-from hdca_mj.suite import office
+from hdca_mj.suite import courier
 
 TARGETS = ["mail_room", "payroll", "supply_cabinet", "admin_office", "child_pickup"]
 
 
 def make_physics(n):
-    return office.Physics.from_xml_string(*office.get_model_and_assets(n))
+    return courier.Physics.from_xml_string(*courier.get_model_and_assets(n))
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -49,7 +49,7 @@ def test_couriers_removed(n):
 
 def test_menagerie_section_order_and_options():
     import xml.etree.ElementTree as ET
-    root = ET.fromstring(office.get_model_and_assets(3)[0])
+    root = ET.fromstring(courier.get_model_and_assets(3)[0])
     order = [c.tag for c in root]
     assert order == ["compiler", "option", "statistic", "visual", "default", "asset",
                      "worldbody", "contact", "actuator", "sensor", "custom"]
@@ -121,7 +121,7 @@ def test_target_squares_lie_flat_on_their_faces(target):
     # It sticks out of the face so the top camera sees it: at least 0.15 m.
     assert half[axis] >= 0.15
     # Its approach point on the hallway centre line is 1.0 m in front of the face.
-    approach = np.array(dict(zip(office.load_world().targets, office.load_world().approach))[target])
+    approach = np.array(dict(zip(courier.load_world().targets, courier.load_world().approach))[target])
     normal = np.zeros(2)
     normal[axis] = sign
     np.testing.assert_allclose(approach, pos[:2] + 1.0 * normal)
@@ -161,7 +161,7 @@ def test_top_camera_sees_the_whole_office():
 def test_office_map_is_plain_data():
     import json
     physics = make_physics(1)
-    omap = physics.office_map()
+    omap = physics.world_map()
     json.dumps(omap)                          # plain Python only
     assert list(omap["targets"]) == TARGETS
     assert len(omap["intersections"]) == 16
@@ -220,7 +220,7 @@ def test_accessors():
     # Brute force comparison against every static box.
     for k, (x, y, yaw) in enumerate(poses):
         brute = []
-        for o in physics.office_map()["obstacles"]:
+        for o in physics.world_map()["obstacles"]:
             lo = np.subtract(o["center"], o["half_size"])
             hi = np.add(o["center"], o["half_size"])
             brute.append(np.clip([x, y], lo, hi) - [x, y])
@@ -289,9 +289,9 @@ def test_top_camera_frame_shows_targets_and_couriers():
 @pytest.mark.parametrize("k", [1, 6, 16, 20])
 def test_obstacle_offsets_match_brute_force_everywhere(k):
     """Random points (in hallways, inside boxes, on 0.1 m grid lines, far outside), random
-    headings: the k nearest box points, nearest first, ties in office_map order."""
+    headings: the k nearest box points, nearest first, ties in world_map order."""
     physics = make_physics(1)
-    boxes = physics.office_map()["obstacles"]
+    boxes = physics.world_map()["obstacles"]
     lo = np.array([np.subtract(b["center"], b["half_size"]) for b in boxes])
     hi = np.array([np.add(b["center"], b["half_size"]) for b in boxes])
     rng = np.random.default_rng(k)

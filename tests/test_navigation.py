@@ -141,9 +141,9 @@ def test_locate_by_cells_equals_locate_over_every_block():
     the vectorised pass over all blocks: everywhere in and around the office, on block
     boundaries and at intersections (ties) too."""
     from hdca_mj import rollout
-    office_map = rollout.make_env("I00").physics.office_map()
-    graph = HallwayGraph(office_map["intersections"], office_map["pitch"],
-                         office_map["obstacles"])
+    world_map = rollout.make_env("I00").physics.world_map()
+    graph = HallwayGraph(world_map["intersections"], world_map["pitch"],
+                         world_map["obstacles"])
     rng = np.random.default_rng(5)
     points = [rng.uniform(-3.0, 21.0, 2) for _ in range(4000)]
     points += [np.array(p, dtype=float) for p in ((0, 0), (6, 6), (3, 6), (6, 3), (18, 18),
@@ -200,15 +200,15 @@ def test_plain_float_route_equals_the_numpy_route():
     and goals over the office (off the hallways too), on the whole graph and on one with cut
     blocks (world events), where some goals cannot be reached."""
     from hdca_mj import rollout
-    office_map = rollout.make_env("I00").physics.office_map()
-    graph = HallwayGraph(office_map["intersections"], office_map["pitch"],
-                         office_map["obstacles"])
+    world_map = rollout.make_env("I00").physics.world_map()
+    graph = HallwayGraph(world_map["intersections"], world_map["pitch"],
+                         world_map["obstacles"])
     # Both blocks at a corner intersection cut halfway: the corner is an island.
     corner = [e for e, ends in enumerate(graph.edges.tolist()) if 0 in ends]
     cut = graph.without({e: graph._a[e] + 0.5 * graph._ab[e] for e in corner + [7]})
     rng = np.random.default_rng(12)
     goals = [rng.uniform(-1.0, 19.0, 2) for _ in range(30)]
-    goals += [np.array(t["approach"], dtype=float) for t in office_map["targets"].values()]
+    goals += [np.array(t["approach"], dtype=float) for t in world_map["targets"].values()]
     goals += [graph.nodes[0] + 0.2 * (graph.nodes[b] - graph.nodes[0])
               for b in (sum(graph.edges[e].tolist()) for e in corner)]
     unreachable = 0
@@ -231,9 +231,9 @@ def test_compiled_line_of_sight_equals_the_slab_test():
     from hdca_mj.agent import kernels
     from hdca_mj.util.geometry import segment_clear
     from hdca_mj import rollout
-    office_map = rollout.make_env("I00").physics.office_map()
-    graph = HallwayGraph(office_map["intersections"], office_map["pitch"],
-                         office_map["obstacles"])
+    world_map = rollout.make_env("I00").physics.world_map()
+    graph = HallwayGraph(world_map["intersections"], world_map["pitch"],
+                         world_map["obstacles"])
     rng = np.random.default_rng(3)
     answers = set()
     for i in range(4000):

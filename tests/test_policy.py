@@ -25,15 +25,15 @@ def run_loop(env, policy):
 
 
 def test_the_suite_default_control_step_is_the_domain_cognitive_step(domain):
-    env = suite.load("office", "errands")
+    env = suite.load("courier", "errands")
     assert env.control_timestep() == pytest.approx(domain.param("cognition", "dt"))
-    assert suite.office.DEFAULT_CONTROL_TIMESTEP == domain.param("cognition", "dt")
+    assert suite.courier.DEFAULT_CONTROL_TIMESTEP == domain.param("cognition", "dt")
 
 
 def test_policy_in_a_user_loop_does_what_a_rollout_does(domain):
     """With the suite's defaults (terminate_when_done: the episode ends on the step of the last
     service), the agent still records its last completion; a second episode (FIRST) resets."""
-    env = suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+    env = suite.load("courier", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
     policy = hdca_mj.policy(domain, "AR", env)
     expected = rollout.run_errands(domain, "AR", "I12")[0].record
     for _ in range(2):
@@ -47,7 +47,7 @@ def test_policy_in_a_user_loop_does_what_a_rollout_does(domain):
 
 
 def test_several_couriers_and_normalised_actions(domain):
-    env = suite.load("office", "errands", task_kwargs={
+    env = suite.load("courier", "errands", task_kwargs={
         "start": "I12", "start_yaw": 0.0, "n_robots": 2, "normalized_actions": True})
     policy = hdca_mj.policy(domain, ["AR", "ANR"], env)
     ts = env.reset()
@@ -65,7 +65,7 @@ def test_several_couriers_and_normalised_actions(domain):
     ({"n_robots": 2}, "AR", ("2 courier", "one agent kind per courier")),
 ])
 def test_policy_refuses_a_mismatched_environment(domain, task_kwargs, kinds, words):
-    env = suite.load("office", "errands", task_kwargs=task_kwargs)
+    env = suite.load("courier", "errands", task_kwargs=task_kwargs)
     with pytest.raises(ValueError) as info:
         hdca_mj.policy(domain, kinds, env)
     message = str(info.value)

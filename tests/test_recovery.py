@@ -39,13 +39,13 @@ def test_brakes_stops_and_backs_off_as_the_way_ahead_closes():
 def test_free_distance_matches_a_marched_reference():
     env = rollout.make_env("I00", 1, 10.0, 0.0, DT)
     physics = env.physics
-    office = KinematicOffice(physics.office_map(), (0.0, 18.0))
+    office = KinematicOffice(physics.world_map(), (0.0, 18.0))
     rng = np.random.default_rng(3)
     checked = near = 0
     while checked < 150:
         x, y = stress.free_point(rng, physics)
         yaw = float(rng.uniform(-math.pi, math.pi))
-        ahead, behind = physics._free_distances(x, y, math.cos(yaw), math.sin(yaw))  # pylint: disable=protected-access
+        ahead, behind = physics.boxes.free_distances(x, y, math.cos(yaw), math.sin(yaw))
         ref = office.free_distance(np.array([x, y]), yaw)
         # The reference marches in 5 mm steps: it overshoots by less than one step.
         assert ref[0] - 0.006 <= ahead <= ref[0] + 1e-9, (x, y, yaw)
@@ -58,10 +58,10 @@ def test_free_distance_matches_a_marched_reference():
 def test_both_rays_in_one_pass_equal_two_single_rays():
     """The sensor's one-pass form against `_ray_to_rounded_boxes` forward and back, to the
     last bit, at random points (free, touching, inside boxes) and axis-parallel headings."""
-    from hdca_mj.suite import office as office_module
+    from hdca_mj.suite import sensing
     env = rollout.make_env("I00", 1, 10.0, 0.0, DT)
     physics = env.physics
-    boxes = physics._box_tuples  # pylint: disable=protected-access
+    boxes = physics.boxes.tuples
     r = physics.footprint_radius
     rng = np.random.default_rng(11)
     for i in range(3000):
@@ -69,9 +69,9 @@ def test_both_rays_in_one_pass_equal_two_single_rays():
         yaw = (float(rng.uniform(-math.pi, math.pi)) if i % 4
                else float(rng.integers(-2, 3)) * math.pi / 2)
         c, s = math.cos(yaw), math.sin(yaw)
-        both = office_module._rays_both_ways(x, y, c, s, boxes, r, 1.0)
-        single = (office_module._ray_to_rounded_boxes(x, y, c, s, boxes, r, 1.0),
-                  office_module._ray_to_rounded_boxes(x, y, -c, -s, boxes, r, 1.0))
+        both = sensing.rays_both_ways(x, y, c, s, boxes, r, 1.0)
+        single = (sensing.ray_to_rounded_boxes(x, y, c, s, boxes, r, 1.0),
+                  sensing.ray_to_rounded_boxes(x, y, -c, -s, boxes, r, 1.0))
         assert both == single, (x, y, yaw)
 
 
@@ -171,13 +171,14 @@ def test_free_distance_of_a_rotated_box_in_its_own_frame():
     rng = np.random.default_rng(5)
     points = [stress.free_point(rng, physics) for _ in range(60)]
     yaws = rng.uniform(-math.pi, math.pi, size=60)
-    aligned = [physics._free_distances(x, y, math.cos(a), math.sin(a))  # pylint: disable=protected-access
+    aligned = [physics.boxes.free_distances(x, y, math.cos(a), math.sin(a))
                for (x, y), a in zip(points, yaws)]
     turn = np.array([[0.0, -1.0], [1.0, 0.0]])
-    physics._box_rot = np.tile(turn, (len(physics._box_half), 1, 1))  # pylint: disable=protected-access
-    physics._box_half = physics._box_half[:, ::-1].copy()             # pylint: disable=protected-access
-    physics._box_tuples = None                                         # pylint: disable=protected-access
-    rotated = [physics._free_distances(x, y, math.cos(a), math.sin(a))  # pylint: disable=protected-access
+    boxes = physics.boxes
+    boxes.rot = np.tile(turn, (len(boxes.half), 1, 1))
+    boxes.half = boxes.half[:, ::-1].copy()
+    boxes.tuples = None
+    rotated = [physics.boxes.free_distances(x, y, math.cos(a), math.sin(a))
                for (x, y), a in zip(points, yaws)]
     np.testing.assert_allclose(rotated, aligned, atol=1e-9)
     assert sum(a < 1.0 for a, _ in aligned) > 5

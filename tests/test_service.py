@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from hdca_mj import suite
-from hdca_mj.suite import office
+from hdca_mj.suite import courier
 
 from hdca_mj.suite.world import load_world
 
@@ -12,7 +12,7 @@ APPROACH_POINTS = dict(zip(TARGETS, load_world().approach))
 
 
 def make_env(n=1, **kwargs):
-    env = suite.load("office", "errands", task_kwargs=dict(n_robots=n, **kwargs))
+    env = suite.load("courier", "errands", task_kwargs=dict(n_robots=n, **kwargs))
     env.reset()
     return env
 
@@ -115,7 +115,7 @@ def test_service_radius():
 
 def test_default_service_radius_is_1_2():
     import inspect
-    assert inspect.signature(office.Errands).parameters["service_radius"].default == 1.2
+    assert inspect.signature(courier.Errands).parameters["service_radius"].default == 1.2
     env = make_env()
     # Payroll (3, 11): 1.21 m away, on the hallway y = 12, does nothing; 1.19 m serves.
     for distance, served in [(1.21, 0.0), (1.19, 1.0)]:

@@ -4,6 +4,7 @@ import pytest
 from dm_control.rl import control
 
 from hdca_mj import suite
+from hdca_mj.suite import task
 
 TASKS = list(suite.ALL_TASKS)
 # All object types that must be named (dm_control/suite/suite_test.py).
@@ -41,7 +42,7 @@ def make_trajectory(domain, task, seed, task_kwargs=None, **kwargs):
 
 
 def test_constants():
-    assert ("office", "errands") in suite.ALL_TASKS
+    assert ("courier", "errands") in suite.ALL_TASKS
     assert len(suite.ALL_TASKS) == sum(len(t) for t in suite.TASKS_BY_DOMAIN.values())
 
 
@@ -144,7 +145,7 @@ def test_observation_arrays_dont_share_memory(domain, task, n_robots):
 
 
 def test_n_robots_3_start_i00_steps():
-    env = suite.load("office", "errands", task_kwargs={"n_robots": 3, "start": "I00"})
+    env = suite.load("courier", "errands", task_kwargs={"n_robots": 3, "start": "I00"})
     time_step = env.reset()
     policy = uniform_random_policy(env.action_spec(), 1)
     for _ in range(50):
@@ -154,20 +155,20 @@ def test_n_robots_3_start_i00_steps():
 
 
 def test_termination_when_all_errands_done():
-    env = suite.load("office", "errands")
+    env = suite.load("courier", "errands")
     env.reset()
     env.task._errands_done[:] = 1.0       # pylint: disable=protected-access
     env.task._all_done = True             # pylint: disable=protected-access
     ts = env.step(np.zeros(3))
     assert ts.last() and ts.discount == 0.0
-    env = suite.load("office", "errands", task_kwargs={"terminate_when_done": False})
+    env = suite.load("courier", "errands", task_kwargs={"terminate_when_done": False})
     env.reset()
     env.task._all_done = True             # pylint: disable=protected-access
     assert env.step(np.zeros(3)).mid()
 
 
 def test_time_limit_ends_with_discount_1():
-    env = suite.load("office", "errands", task_kwargs={"time_limit": 1.0})
+    env = suite.load("courier", "errands", task_kwargs={"time_limit": 1.0})
     env.reset()
     steps = [env.step(np.zeros(3)) for _ in range(10)]
     assert steps[-1].last() and steps[-1].discount == 1.0
@@ -204,20 +205,20 @@ def test_time_limit_ends_with_discount_1():
 ])
 def test_bad_values_raise(kwargs, field):
     with pytest.raises(ValueError, match=field) as info:
-        suite.load("office", "errands", task_kwargs=kwargs)
+        suite.load("courier", "errands", task_kwargs=kwargs)
     message = str(info.value)
     assert "\n" not in message and "valid" in message
 
 
 def test_bad_start_message():
     with pytest.raises(ValueError) as info:
-        suite.load("office", "errands", task_kwargs={"start": "I44"})
+        suite.load("courier", "errands", task_kwargs={"start": "I44"})
     assert str(info.value) == ("start 'I44': valid choices are I00..I33, 'random' or an (x, y) "
                                "point in a hallway of the office")
 
 
 def test_good_values():
-    env = suite.load("office", "errands", task_kwargs={
+    env = suite.load("courier", "errands", task_kwargs={
         "start": (12.0, 7.0), "start_yaw": -1.0, "control_timestep": 0.02, "n_robots": 2,
         "service_radius": 0.5, "time_limit": 10})
     assert env.control_timestep() == pytest.approx(0.02)
@@ -229,16 +230,16 @@ def test_good_values():
 @pytest.mark.parametrize("start", [(0.0, -0.78), (18.78, 9.0), (0.0, 8.0), (9.0, 6.38),
                                    (11.62, 15.0), (9.0, -0.38), "I00", "I33"])
 def test_good_starts_near_walls_and_obstacles(start):
-    env = suite.load("office", "errands", task_kwargs={"start": start})
+    env = suite.load("courier", "errands", task_kwargs={"start": start})
     pose = env.reset().observation["pose"][0]
-    expected = suite.office.load_world().intersections[start] if isinstance(start, str) else start
+    expected = suite.courier.load_world().intersections[start] if isinstance(start, str) else start
     np.testing.assert_allclose(pose[:2], expected, atol=1e-9)
 
 
-def _brute_obstacle_offsets(office_map, x, y, yaw, k=6):
+def _brute_obstacle_offsets(world_map, x, y, yaw, k=6):
     """The k nearest box points (courier frame), nearest first, from the plain office map."""
     offsets = []
-    for box in office_map["obstacles"]:
+    for box in world_map["obstacles"]:
         lo = np.subtract(box["center"], box["half_size"])
         hi = np.add(box["center"], box["half_size"])
         offsets.append(np.clip([x, y], lo, hi) - [x, y])
@@ -251,10 +252,10 @@ def _brute_obstacle_offsets(office_map, x, y, yaw, k=6):
 @pytest.mark.parametrize("n_robots", [1, 3])
 def test_observation_matches_the_physics_now(n_robots):
     """Every step's observation is the state after that step (not stale), entry by entry."""
-    env = suite.load("office", "errands", task_kwargs={      # 0.6 m from the payroll site
+    env = suite.load("courier", "errands", task_kwargs={      # 0.6 m from the payroll site
         "n_robots": n_robots, "start": (3.0, 11.6), "start_yaw": 0.4})
     physics, task = env.physics, env.task
-    office_map = physics.office_map()
+    world_map = physics.world_map()
     policy = uniform_random_policy(env.action_spec(), 3)
     time_step = env.reset()
     for step in range(40):
@@ -269,7 +270,7 @@ def test_observation_matches_the_physics_now(n_robots):
         np.testing.assert_array_equal(obs["target_offset"], physics.target_offsets())
         for k, (x, y, yaw_k) in enumerate(poses):
             np.testing.assert_allclose(obs["obstacle_offset"][k],
-                                       _brute_obstacle_offsets(office_map, x, y, yaw_k),
+                                       _brute_obstacle_offsets(world_map, x, y, yaw_k),
                                        atol=1e-12)
         # pylint: disable-next=protected-access
         state = {"serviced": task._serviced, "errands_done": task._errands_done,
@@ -289,10 +290,20 @@ def test_observation_matches_the_physics_now(n_robots):
 
 
 def test_unknown_domain_and_task():
-    with pytest.raises(ValueError, match="office"):
+    with pytest.raises(ValueError, match="courier"):
         suite.load("kitchen", "errands")
     with pytest.raises(ValueError, match="errands"):
-        suite.load("office", "dance")
+        suite.load("courier", "dance")
+
+
+def test_office_is_a_deprecated_alias_of_the_courier_domain():
+    with pytest.warns(DeprecationWarning, match="'courier'"):
+        env = suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+    fresh = suite.load("courier", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+    for name, value in env.reset().observation.items():
+        np.testing.assert_array_equal(value, fresh.reset().observation[name])
+    with pytest.warns(DeprecationWarning, match="world_map"):
+        assert env.physics.office_map() == env.physics.world_map()
 
 
 # -- dm-control's remaining suite checks, the random start, actions, time, cameras -------------
@@ -347,7 +358,7 @@ def test_observations_dont_contain_constant_elements(domain, task):
 
 
 def test_normalized_actions_conform_to_the_benchmarking_range():
-    env = suite.load("office", "errands", task_kwargs={"normalized_actions": True,
+    env = suite.load("courier", "errands", task_kwargs={"normalized_actions": True,
                                                        "n_robots": 2})
     spec = env.action_spec()
     np.testing.assert_array_equal(spec.minimum, -np.ones(6))
@@ -360,8 +371,8 @@ def test_normalized_actions_conform_to_the_benchmarking_range():
 
 def test_normalized_actions_are_speed_and_turn_rate():
     """(v_n, omega_n) = (0.5, 0.25) and the wheel speeds it stands for drive the same way."""
-    physical = suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
-    normal = suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0,
+    physical = suite.load("courier", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+    normal = suite.load("courier", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0,
                                                           "normalized_actions": True})
     physical.reset(), normal.reset()
     w_max = physical.physics.wheel_speed_limit
@@ -382,7 +393,7 @@ def test_compiled_action_equals_the_python_one(normalized, n_robots):
     """`before_step`'s compiled action (`kernels.apply_action`) against `reference_action`:
     the wheel commands written to MuJoCo's actuators, as bit patterns, and whether service is
     asked, for random actions in and out of range and on the bounds."""
-    env = suite.load("office", "errands", task_kwargs={"normalized_actions": normalized,
+    env = suite.load("courier", "errands", task_kwargs={"normalized_actions": normalized,
                                                        "n_robots": n_robots})
     env.reset()
     task, physics = env.task, env.physics
@@ -407,7 +418,7 @@ def test_compiled_action_equals_the_python_one(normalized, n_robots):
 @pytest.mark.parametrize("action", [np.zeros(2), np.zeros(6), np.zeros((1, 3)), [],
                                     [0.0, np.nan, 0.0], [np.inf, 0.0, 0.0], ["a", 0, 0], None])
 def test_bad_actions_raise_one_line_naming_the_expected_shape(action):
-    env = suite.load("office", "errands")
+    env = suite.load("courier", "errands")
     env.reset()
     with pytest.raises(ValueError) as info:
         env.step(action)
@@ -416,7 +427,7 @@ def test_bad_actions_raise_one_line_naming_the_expected_shape(action):
 
 
 def test_time_does_not_drift():
-    env = suite.load("office", "errands", task_kwargs={"control_timestep": 0.005,
+    env = suite.load("courier", "errands", task_kwargs={"control_timestep": 0.005,
                                                        "time_limit": 40.0})
     env.reset()
     for _ in range(6640):
@@ -426,11 +437,11 @@ def test_time_does_not_drift():
 
 
 def test_cameras_are_named_and_turn_with_their_courier():
-    env = suite.load("office", "errands", task_kwargs={"n_robots": 3})
+    env = suite.load("courier", "errands", task_kwargs={"n_robots": 3})
     model = env.physics.model
     names = {model.id2name(i, "camera") for i in range(model.ncam)}
     assert names == {"top"} | {f"courier{k}_{c}" for k in range(3) for c in ("track", "ego")}
-    doc = suite.office.Errands.__doc__
+    doc = suite.courier.Errands.__doc__
     assert all(n.replace("0", "{k}").replace("1", "{k}").replace("2", "{k}") in doc
                for n in names)
     for yaw in (0.0, 2.0, -2.5):
@@ -443,7 +454,7 @@ def test_cameras_are_named_and_turn_with_their_courier():
 
 def test_free_camera_frames_the_office():
     """Rendered from the free camera, the office (not the black background) fills the frame."""
-    env = suite.load("office", "errands")
+    env = suite.load("courier", "errands")
     env.reset()
     image = env.physics.render(240, 320, camera_id=-1)
     background = np.all(image < 10, axis=-1)
@@ -453,16 +464,16 @@ def test_free_camera_frames_the_office():
 
 @pytest.mark.parametrize("n_robots", [1, 3])
 def test_compiled_observation_equals_the_python_one_bit_for_bit(n_robots):
-    """`Physics.observation_flat` (compiled, `suite/kernels.py`) against the readable
-    `observation_values`, compared as bit patterns (a -0.0 for a 0.0 fails too), at random
+    """`Errands.observation_flat` (compiled, `suite/kernels.py`) against the readable
+    `task.observation_values`, compared as bit patterns (a -0.0 for a 0.0 fails too), at random
     poses in and around the office (outside its cell grid every box is a candidate), right
     against walls, and for K above and below the candidate lists' size."""
     import mujoco
-    env = suite.load("office", "errands", task_kwargs={"n_robots": n_robots, "start": "I00"})
+    env = suite.load("courier", "errands", task_kwargs={"n_robots": n_robots, "start": "I00"})
     physics = env.physics
     rng = np.random.default_rng(11)
     extra = rng.normal(size=(n_robots, 13))
-    lo, hi = physics._box_lo, physics._box_hi
+    lo, hi = physics.boxes.lo, physics.boxes.hi
     for i in range(600):
         for k in range(n_robots):
             x, y = rng.uniform(-4.0, 22.0, 2)
@@ -473,7 +484,8 @@ def test_compiled_observation_equals_the_python_one_bit_for_bit(n_robots):
             physics.place_courier(k, x, y, rng.uniform(-np.pi, np.pi))
         mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
         for k_nearest in (6, 2):
-            reference = np.array(physics.observation_values(k_nearest, extra=extra.tolist()))
-            compiled = physics.observation_flat(k_nearest, extra)
+            reference = np.array(task.observation_values(physics, k_nearest,
+                                                         extra=extra.tolist()))
+            compiled = env.task.observation_flat(physics, k_nearest, extra)
             assert compiled.shape == reference.shape
             assert np.array_equal(compiled.view(np.int64), reference.view(np.int64)), i

@@ -128,9 +128,9 @@ def test_world_invariants_and_an_ar_run(worlds, name):
         pytest.skip(f"no {name} world shipped")
     world = worlds[name]
     w = load_world(world)
-    env = suite.load("office", "errands", task_kwargs={"world": world, "n_robots": 2,
+    env = suite.load("courier", "errands", task_kwargs={"world": world, "n_robots": 2,
                                                        "start_yaw": 0.0})
-    omap = env.physics.office_map()
+    omap = env.physics.world_map()
     assert list(omap["targets"]) == list(w.targets)
     ts = env.reset()
     spec = env.observation_spec()
@@ -159,7 +159,7 @@ def test_a_missing_hallway_is_routed_around(tmp_path):
     world = _grid_world(tmp_path, 3, drop=(("I10", "I11"),))
     env = rollout.make_env("I10", world=str(world))
     from hdca_mj.agent.agent import make_navigator
-    graph = make_navigator(load_domain(), env.physics.office_map()).graph
+    graph = make_navigator(load_domain(), env.physics.world_map()).graph
     length, waypoints = graph.route(np.array([0.0, 6.0]), np.array([6.0, 6.0]))
     assert length == pytest.approx(18.0)   # round the missing segment: via I00 or I20
     result, _ = rollout.run_errands(load_domain(), "AR", "I10", world=str(world))
@@ -314,7 +314,7 @@ def test_the_clinic_experiment_names_its_world_and_domain():
     assert exp.world.endswith("clinic.world.toml") and exp.domain_path.endswith("clinic_rounds.toml")
     assert len(exp.test_starts) == 15 and len(exp.domain.redundancy_sets) == 2
     assert ("I11", "I12") not in {tuple(h) for h in rollout.world_physics(exp.world)
-                                  .office_map()["hallways"]}
+                                  .world_map()["hallways"]}
     # --world/--domain replace the file's: the office domain has no clinic targets.
     with pytest.raises(DomainError, match="not a target of the world"):
         experiments.load_experiment("clinic_bi", domain_path=str(DOMAIN))
@@ -330,14 +330,14 @@ def test_the_suite_invariants_hold_in_every_world(worlds, name):
     world = worlds.get(name, "missing")
     if world == "missing":
         pytest.skip(f"no {name} world shipped")
-    model = suite.load("office", "errands", task_kwargs={"n_robots": 3, "world": world}
+    model = suite.load("courier", "errands", task_kwargs={"n_robots": 3, "world": world}
                        ).physics.model
     for object_type, size_field in OBJECT_TYPES:
         for idx in range(getattr(model, size_field)):
             assert model.id2name(idx, object_type) != "", f"unnamed {object_type} {idx}"
     assert model.ncam >= 2
     for n in (1, 3):
-        env = suite.load("office", "errands", task_kwargs={"n_robots": n, "world": world})
+        env = suite.load("courier", "errands", task_kwargs={"n_robots": n, "world": world})
         spec = env.observation_spec()
         for ts in step_environment(env, uniform_random_policy(env.action_spec(), 0)):
             obs = dict(ts.observation)
@@ -355,7 +355,7 @@ def test_the_suite_invariants_hold_in_every_world(worlds, name):
             assert not np.may_share_memory(second[key], env.physics.data.sensordata), key
 
     def trajectory():
-        env = suite.load("office", "errands", task_kwargs={"world": world, "random": 0,
+        env = suite.load("courier", "errands", task_kwargs={"world": world, "random": 0,
                                                            "start": "random"})
         return [ts.observation for ts in step_environment(
             env, uniform_random_policy(env.action_spec(), 0), max_steps_per_episode=20)]
@@ -366,7 +366,7 @@ def test_the_suite_invariants_hold_in_every_world(worlds, name):
 
 def test_world_events_are_checked_against_the_world():
     """World events (hdca_mj.suite.events) name the world's own segments and targets."""
-    env = suite.load("office", "errands", task_kwargs={"world": "clinic", "events": [
+    env = suite.load("courier", "errands", task_kwargs={"world": "clinic", "events": [
         {"type": "hallway_blocked", "hallway": ["I03", "I13"]},
         {"type": "target_closed", "target": "pharmacy", "until": 30.0}]})
     assert env.reset().observation["refused"].shape == (1, 7)
@@ -375,4 +375,4 @@ def test_world_events_are_checked_against_the_world():
                           ([{"type": "target_closed", "target": "payroll", "until": 5.0}],
                            "valid choices are lab")):
         with pytest.raises(ValueError, match=words):
-            suite.load("office", "errands", task_kwargs={"world": "clinic", "events": events})
+            suite.load("courier", "errands", task_kwargs={"world": "clinic", "events": events})

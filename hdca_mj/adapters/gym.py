@@ -8,7 +8,7 @@ frame = env.render()                # the top camera, 480 x 640 x 3
 ```
 
 Observations are Gymnasium `Dict` spaces of the suite's arrays (see
-`hdca_mj.suite.office.Errands`), actions a `Box` of the suite's bounds (wheel speeds, or
+`hdca_mj.suite.courier.Errands`), actions a `Box` of the suite's bounds (wheel speeds, or
 [-1, 1] with `normalized_actions=True`). `render_mode="rgb_array"` renders the `top` camera
 unless `render_kwargs` names another. The ids are also registered with Gymnasium
 (`gymnasium.make("hdca_mj/office-errands-v0", ...)`).
@@ -21,7 +21,7 @@ import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco is imported)
 from hdca_mj import suite
 
 # Gymnasium id -> (domain, task) of hdca_mj.suite.
-ENV_IDS = {"office-errands": ("office", "errands")}
+ENV_IDS = {"office-errands": ("courier", "errands")}
 _RENDER_DEFAULTS = {"camera_id": "top", "height": 480, "width": 640}
 
 

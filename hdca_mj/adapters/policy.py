@@ -2,7 +2,7 @@
 
 ```python
 import hdca_mj
-env = hdca_mj.suite.load("office", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
+env = hdca_mj.suite.load("courier", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0})
 policy = hdca_mj.policy(None, ["AR"], env)
 ts = env.reset()
 while True:
@@ -46,9 +46,9 @@ class HDCAPolicy:
         self.domain = domain if isinstance(domain, Domain) else load_domain(domain)
         kinds = [kinds] if isinstance(kinds, str) else list(kinds)
         physics = getattr(env, "physics", None)
-        if physics is None or not hasattr(physics, "office_map"):
+        if physics is None or not hasattr(physics, "world_map"):
             raise ValueError(f"env {type(env).__name__}: expected an office errands "
-                             "environment (hdca_mj.suite.load('office', 'errands', ...))")
+                             "environment (hdca_mj.suite.load('courier', 'errands', ...))")
         n = physics.n_couriers()
         if len(kinds) != n:
             raise ValueError(f"kinds {kinds}: the environment has {n} courier(s); give one "
@@ -58,8 +58,8 @@ class HDCAPolicy:
                    if isinstance(coefficients, (str, Path)) else coefficients)
         from hdca_mj.harness.experiments import learned_per_agent
         per_agent = learned_per_agent(self.domain, kinds, learned, progress)
-        office_map = physics.office_map()
-        self.agents = [rollout.make_agent(self.domain, kind, office_map, per_agent[k], courier=k)
+        world_map = physics.world_map()
+        self.agents = [rollout.make_agent(self.domain, kind, world_map, per_agent[k], courier=k)
                        for k, kind in enumerate(kinds)]
         spec = env.action_spec()
         self._normalized = spec.name.split(",")[0].endswith("_v")
@@ -131,7 +131,7 @@ def policy(domain: Domain | str | Path | None, kinds: str | Sequence[str], env,
     Args:
       domain: a `Domain`, a domain file, or None for tasks/office_errands.toml.
       kinds: an agent kind ("AR") or one per courier (["AR", "ANR", "AL"]).
-      env: an office errands environment (`hdca_mj.suite.load("office", "errands", ...)`),
+      env: an office errands environment (`hdca_mj.suite.load("courier", "errands", ...)`),
         physical or normalised actions; its control step must be the domain's cognition.dt.
       coefficients: learned coefficients (a file written by `hdca train` or
         `hdca_mj.harness.experiments.train`, or its dict) for kinds that learn (AL, AH, ABI). Without

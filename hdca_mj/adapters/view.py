@@ -43,7 +43,7 @@ def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None
     from hdca_mj.adapters import policy as policies
 
     kinds = list(kinds)
-    env = suite.load("office", "errands", task_kwargs={
+    env = suite.load("courier", "errands", task_kwargs={
         "start": start, "n_robots": len(kinds), "start_yaw": start_yaw,
         "time_limit": time_limit, "terminate_when_done": False,
         "control_timestep": domain.param("cognition", "dt"), "world": world})
@@ -52,10 +52,10 @@ def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None
     policy = policies.HDCAPolicy(domain, kinds, env, first, progress)
     # Agents whose coefficients differ from the first learned set get their own.
     from hdca_mj import rollout
-    office_map = env.physics.office_map()
+    world_map = env.physics.world_map()
     for k, (kind, coefficients) in enumerate(zip(kinds, per_agent)):
         if coefficients is not None and coefficients is not first:
-            policy.agents[k] = rollout.make_agent(domain, kind, office_map, coefficients,
+            policy.agents[k] = rollout.make_agent(domain, kind, world_map, coefficients,
                                                   courier=k)
     announced = []
 

@@ -11,7 +11,7 @@ Plain NumPy; it knows nothing of MuJoCo. Each control tick (`step`):
   5. navigation in the current mode: route to the task's target, heading dynamics, wheels;
      a service request when within the service request radius of the target.
 
-The observation is the office suite's (see `hdca_mj.suite.office.Errands`); the agent reads
+The observation is the office suite's (see `hdca_mj.suite.courier.Errands`); the agent reads
 its courier's row of `pose`, `target_offset`, `obstacle_offset`, `serviced` and `time`.
 """
 from __future__ import annotations
@@ -27,9 +27,9 @@ from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
 
-def make_navigator(domain: Domain, office_map: Mapping) -> navigation.Navigator:
+def make_navigator(domain: Domain, world_map: Mapping) -> navigation.Navigator:
     """The path planner and heading and speed control of the domain's `[navigation]`, on the
-    world's map (`Physics.office_map()`: intersections, hallway segments, courier
+    world's map (`Physics.world_map()`: intersections, hallway segments, courier
     geometry)."""
     def nav(name):
         return domain.param("navigation", name)
@@ -37,15 +37,15 @@ def make_navigator(domain: Domain, office_map: Mapping) -> navigation.Navigator:
         **{k: nav(k) for k in ("speed", "heading_gain", "attractor_strength", "repeller_range",
                                "repeller_window", "repeller_window_margin", "repeller_weight",
                                "max_turn_rate")},
-        robot_radius=office_map["robot_radius"], axle_track=office_map["axle_track"],
-        wheel_radius=office_map["wheel_radius"],
-        wheel_speed_limit=office_map["wheel_speed_limit"])
+        robot_radius=world_map["robot_radius"], axle_track=world_map["axle_track"],
+        wheel_radius=world_map["wheel_radius"],
+        wheel_speed_limit=world_map["wheel_speed_limit"])
     speed = navigation.SpeedParams(
         **{k: nav(k) for k in ("speed", "stop_distance", "braking_time", "reverse_speed")})
     dt = domain.param("cognition", "dt")
     return navigation.Navigator(
-        navigation.HallwayGraph(office_map["intersections"], office_map.get("pitch"),
-                                office_map["obstacles"], office_map.get("hallways")), heading,
+        navigation.HallwayGraph(world_map["intersections"], world_map.get("pitch"),
+                                world_map["obstacles"], world_map.get("hallways")), heading,
         speed, dt, int(nav("heading_substeps")), nav("waypoint_radius"),
         max(1, int(round(nav("replan_period") / dt))), nav("replan_hysteresis"))
 
@@ -56,7 +56,7 @@ class HDCAAgent:
     Args:
       domain: the loaded domain file.
       kind: the agent kind (AR, ANR, AL, ...).
-      office_map: the world's map (`Physics.office_map()`): intersections, targets with
+      world_map: the world's map (`Physics.world_map()`): intersections, targets with
         their approach points, pitch, robot geometry.
       coefficients: the cognitive coefficients to use (default: the domain's; learned ones
         come from `hdca_mj.agent.learning`).
@@ -65,7 +65,7 @@ class HDCAAgent:
         changing `self.coefficients.sigma` (HBI training runs).
     """
 
-    def __init__(self, domain: Domain, kind: AgentKind, office_map: Mapping,
+    def __init__(self, domain: Domain, kind: AgentKind, world_map: Mapping,
                  coefficients: Coefficients | None = None, courier: int = 0,
                  hebbian_c1: float | None = None):
         self.domain, self.kind, self.courier = domain, kind, courier
@@ -73,7 +73,7 @@ class HDCAAgent:
         self.coefficients = mechanisms.apply((coefficients if coefficients is not None
                                               else domain.coefficients).copy(),
                                              kind.mechanisms)
-        targets = list(office_map["targets"])
+        targets = list(world_map["targets"])
         missing = [t for t in domain.targets if t not in targets]
         if missing:
             raise ValueError(f"domain targets {missing} are not in the office map; valid "
@@ -82,10 +82,10 @@ class HDCAAgent:
         # same order, no reindexing needed).
         rows = [targets.index(t) for t in domain.targets]
         self._target_rows = None if rows == list(range(len(targets))) else np.array(rows)
-        self._approach = np.array([office_map["targets"][t]["approach"]
+        self._approach = np.array([world_map["targets"][t]["approach"]
                                    for t in domain.targets], dtype=float)
         self._approach_xy = [tuple(xy) for xy in self._approach.tolist()]
-        self.navigator = make_navigator(domain, office_map)
+        self.navigator = make_navigator(domain, world_map)
         self.graph = self.navigator.graph
         self.deliberation = deliberation.DeliberationParams(
             **{k: domain.param("deliberation", k) for k in (

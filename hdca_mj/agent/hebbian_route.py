@@ -20,17 +20,17 @@ class HebbianRouteTrainer:
     targets as ground concepts, and applies eq. 4 at every control step until the route ends.
 
     Args:
-      domain, office_map: as for `HDCAAgent`.
+      domain, world_map: as for `HDCAAgent`.
       route: (x, y) points in metres, visited in order (the planner joins them through the
         hallways).
       c1: eq. 4's scaling constant.
       sigma: the starting sigma (default: the domain's); the trainer changes its own copy.
     """
 
-    def __init__(self, domain: Domain, office_map: Mapping, route: list, c1: float,
+    def __init__(self, domain: Domain, world_map: Mapping, route: list, c1: float,
                  sigma: np.ndarray | None = None, courier: int = 0):
         kind = AgentKind("training", False, False, False, ())
-        self._agent = HDCAAgent(domain, kind, office_map, courier=courier)
+        self._agent = HDCAAgent(domain, kind, world_map, courier=courier)
         self.sigma = (domain.coefficients.sigma if sigma is None else sigma).copy()
         self.c1 = c1
         self.route = [np.asarray(p, dtype=float) for p in route]

@@ -189,7 +189,7 @@ class HallwayGraph:
       boxes: the world's static boxes, each {"center": (x, y), "half_size": (hx, hy)} in
         metres, axis-aligned (`visible` tests against them; none: everything is visible).
       hallways: the hallway segments, pairs of intersection names (the world's
-        `office_map()["hallways"]`); each is a straight block of its Euclidean length.
+        `world_map()["hallways"]`); each is a straight block of its Euclidean length.
     """
 
     def __init__(self, intersections: Mapping[str, Sequence[float]], pitch: float | None = None,

@@ -125,9 +125,9 @@ class _ExperimentFile(Strict):
 
 
 def _events(raw: list, field: str, path: Path, world=None) -> tuple:
-    from hdca_mj.suite import office
+    from hdca_mj.suite import courier
     try:
-        return office.parse_events(raw, field, world)
+        return courier.parse_events(raw, field, world)
     except ValueError as e:
         raise DomainError(f"{path}: {e}") from None
 
@@ -387,7 +387,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
     if exp.method == "hebbian":
         env = rollout.make_env(exp.train_start, 1, exp.time_limit,
                                control_timestep=domain.param("cognition", "dt"), world=exp.world)
-        trainer = HebbianRouteTrainer(domain, env.physics.office_map(), _route_points(exp, env),
+        trainer = HebbianRouteTrainer(domain, env.physics.world_map(), _route_points(exp, env),
                                       c1)
         outcome = rollout.rollout(env, [trainer])
         if outcome["timeout"]:
@@ -437,7 +437,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
 
 
 def _route_points(exp: Experiment, env) -> list:
-    xy = env.physics.office_map()["intersections"]
+    xy = env.physics.world_map()["intersections"]
     return [xy[p] if isinstance(p, str) else p for p in exp.route]
 
 
@@ -893,7 +893,7 @@ def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
     plots.trajectory_map(runs, list(exp.agents), out_dir / name,
                          title=f"{exp.name} ({section_label(exp.section)}): every test run, "
                                "one panel per agent",
-                         office_map=rollout.world_physics(exp.world).office_map(),
+                         world_map=rollout.world_physics(exp.world).world_map(),
                          domain=exp.domain)
     pictures["trajectory map"] = name
     if exp.method != "hebbian":

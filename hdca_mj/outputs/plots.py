@@ -167,21 +167,21 @@ def learning_curve(training_log: Mapping, path) -> None:
 # Agent colours: the video's courier colours for AR, ANR, AL (its courier order), then others.
 AGENT_COLORS = {"AR": "#d91a1a", "ANR": "#1a40e6", "AL": "#1ab326", "AH": "#8e44ad",
                 "ANH": "#e67e22", "ABI": "#8b5a2b", "ANBI": "#16a5a5"}
-def _office_map():
+def _default_world_map():
     import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco)
     from hdca_mj import suite
-    return suite.load("office", "errands", task_kwargs={"start_yaw": 0.0}).physics.office_map()
+    return suite.load("courier", "errands", task_kwargs={"start_yaw": 0.0}).physics.world_map()
 
 
-def _draw_office(ax, office_map, served_counts=None, n_runs=None):
+def _draw_world(ax, world_map, served_counts=None, n_runs=None):
     from matplotlib.patches import Rectangle
-    for box in office_map["obstacles"]:
+    for box in world_map["obstacles"]:
         (cx, cy), (hx, hy) = box["center"], box["half_size"]
         name = box["name"]
         color = ("#c8b48f" if name.startswith("block") else
                  "#59606e" if name.startswith("wall") else "black")
         ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color=color, lw=0, zorder=1))
-    for target, t in office_map["targets"].items():
+    for target, t in world_map["targets"].items():
         sx, sy = t["site"]
         ax.add_patch(Rectangle((sx - 0.3, sy - 0.3), 0.6, 0.6, facecolor="gold",
                                edgecolor="black", lw=1.0, zorder=5))
@@ -195,19 +195,19 @@ def _draw_office(ax, office_map, served_counts=None, n_runs=None):
                     zorder=7, fontweight="bold",
                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.4", alpha=0.9),
                     arrowprops=dict(arrowstyle="-", color="0.3", lw=0.8))
-    (xlo, ylo), (xhi, yhi) = office_map["interior"]
+    (xlo, ylo), (xhi, yhi) = world_map["interior"]
     ax.set_xlim(xlo - 0.6, xhi + 0.6)
     ax.set_ylim(ylo - 0.6, yhi + 0.6)
     ax.set_aspect("equal")
     ax.set_facecolor("#efede8")
-    xs = sorted({round(v[0], 6) for v in office_map["intersections"].values()})
-    ys = sorted({round(v[1], 6) for v in office_map["intersections"].values()})
+    xs = sorted({round(v[0], 6) for v in world_map["intersections"].values()})
+    ys = sorted({round(v[1], 6) for v in world_map["intersections"].values()})
     ax.set_xticks(xs)
     ax.set_yticks(ys)
     ax.tick_params(labelsize=7)
 
 
-def trajectory_map(runs, agents, path, title: str = "", office_map=None, domain=None) -> None:
+def trajectory_map(runs, agents, path, title: str = "", world_map=None, domain=None) -> None:
     """The office from above, one panel per agent: every run's path in the agent's colour
     from its start (hollow circle), where it was serviced (filled dots; per target the number
     of runs served there) and where it deliberated (black x). A PNG of 6 x 6.6 inches per
@@ -217,11 +217,11 @@ def trajectory_map(runs, agents, path, title: str = "", office_map=None, domain=
       runs: (agent, run record, path summary or None) triples (`experiments.path_summary`);
         runs without a path are counted in the panel title but not drawn.
       agents: the panel order.
-      office_map: the world's (default: the office); domain: the tasks' targets (default:
+      world_map: the world's (default: the office); domain: the tasks' targets (default:
         the default domain's).
     """
     plt = _plt()
-    office_map = office_map or _office_map()
+    world_map = world_map or _default_world_map()
     if domain is None:
         from hdca_mj.agent.domain import load_domain
         domain = load_domain()
@@ -236,7 +236,7 @@ def trajectory_map(runs, agents, path, title: str = "", office_map=None, domain=
                 target = task_target.get(task)
                 if target:
                     counts[target] = counts.get(target, 0) + 1
-        _draw_office(ax, office_map, counts, len(mine))
+        _draw_world(ax, world_map, counts, len(mine))
         color = AGENT_COLORS.get(agent, "tab:gray")
         drawn = 0
         for rec, p in mine:

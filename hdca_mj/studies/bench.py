@@ -126,8 +126,8 @@ def _recorded_run(kinds: list[str], start: str | None = None):
     start = start or _showcase()
     env = rollout.make_env(start, len(kinds), rollout.DEFAULT_TIME_LIMIT,
                            control_timestep=domain.param("cognition", "dt"))
-    office_map = env.physics.office_map()
-    agents = [rollout.make_agent(domain, kind, office_map, courier=k)
+    world_map = env.physics.world_map()
+    agents = [rollout.make_agent(domain, kind, world_map, courier=k)
               for k, kind in enumerate(kinds)]
     recorded, initial_box = [], [None]
 
@@ -159,10 +159,10 @@ def rollout_ratio(repeats: int = 5, start: str | None = None) -> dict:
     `run_s`/`raw_s` are those sums; `whole_run_s` the best whole closed-loop run."""
     domain, env, initial, controls = _recorded_run(["AR"], start)
     n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
-    office_map = env.physics.office_map()
+    world_map = env.physics.world_map()
     closed, raw, whole = [], [], np.inf
     for _ in range(repeats):
-        ticks, total = _closed_loop_ticks(env, [rollout.make_agent(domain, "AR", office_map)])
+        ticks, total = _closed_loop_ticks(env, [rollout.make_agent(domain, "AR", world_map)])
         closed.append(ticks)
         whole = min(whole, total)
         raw.append(_replay_ticks(env, initial, controls, n_sub))
@@ -193,7 +193,7 @@ def tick_costs(repeats: int = 3, start: str | None = None) -> dict:
     clock = time.perf_counter
     agent_ticks, obs_ticks = [], []
     for _ in range(repeats):
-        agent = rollout.make_agent(domain, "AR", env.physics.office_map())
+        agent = rollout.make_agent(domain, "AR", env.physics.world_map())
         spent_agent, spent_obs = [], []
         step, observe = agent.step, task.get_observation
 
@@ -225,7 +225,7 @@ def _video_peak_rss(seconds: float, fps: float) -> dict:
     longest, 89 s; time limit `seconds`) in a fresh Python process; its peak resident memory
     (MB, getrusage ru_maxrss) and length."""
     code = ("import json, resource, sys, tempfile, pathlib\n"
-            "from hdca_mj import video\n"
+            "from hdca_mj.outputs import video\n"
             "from hdca_mj.agent.domain import load_domain\n"
             "with tempfile.TemporaryDirectory() as d:\n"
             "    results, st = video._record(load_domain(), ['AR', 'ANR', 'ANR'], None,\n"
@@ -281,7 +281,7 @@ def _warm_worker(_) -> int:
     """Imports what a sweep task imports (MuJoCo, dm-control, the agent), then waits a little
     so that each of the instance's workers gets one."""
     import os
-    from hdca_mj import experiments  # noqa: F401
+    from hdca_mj.harness import experiments  # noqa: F401
     time.sleep(0.5)
     return os.getpid()
 

@@ -47,7 +47,7 @@ class Case:
 
 def free_point(rng: np.random.Generator, physics) -> tuple[float, float]:
     """A uniformly random point of the free floor where the courier's footprint fits."""
-    lo, hi = physics.office_map()["interior"]
+    lo, hi = physics.world_map()["interior"]
     while True:
         p = rng.uniform(lo, hi, size=2)
         if physics.clearance_at([p])[0] >= 0.0:
@@ -62,16 +62,16 @@ def make_cases(n_navigation: int, n_errands: int, seed: int, domain: Domain,
     env = rollout.make_env(None, 1, 10.0, control_timestep=domain.param("cognition", "dt"),
                            world=world)
     physics = env.physics
-    targets = list(physics.office_map()["targets"])
+    targets = list(physics.world_map()["targets"])
     speed = domain.param("navigation", "speed")
     rng = np.random.default_rng(seed)
-    navigator = make_navigator(domain, physics.office_map())
+    navigator = make_navigator(domain, physics.world_map())
     cases = []
     for i in range(n_navigation):
         start = free_point(rng, physics)
         yaw = float(rng.uniform(-math.pi, math.pi))
         first, second = (targets[j] for j in rng.choice(len(targets), 2, replace=False))
-        approach = physics.office_map()["targets"][first]["approach"]
+        approach = physics.world_map()["targets"][first]["approach"]
         eta = navigator.graph.route(np.array(start), np.array(approach))[0] / speed
         cases.append(Case(i, start, yaw, first, second, round(float(rng.uniform(0, eta)), 1)))
     for kind in agents:
@@ -86,9 +86,9 @@ class GoalSwitcher:
     """Drives one courier to `first`'s approach point, from `switch_time` on to `second`'s;
     finished within the service request radius of `second`'s site."""
 
-    def __init__(self, domain: Domain, office_map: Mapping, case: Case):
-        self.navigator = make_navigator(domain, office_map)
-        targets = office_map["targets"]
+    def __init__(self, domain: Domain, world_map: Mapping, case: Case):
+        self.navigator = make_navigator(domain, world_map)
+        targets = world_map["targets"]
         self._goals = [np.array(targets[t]["approach"], dtype=float)
                        for t in (case.first, case.second)]
         self._site = np.array(targets[case.second]["site"], dtype=float)
@@ -126,9 +126,9 @@ def run_case(domain: Domain, case: Case, world: str | None = None) -> dict:
                 "time_s": r["completion_time_s"], "min_clearance_m": r["min_clearance_m"],
                 "contact_steps": r["wall_contact_steps"], "braking_ticks": r["braking_ticks"],
                 "contact_intervals_s": r["contact_intervals_s"]}
-    office_map = rollout.make_env(None, 1, 10.0, 0.0, dt, world=world).physics.office_map()
-    navigator = make_navigator(domain, office_map)
-    targets = office_map["targets"]
+    world_map = rollout.make_env(None, 1, 10.0, 0.0, dt, world=world).physics.world_map()
+    navigator = make_navigator(domain, world_map)
+    targets = world_map["targets"]
     speed = domain.param("navigation", "speed")
     length = (navigator.graph.route(np.array(case.start),
                                     np.array(targets[case.first]["approach"]))[0]
@@ -136,7 +136,7 @@ def run_case(domain: Domain, case: Case, world: str | None = None) -> dict:
                                       np.array(targets[case.second]["approach"]))[0])
     time_limit = case.switch_time + 2.0 * length / speed + SLACK_S
     env = rollout.make_env(case.start, 1, time_limit, case.yaw, dt, world=world)
-    driver = GoalSwitcher(domain, env.physics.office_map(), case)
+    driver = GoalSwitcher(domain, env.physics.world_map(), case)
     outcome = rollout.rollout(env, [driver])
     pinned = bool(outcome["pinned"][0])
     contacts = int(outcome["wall_contacts"][0])

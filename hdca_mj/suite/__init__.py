@@ -1,23 +1,33 @@
-"""The HDCA office world as a dm-control suite.
+"""Courier worlds as a dm-control suite (knows MuJoCo, knows no BDI).
 
 Shape of `dm_control.suite`: every domain module holds `SUITE = containers.TaggedTasks()` of
-environment factories; this package collects them.
+environment factories; this package collects them. One domain, `courier` (`courier.py`):
+differential-drive couriers running errands in any world (the paper's office by default,
+the clinic, or a world file of yours: `task_kwargs={"world": ...}`).
 
 ```python
 from hdca_mj import suite
-env = suite.load("office", "errands", task_kwargs={"start": "I00", "n_robots": 2})
+env = suite.load("courier", "errands", task_kwargs={"start": "I00", "n_robots": 2})
 ```
+
+The modules: `courier` (the domain and its task factory), `physics` (`Physics`, the only code
+that knows MJCF names), `task` (`Errands`: observation, action, service, reward), `sensing`
+(what the sensors see of the boxes), `kernels` (the compiled observation and action),
+`world` (world files), `events` (world events).
 """
 from __future__ import annotations
 
 import collections
 import inspect
+import warnings
 
-from hdca_mj.suite import office
+from hdca_mj.suite import courier
 
 # Every imported module with a SUITE is a domain.
 _DOMAINS = {name: module for name, module in dict(locals()).items()
             if inspect.ismodule(module) and hasattr(module, "SUITE")}
+# Old domain names that still load, with a DeprecationWarning.
+_ALIASES = {"office": "courier"}
 
 
 def _get_tasks(tag):
@@ -47,15 +57,15 @@ TASKS_BY_DOMAIN = _get_tasks_by_domain(ALL_TASKS)
 
 
 def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
-    """An environment of the suite: `load("office", "errands", task_kwargs={...})`.
+    """An environment of the suite: `load("courier", "errands", task_kwargs={...})`.
 
     Args:
       domain_name: a domain of the suite (see `TASKS_BY_DOMAIN`).
       task_name: a task of that domain.
-      task_kwargs: optional dict of keyword arguments for the task factory (for office/errands:
+      task_kwargs: optional dict of keyword arguments for the task factory (for courier/errands:
         world (a world's name, manifest or MJCF path; default the paper's office), start,
         n_robots, start_yaw, control_timestep, service_radius, terminate_when_done,
-        normalized_actions, time_limit, random; see `office.errands`).
+        normalized_actions, time_limit, random; see `courier.errands`).
       environment_kwargs: optional dict of keyword arguments for `control.Environment`.
 
     Raises:
@@ -67,6 +77,10 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
 
 def build_environment(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
     """Same as `load`."""
+    if domain_name in _ALIASES:
+        warnings.warn(f"suite domain {domain_name!r} is deprecated: use "
+                      f"{_ALIASES[domain_name]!r}", DeprecationWarning, stacklevel=3)
+        domain_name = _ALIASES[domain_name]
     if domain_name not in _DOMAINS:
         raise ValueError(f"domain {domain_name!r}: valid choices are "
                          f"{', '.join(sorted(_DOMAINS))}")

@@ -17,7 +17,7 @@ each a table with a `type`:
                    courier: once they are given out it refuses service (reason `empty`).
 
 Hallway blocks are named by their two intersections (a segment of the world's `[hallways]`),
-targets by the names of `Physics.office_map()`, so that a world file can declare the same
+targets by the names of `Physics.world_map()`, so that a world file can declare the same
 events.
 
 What a courier can perceive of each (`Errands` adds these observations only when events are

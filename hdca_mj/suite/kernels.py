@@ -1,18 +1,18 @@
 """The suite's per-tick observation geometry and action, compiled (numba).
 
-`observe` computes the same numbers as `office.Physics.observation_values` (pose, sensors,
+`observe` computes the same numbers as `courier.Physics.observation_values` (pose, sensors,
 the K nearest boxes, the free distance ahead and behind, the task's state, the time), to the
 last bit: the same IEEE double operations in the same order, no fast-math, and Python's
 `min`/`max` tie rules (`hdca_mj.util.pyfloat`). `observation_values` stays the readable
 reference, and tests/test_suite.py checks the two agree bit for bit over random poses.
 
 The static boxes are axis-aligned (lo x, lo y, hi x, hi y) rows; a courier's candidate
-boxes are those of its cell of the office's grid (`office.Physics._candidate_cells`,
-`_cells_within`), stored as flat index arrays: cell (i, j)'s candidates are
+boxes are those of its cell of the world's grid (`sensing.Boxes.candidate_cells`,
+`cells_within`), stored as flat index arrays: cell (i, j)'s candidates are
 `index[start[i * ny + j]:start[i * ny + j + 1]]`, in the order of the Python lists. Outside
 the grid (or at a NaN pose) every box is a candidate, as in the Python.
 
-`apply_action` is `office.Errands.before_step`'s action arithmetic (clip, normalized
+`apply_action` is `courier.Errands.before_step`'s action arithmetic (clip, normalized
 (v, omega) to wheel speeds, the actuator write); `Errands.reference_action` is its readable
 form, and tests/test_suite.py compares the two bit for bit.
 """
@@ -73,7 +73,7 @@ def _nearest_offsets(x, y, c, s, boxes, cand, n_cand, k, out, at):
 
 @numba.njit(cache=True, nogil=True)
 def _rays_both_ways(x, y, ux, uy, boxes, cand, n_cand, r, limit):
-    """`office._rays_both_ways` over the candidate boxes: (ahead, behind)."""
+    """`sensing.rays_both_ways` over the candidate boxes: (ahead, behind)."""
     ahead = behind = limit
     rr = r * r
     for j in range(n_cand):
@@ -181,7 +181,7 @@ def flat_cells(cells) -> tuple[np.ndarray, np.ndarray]:
 
 @numba.njit(cache=True, nogil=True)
 def apply_action(action, lo, hi, normalized, wheel_limit, threshold, ctrl, ctrl_index):
-    """`office.Errands.before_step`'s arithmetic on an action (3n,) of (left, right, service)
+    """`courier.Errands.before_step`'s arithmetic on an action (3n,) of (left, right, service)
     per courier, or (v, omega, service) when `normalized`: each value clipped to [lo, hi]
     (`l if v < l else (h if v > h else v)`), the wheel speeds (rad/s; `wheel_limit` x
     (v - omega), (v + omega) when normalized) written to `ctrl[ctrl_index[2k]]` and

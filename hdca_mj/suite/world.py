@@ -17,7 +17,7 @@ inside the compiled model (a `<custom><text>` element), so the suite's `Physics`
 world whatever way it was built or copied.
 
 This is the only module that knows the default world's file names; the suite, the agent and
-the experiments take everything from a `World` or from `Physics.office_map()`.
+the experiments take everything from a `World` or from `Physics.world_map()`.
 """
 from __future__ import annotations
 
