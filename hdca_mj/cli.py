@@ -50,7 +50,7 @@ def _print(msg: str) -> None:
 
 def _domain(args):
     from hdca_mj.agent.domain import load_domain
-    from hdca_mj.harness.experiments import domain_file
+    from hdca_mj.harness.spec import domain_file
     return load_domain(domain_file(args.domain))
 
 
@@ -75,7 +75,7 @@ def _learned(args, domain):
 
 def _learned_per_agent(args, domain, kinds):
     """Per agent its learned coefficients: --coefficients, or trained first (one line)."""
-    from hdca_mj.harness.experiments import learned_per_agent
+    from hdca_mj.harness.training import learned_per_agent
     return learned_per_agent(domain, kinds, _learned(args, domain), _print)
 
 
@@ -83,7 +83,7 @@ def cmd_run(args) -> None:
     from hdca_mj import rollout, traces
     from hdca_mj.outputs import plots
     from hdca_mj.util.atomic import atomic_paths, json_text
-    from hdca_mj.harness.experiments import start_yaw
+    from hdca_mj.harness.testing import start_yaw
     domain = _domain(args)
     domain.agent(args.agent)
     world = _world(args)
@@ -206,7 +206,7 @@ def cmd_reproduce(args) -> None:
         from hdca_mj.outputs import video
         from hdca_mj.agent.domain import load_domain
         from hdca_mj.agent.learning import load_learned
-        from hdca_mj.harness.experiments import domain_file
+        from hdca_mj.harness.spec import domain_file
         domain = load_domain(domain_file(args.domain))
         learned = load_learned(out / "hbi.coefficients.json", domain)
         path = out / "errands.mp4"
@@ -350,8 +350,8 @@ def cmd_stress(args) -> None:
     def progress(done, total):
         if done % step == 0 or done == total:
             _print(f"stress: {done}/{total} cases, {time.perf_counter() - t0:.0f} s")
-    from hdca_mj.harness.experiments import worker_count
-    from hdca_mj.harness.experiments import domain_file
+    from hdca_mj.harness.jobs import worker_count
+    from hdca_mj.harness.spec import domain_file
     path = domain_file(args.domain)
     results = stress.run_stress(cases, None if path is None else str(path),
                                 worker_count(args.workers, len(cases)), progress, world)
@@ -366,7 +366,7 @@ def cmd_stress(args) -> None:
 
 def cmd_view(args) -> None:
     from hdca_mj.adapters import view
-    from hdca_mj.harness.experiments import start_yaw
+    from hdca_mj.harness.testing import start_yaw
     from hdca_mj.rollout import make_env
     domain = _domain(args)
     agents = _couriers(args, domain)

@@ -386,7 +386,7 @@ def test_too_small_file_system_fails_before_any_run(tmp_path, monkeypatch, capsy
     monkeypatch.chdir(tmp_path)
     (tmp_path / "e.toml").write_text(TINY)
     fake = collections.namedtuple("statvfs", "f_bavail f_frsize")(1, 4096)
-    monkeypatch.setattr(experiments.os, "statvfs", lambda p: fake)
+    monkeypatch.setattr(os, "statvfs", lambda p: fake)
     assert cli.main(EXP_E) == 2
     err = capsys.readouterr().err
     assert "not enough space" in err and "4 KiB free" in err

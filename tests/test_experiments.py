@@ -72,7 +72,8 @@ def test_resume_skips_runs_already_written(small, tmp_path):
 
 def test_interrupted_experiment_leaves_no_half_written_file(small, tmp_path, monkeypatch):
     out = tmp_path / "out"
-    real = experiments._test_job
+    from hdca_mj.harness import testing
+    real = testing.run_job
     calls = []
 
     def flaky(job):
@@ -81,14 +82,14 @@ def test_interrupted_experiment_leaves_no_half_written_file(small, tmp_path, mon
         calls.append(job)
         return real(job)
 
-    monkeypatch.setattr(experiments, "_test_job", flaky)
+    monkeypatch.setattr(testing, "run_job", flaky)
     with pytest.raises(KeyboardInterrupt):
         experiments.run_experiment(small, out, workers=1)
     assert not (out / "small.json").exists() and not (out / "small.md").exists()
     assert not [f for f in _files(out) if f.endswith(".tmp") or f.startswith(".")]
     assert len(_records(out / "small.runs")) == 3
     assert len(list((out / "small.runs").glob("*.path.json"))) == 3
-    monkeypatch.setattr(experiments, "_test_job", real)
+    monkeypatch.setattr(testing, "run_job", real)
     resumed = experiments.run_experiment(small, out, workers=1, resume=True)
     assert resumed == experiments.run_experiment(small, tmp_path / "fresh", workers=1)
 
@@ -201,8 +202,9 @@ def test_terminate_stops_a_worker_inside_a_c_callback(tmp_path):
     and the pool's terminate returns within seconds (it used to wait for the worker)."""
     import threading
     import time
+    from hdca_mj.harness import jobs
     marker = tmp_path / "marker"
-    runner = experiments._Runner(2)
+    runner = jobs.PoolEngine(2)
     try:
         runner.submit(_sleep_in_c_callback, (str(marker), 20.0))
         deadline = time.monotonic() + 60.0

@@ -87,3 +87,22 @@ def test_package_exports():
         assert getattr(hdca_mj, name) is not None, name
     with pytest.raises(AttributeError):
         hdca_mj.nothing_here  # noqa: B018
+
+
+def test_a_learning_kind_without_coefficients_is_one_line_saying_how_to_get_them(domain):
+    """The policy never trains (adapters know no experiments): AL given nothing is an error
+    naming AL and the ways to get its coefficients; given them (one set or per kind) it runs."""
+    env = suite.load("courier", "errands", task_kwargs={"start": "I12", "start_yaw": 0.0,
+                                                       "n_robots": 2})
+    with pytest.raises(ValueError) as info:
+        hdca_mj.policy(domain, ["AR", "AL"], env)
+    message = str(info.value)
+    assert "\n" not in message and "AL" in message, message
+    assert "hdca train" in message and "hdca_mj.harness.train" in message, message
+    from hdca_mj.agent.learning import learned_dict
+    learned = learned_dict(domain, domain.coefficients.copy(), ["hebbian", "bi"], {})
+    for given in (learned, {"AL": learned}):
+        policy = hdca_mj.policy(domain, ["AR", "AL"], env, given)
+        assert [a.kind.name for a in policy.agents] == ["AR", "AL"]
+    with pytest.raises(ValueError, match="XX"):
+        hdca_mj.policy(domain, ["AR", "AL"], env, {"XX": learned})

@@ -73,6 +73,5 @@ def test_every_python_example_runs(tmp_path):
     assert f"{rec['sequence']} {rec['completion_time_s']}" in out
     assert re.search(r"I.GetPensFromAO peaks at ([0-9.]+)", out)
     assert (tmp_path / "ar_trace.png").read_bytes()[:4] == b"\x89PNG"
-    assert sum("needs learned coefficients" in line for line in out.splitlines()) == 1
     assert "viewer stand-in: 40 steps, agents moving [True, True, True]" in out
     assert "(480, 640, 3)" in out

@@ -19,21 +19,30 @@ see the final observation (the service that ended the episode) and returns a zer
 It works with `dm_control.viewer.launch(env, policy=policy)` and any loop that calls it on
 every time step. The environment's control step must be the domain's `cognition.dt`: the
 agent integrates its cognition over one control step per call.
+
+A kind that learns (AL, AH, ABI) needs its learned coefficients: a file written by
+`hdca train` or a dict from `hdca_mj.harness.train`. The policy never trains (the adapters
+know nothing of experiments); the command line trains first where none are given.
 """
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from hdca_mj import rollout
-from hdca_mj.agent.domain import Domain, load_domain
+from hdca_mj.agent.domain import Domain, DomainError, load_domain
 from hdca_mj.agent.learning import load_learned
+
+# Learned coefficients: one set (a dict as `hdca_mj.harness.train` gives it, or a file
+# `hdca train` wrote) for every kind that learns, or a set per kind ({"AL": set}).
+Coefficients = Mapping | str | Path
+Learned = Coefficients | Mapping[str, Coefficients]
 
 
 class HDCAPolicy:
-    """HDCA agents driving the couriers of an office errands environment.
+    """HDCA agents driving the couriers of a courier errands environment.
 
     Attributes:
       agents: the `HDCAAgent`s, courier order (their `trace()`, `transitions`, `completed`).
@@ -41,23 +50,19 @@ class HDCAPolicy:
     """
 
     def __init__(self, domain: Domain | str | Path | None, kinds: str | Sequence[str], env,
-                 coefficients: Mapping | str | Path | None = None,
-                 progress: Callable[[str], None] = print):
+                 learned: Learned | None = None):
         self.domain = domain if isinstance(domain, Domain) else load_domain(domain)
         kinds = [kinds] if isinstance(kinds, str) else list(kinds)
         physics = getattr(env, "physics", None)
         if physics is None or not hasattr(physics, "world_map"):
             raise ValueError(f"env {type(env).__name__}: expected an office errands "
-                             "environment (hdca_mj.suite.load('courier', 'errands', ...))")
+                             "environment (hdca_mj.suite.load('office', 'errands', ...))")
         n = physics.n_couriers()
         if len(kinds) != n:
             raise ValueError(f"kinds {kinds}: the environment has {n} courier(s); give one "
                              "agent kind per courier")
         rollout.check_control_step(env, self.domain)
-        learned = (load_learned(coefficients, self.domain)
-                   if isinstance(coefficients, (str, Path)) else coefficients)
-        from hdca_mj.harness.experiments import learned_per_agent
-        per_agent = learned_per_agent(self.domain, kinds, learned, progress)
+        per_agent = learned_per_courier(self.domain, kinds, learned)
         world_map = physics.world_map()
         self.agents = [rollout.make_agent(self.domain, kind, world_map, per_agent[k], courier=k)
                        for k, kind in enumerate(kinds)]
@@ -123,24 +128,68 @@ class HDCAPolicy:
         return lines
 
 
+def learned_per_courier(domain: Domain, kinds: Sequence[str],
+                        learned: Learned | None) -> list[Mapping | None]:
+    """Per courier the learned coefficients its kind runs with (None for a kind that learns
+    nothing); a file is read and checked against the domain once. A kind that learns and is
+    given none is a one-line ValueError saying how to get them."""
+    for kind in kinds:
+        domain.agent(kind)                      # an unknown kind: DomainError
+    if learned is None:
+        per_kind: Mapping = {}
+    elif isinstance(learned, (str, Path)) or "format" in learned:   # one set for all
+        per_kind = {kind: learned for kind in kinds}
+    else:
+        per_kind = learned
+        for kind in per_kind:
+            if kind not in domain.agents:
+                raise DomainError(f"learned: {kind!r}: valid choices are the agent kinds "
+                                  f"{', '.join(domain.agents)}")
+    loaded: dict[Any, Mapping] = {}
+    out: list[Mapping | None] = []
+    for kind in kinds:
+        rules = domain.agent(kind).learning
+        if not rules:
+            out.append(None)
+            continue
+        given = per_kind.get(kind)
+        if given is None:
+            raise ValueError(
+                f"agent {kind} learns ({', '.join(rules)}) and no learned coefficients were "
+                f"given: pass learned={{'{kind}': FILE or dict}}, from `hdca train EXPERIMENT "
+                f"--out {kind.lower()}.json` (an experiment whose learner is {kind}, e.g. "
+                f"{_EXAMPLE.get(tuple(sorted(rules)), 'hbi')}) or "
+                f"hdca_mj.harness.train(hdca_mj.harness.defining_experiment('{kind}'))")
+        if isinstance(given, (str, Path)):
+            key = str(given)
+            if key not in loaded:
+                loaded[key] = load_learned(given, domain)
+            given = loaded[key]
+        out.append(given)
+    return out
+
+
+# The office's experiment for a kind's learning rules (the message's example).
+_EXAMPLE = {("bi", "hebbian"): "hbi", ("bi",): "bi", ("hebbian",): "hebbian"}
+
+
 def policy(domain: Domain | str | Path | None, kinds: str | Sequence[str], env,
-           coefficients: Mapping | str | Path | None = None,
-           progress: Callable[[str], None] = print) -> HDCAPolicy:
+           learned: Learned | None = None) -> HDCAPolicy:
     """HDCA agents of `kinds` (one per courier of `env`) as a `TimeStep -> action` callable.
 
     Args:
       domain: a `Domain`, a domain file, or None for tasks/office_errands.toml.
       kinds: an agent kind ("AR") or one per courier (["AR", "ANR", "AL"]).
-      env: an office errands environment (`hdca_mj.suite.load("courier", "errands", ...)`),
+      env: a courier errands environment (`hdca_mj.suite.load("courier", "errands", ...)`),
         physical or normalised actions; its control step must be the domain's cognition.dt.
-      coefficients: learned coefficients (a file written by `hdca train` or
-        `hdca_mj.harness.experiments.train`, or its dict) for kinds that learn (AL, AH, ABI). Without
-        them such a kind is trained first by the experiment that defines it (AL: hbi, about
-        15 s), with one line through `progress` saying so.
+      learned: the learned coefficients of the kinds that learn (AL, AH, ABI): a file written
+        by `hdca train` or the dict `hdca_mj.harness.train` gives, for every such kind, or
+        one per kind ({"AL": "al.json"}). Kinds that learn nothing need none.
 
     Raises:
       ValueError (one line): a control step other than the domain's, a courier count other
-        than len(kinds), an environment that is not the office's.
+        than len(kinds), an environment that is not the office's, a kind that learns given
+        no coefficients (the message says how to get them).
       DomainError: an unknown kind, or coefficients that do not fit the domain.
     """
-    return HDCAPolicy(domain, kinds, env, coefficients, progress)
+    return HDCAPolicy(domain, kinds, env, learned)

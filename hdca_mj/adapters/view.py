@@ -35,7 +35,8 @@ def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None
            time_limit: float = 150.0, start_yaw: float = 0.0, width: int = 1024,
            height: int = 768, progress: Callable[[str], None] = print, world=None) -> None:
     """Opens the viewer on the office with `kinds` (1-3) as couriers from `start`; returns
-    when the window is closed. `learned`: per agent its learned coefficients (or None)."""
+    when the window is closed. `learned`: per agent its learned coefficients (None for a
+    kind that learns nothing; `hdca_mj.harness.learned_per_agent` gives them)."""
     check_display()
     from dm_control.viewer import application, views
 
@@ -48,15 +49,8 @@ def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None
         "time_limit": time_limit, "terminate_when_done": False,
         "control_timestep": domain.param("cognition", "dt"), "world": world})
     per_agent = list(learned) if learned is not None else [None] * len(kinds)
-    first = next((c for c in per_agent if c is not None), None)
-    policy = policies.HDCAPolicy(domain, kinds, env, first, progress)
-    # Agents whose coefficients differ from the first learned set get their own.
-    from hdca_mj import rollout
-    world_map = env.physics.world_map()
-    for k, (kind, coefficients) in enumerate(zip(kinds, per_agent)):
-        if coefficients is not None and coefficients is not first:
-            policy.agents[k] = rollout.make_agent(domain, kind, world_map, coefficients,
-                                                  courier=k)
+    by_kind = {kind: c for kind, c in zip(kinds, per_agent) if c is not None}
+    policy = policies.HDCAPolicy(domain, kinds, env, by_kind)
     announced = []
 
     def run(timestep):

@@ -20,8 +20,9 @@ from hdca_mj.util.resources import data_dir
 _PACKAGE = Path(hdca_mj.__file__).resolve().parent
 # The modules a training or test run executes (reports, plots, video and the CLI do not
 # change a run's record).
-_RUN_SOURCES = ("agent", "suite", "rollout.py", "harness/experiments.py", "util/atomic.py",
-                "util/geometry.py", "util/pyfloat.py")
+_RUN_SOURCES = ("agent", "suite", "rollout.py", "harness/spec.py", "harness/training.py",
+                "harness/testing.py", "util/atomic.py", "util/geometry.py", "util/pyfloat.py",
+                "util/toml.py")
 
 
 def digest(*parts: Any) -> str:
@@ -59,6 +60,7 @@ def file_digest(path: str | Path, full: bool = False) -> str:
 
 @functools.lru_cache(maxsize=None)
 def world_version(world: str | None = None) -> str:
-    """A hash of the world's files (manifest, MJCF, courier template; default: the office)."""
+    """A hash of the world's files (manifest, MJCF, courier template; default: the office):
+    the one world hash of the package (run and training hashes, sweep points)."""
     from hdca_mj.suite.world import load_world
     return load_world(world).digest()

@@ -539,7 +539,7 @@ def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, h
     import mediapy
 
     from hdca_mj import rollout
-    from hdca_mj.harness.experiments import start_yaw
+    from hdca_mj.harness.testing import start_yaw
 
     width, height = _check_size(width, height)
     fps = _check_fps(fps)
@@ -598,7 +598,7 @@ def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None 
       time_limit: simulated seconds before a run times out.
       fps: video frames per simulated second (the video runs at real time).
       width, height: even pixel sizes, width >= height (map square left, panel right).
-      seed: sets the start heading (`hdca_mj.harness.experiments.start_yaw(seed)`).
+      seed: sets the start heading (`hdca_mj.harness.testing.start_yaw(seed)`).
       events: world events of the scene (`hdca_mj.suite.events`), drawn on the map.
 
     Returns the runs' `RunResult`s, courier order. Bad sizes or fps raise ValueError.

@@ -47,7 +47,7 @@ def plan(experiment_names: list[str], seeds: tuple[int, ...] | None = None
     """The atlas's points (the baseline first) and the skipped changes with their reasons;
     `seeds` (if given) are the test seeds of every cell."""
     exp_paths = [str(experiments.experiment_path(n).resolve()) for n in experiment_names]
-    raw = sweep._domain_raw()
+    raw = sweep.domain_raw()
     points = [sweep.Point(0, "baseline", {}, [sweep.make_cell(p, {}) for p in exp_paths],
                           {"parameter": None, "change": "baseline"})]
     for c in points[0].cells:
@@ -104,7 +104,7 @@ def run(out_dir: str | Path, all_experiments: bool = False, workers: int = 2,
         + (f"; test seeds {', '.join(map(str, seeds))}" if seeds is not None else ""))
     own = engine is None
     if own:
-        engine = sweep.SerialEngine() if serial else sweep.RayEngine(workers, address)
+        engine = sweep.InlineEngine() if serial else sweep.RayEngine(workers, address)
     t0 = time.perf_counter()
     try:
         summaries = sweep.run_points(points, out_dir, engine, resume, say, tty)
@@ -195,7 +195,7 @@ def atlas_markdown(doc: dict) -> str:
     lines.append("| parameter | change | value | " + " | ".join(c["key"] for c in cols) + " |")
     lines.append("|---" * (len(cols) + 3) + "|")
     for row in doc["rows"]:
-        vals = ", ".join(sweep._fmt(v) for v in row["values"].values()) or "-"
+        vals = ", ".join(sweep.fmt_value(v) for v in row["values"].values()) or "-"
         cells = []
         for c in cols:
             cell = row["cells"][c["key"]]
@@ -208,7 +208,7 @@ def atlas_markdown(doc: dict) -> str:
         lines += ["Skipped changes (values the model does not accept):", ""]
         for s in doc["skipped"]:
             lines.append(f"- `{s['parameter']}` {s['change']} on {s['experiment']} "
-                         f"({sweep._fmt(s['value'])}): {s['reason']}")
+                         f"({sweep.fmt_value(s['value'])}): {s['reason']}")
         lines.append("")
     lines += ["Claims:", ""] + [f"- `{c['key']}`: {c['claim']}" for c in cols]
     if "wall_s" in doc:

@@ -166,9 +166,10 @@ def run_stress(cases: list[Case], domain_path: str | None = None, workers: int =
                world: str | None = None) -> list[dict]:
     """Runs every case (on the experiments' worker pool when `workers` > 1: workers only
     compute, interrupts are the main process's); results in case order. Writes nothing."""
-    from hdca_mj.harness.experiments import _Runner
+    from hdca_mj.harness import jobs
     results: list[Any] = [None] * len(cases)
-    runner = _Runner(workers)
+    engine = jobs.local_engine(workers)
+    runner = jobs.Dispatcher(engine)
     done = 0
 
     def store(result, i):
@@ -176,13 +177,10 @@ def run_stress(cases: list[Case], domain_path: str | None = None, workers: int =
         results[i] = result
         done += 1
         progress(done, len(cases))
-    try:
+    with jobs.running(engine):
         for i, case in enumerate(cases):
             runner.submit(_case_job, (domain_path, case, world), lambda r, i=i: store(r, i))
-    except BaseException:
-        runner.terminate()
-        raise
-    runner.drain()
+        runner.drain()
     return results
 
 

@@ -1,0 +1,268 @@
+"""Jobs: the one way the package runs independent computations, here or in parallel.
+
+A job is `fn(arg)`: a module-level function and plain data (file paths, override tables,
+learned coefficients as lists), so that it can run in another process; nothing live crosses.
+Every job is deterministic and independent of the others, so results do not depend on the
+engine or the schedule. Only the main process writes files: a job only computes and returns.
+
+An engine has one interface:
+
+  submit(fn, arg) -> handle     starts the job (or queues it)
+  wait(handles) -> [(handle, Outcome)]
+                                blocks until at least one of `handles` is done; gives every
+                                done one, in the order of `handles`. `Outcome.get()` is the
+                                job's value, or raises the exception the job raised
+  close()                       waits for the engine's workers to end (after the last wait)
+  terminate()                   stops the workers now (an error, Ctrl-C)
+  name, capacity                what it is, and how many jobs are worth keeping in flight
+
+The engines: `InlineEngine` (in this process, one job at a time, in submission order, each
+when it is waited for), `PoolEngine` (spawned worker processes on this machine, with the
+signal handling that lets Ctrl-C, SIGTERM and a full disk end a run within seconds) and
+`RayEngine` (a local Ray instance or a cluster; Ray is the optional `sweep` extra, imported
+only here). `local_engine(workers)` is the inline engine for one worker, else the pool.
+`Dispatcher` runs jobs with a callback each (`on_done(value)`, in this process) on any
+engine: the experiments and the stress test use it; the sweep schedules on an engine itself.
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import multiprocessing
+import multiprocessing.queues
+import os
+import signal
+import time
+from typing import Any, Callable, Iterator, Protocol
+
+MAX_RETRIES = 3  # Ray: a job whose worker dies is run again, up to this many times
+MISSING_RAY = ("the Ray engine needs the 'sweep' extra (Ray, tqdm): "
+               "pip install 'hdca-mujoco[sweep]' (or make install-dev)")
+
+
+class EngineError(ValueError):
+    """An engine that cannot start (one line: what is missing and how to get it)."""
+
+
+@dataclasses.dataclass
+class Outcome:
+    """A finished job: its value, or the exception it raised."""
+
+    value: Any = None
+    error: BaseException | None = None
+
+    def get(self) -> Any:
+        if self.error is not None:
+            raise self.error
+        return self.value
+
+
+def _outcome(get: Callable[[], Any]) -> Outcome:
+    try:
+        return Outcome(get())
+    except Exception as e:  # noqa: BLE001 - the job's own error, handed to the caller
+        return Outcome(error=e)
+
+
+class Engine(Protocol):
+    name: str
+    capacity: int
+
+    def submit(self, fn: Callable[[Any], Any], arg: Any) -> Any: ...
+
+    def wait(self, handles: list) -> list[tuple[Any, Outcome]]: ...
+
+    def close(self) -> None: ...
+
+    def terminate(self) -> None: ...
+
+
+def worker_count(requested: int, n_jobs: int) -> int:
+    """`requested` workers, capped at the number of jobs and of CPUs (at least 1)."""
+    return max(1, min(requested, n_jobs, os.cpu_count() or 1))
+
+
+def local_engine(workers: int) -> "InlineEngine | PoolEngine":
+    """The inline engine for one worker (or fewer), else a pool of `workers` processes."""
+    return InlineEngine() if workers <= 1 else PoolEngine(workers)
+
+
+@contextlib.contextmanager
+def running(engine: Engine, own: bool = True) -> Iterator[Engine]:
+    """Closes an engine one owns when the block ends, or stops its workers first if the
+    block raises (an error, Ctrl-C); an engine one does not own is left as it is."""
+    try:
+        yield engine
+    except BaseException:
+        if own:
+            engine.terminate()
+        raise
+    if own:
+        engine.close()
+
+
+class Dispatcher:
+    """Jobs with a callback each on an engine: `on_done(value)` runs in this process, in
+    `drain`, as each job finishes (and may submit more jobs). A job's exception is raised
+    from `drain` when its turn comes."""
+
+    def __init__(self, engine: Engine):
+        self.engine = engine
+        self.pending: dict[Any, Callable[[Any], None] | None] = {}   # submission order
+
+    def submit(self, fn: Callable[[Any], Any], arg: Any,
+               on_done: Callable[[Any], None] | None = None) -> Any:
+        handle = self.engine.submit(fn, arg)
+        self.pending[handle] = on_done
+        return handle
+
+    def drain(self) -> None:
+        """Waits until every submitted job (and every job an `on_done` submits) is done."""
+        while self.pending:
+            for handle, outcome in self.engine.wait(list(self.pending)):
+                on_done = self.pending.pop(handle)
+                value = outcome.get()
+                if on_done:
+                    on_done(value)
+
+
+# ---------------------------------------------------------------------------- inline
+class InlineEngine:
+    """Runs the jobs in this process, one at a time, in submission order: a job runs when
+    it is the first of the handles waited for."""
+
+    name = "inline"
+    capacity = 1
+
+    def __init__(self):
+        self._jobs: dict[int, tuple[Callable, Any]] = {}
+        self._n = 0
+
+    def submit(self, fn: Callable[[Any], Any], arg: Any) -> int:
+        self._n += 1
+        self._jobs[self._n] = (fn, arg)
+        return self._n
+
+    def wait(self, handles: list) -> list[tuple[Any, Outcome]]:
+        h = handles[0]
+        fn, arg = self._jobs.pop(h)
+        return [(h, _outcome(lambda: fn(arg)))]
+
+    def close(self) -> None:
+        pass
+
+    def terminate(self) -> None:
+        self._jobs.clear()
+
+
+# ------------------------------------------------------------------------------ pool
+# The pool's queue operations: a worker in one of them may hold the queue's lock.
+_QUEUE_CODES = (multiprocessing.queues.SimpleQueue.get.__code__,
+                multiprocessing.queues.SimpleQueue.put.__code__)
+
+
+def worker_exit(signum, frame):
+    """SIGTERM in a worker. In a queue operation of the pool's worker loop (waiting for a
+    task, or handing back a result) it raises SystemExit, whose unwinding releases the
+    queue's lock the worker may hold: a worker gone with the lock held would leave the
+    pool's terminate waiting for it forever. Anywhere else the worker holds no queue lock
+    and exits at once: an exception raised inside a run could be swallowed where the run's
+    code calls back from C (numba's compiled-code cache does, through ctypes), leaving the
+    worker alive with SIGTERM ignored, and the pool's terminate waiting for it."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    while frame is not None:
+        if frame.f_code in _QUEUE_CODES:
+            raise SystemExit(128 + signum)
+        frame = frame.f_back
+    os._exit(128 + signum)
+
+
+def worker_init() -> None:
+    """Workers leave interrupts to the main process: SIGINT (Ctrl-C reaches the whole
+    process group) is ignored; SIGTERM (the pool's terminate, or a signal to the group)
+    ends them quietly (`worker_exit`). A worker killed outright while idle would leave the
+    pool's task-queue lock held, and the pool's terminate would then wait for it forever."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, worker_exit)
+
+
+class PoolEngine:
+    """Runs the jobs on a pool of `workers` spawned worker processes on this machine."""
+
+    name = "pool"
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.capacity = 2 * workers
+        # Started with SIGINT ignored, which a new interpreter keeps: a Ctrl-C while a
+        # worker is still starting up (before `worker_init`) leaves no traceback.
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            self.pool = multiprocessing.get_context("spawn").Pool(workers, worker_init)
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+    def submit(self, fn: Callable[[Any], Any], arg: Any):
+        return self.pool.apply_async(fn, (arg,))
+
+    def wait(self, handles: list) -> list[tuple[Any, Outcome]]:
+        while True:
+            ready = [h for h in handles if h.ready()]
+            if ready:
+                return [(h, _outcome(h.get)) for h in ready]
+            time.sleep(0.02)
+
+    def close(self) -> None:
+        self.pool.close()
+        self.pool.join()
+
+    def terminate(self) -> None:
+        self.pool.terminate()
+        self.pool.join()
+
+
+# ------------------------------------------------------------------------------- ray
+class RayEngine:
+    """Runs the jobs on Ray: a cluster at `address` (or RAY_ADDRESS), else a local instance
+    with `workers` CPUs that starts here and stops on `close`. A job whose worker dies is
+    retried (MAX_RETRIES); an exception raised by a job is not (it would raise again)."""
+
+    name = "ray"
+
+    def __init__(self, workers: int = 2, address: str | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise EngineError(MISSING_RAY) from None
+        self.ray = ray
+        address = address or os.environ.get("RAY_ADDRESS") or None
+        env = {"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}}
+        kwargs = dict(include_dashboard=False, log_to_driver=False,
+                      logging_level=logging.WARNING, runtime_env=env)
+        t0 = time.perf_counter()
+        if address:
+            ray.init(address=address, **kwargs)
+        else:
+            ray.init(num_cpus=workers, **kwargs)
+        self.start_s = time.perf_counter() - t0
+        self.address = address
+        self.cpus = int(ray.cluster_resources().get("CPU", workers))
+        self.capacity = max(2, 2 * self.cpus)
+        self._remote: dict = {}
+
+    def submit(self, fn: Callable[[Any], Any], arg: Any):
+        if fn not in self._remote:
+            self._remote[fn] = self.ray.remote(max_retries=MAX_RETRIES, num_cpus=1)(fn)
+        return self._remote[fn].remote(arg)
+
+    def wait(self, handles: list) -> list[tuple[Any, Outcome]]:
+        self.ray.wait(handles, num_returns=1)  # blocks until one is done
+        ready, _ = self.ray.wait(handles, num_returns=len(handles), timeout=0)
+        return [(h, _outcome(lambda h=h: self.ray.get(h))) for h in ready]
+
+    def close(self) -> None:
+        self.ray.shutdown()
+
+    def terminate(self) -> None:
+        self.ray.shutdown()

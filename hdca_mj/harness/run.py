@@ -1,0 +1,224 @@
+"""Running experiments (paper, section 5): train, test, summarise, write, resume.
+
+`run_experiments` trains every named experiment and runs its test runs, in worker processes
+if asked (`hdca_mj.harness.jobs`), writing each run as it finishes so that an interrupted
+experiment resumes where it stopped; the results are identical serial or parallel. Each
+experiment's result (`summaries.experiment_result`) is written as NAME.json and NAME.md with
+its pictures (trajectory map, learning curve, activation traces).
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from hdca_mj import rollout
+from hdca_mj.agent.learning import load_learned
+from hdca_mj.harness import jobs, provenance, testing, training
+from hdca_mj.harness.spec import (Experiment, jsonable, load_experiment, run_key, start_key,
+                                  with_cases)
+from hdca_mj.harness.summaries import experiment_result
+from hdca_mj.harness.training import training_hash
+from hdca_mj.outputs.report import section_label
+from hdca_mj.util.atomic import OutputError, write_json_atomic, write_text_atomic
+
+
+def run_experiment(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
+                   resume: bool = False, progress: Callable[[str], None] = lambda s: None,
+                   learned_path: str | Path | None = None, world: str | None = None,
+                   domain_path: str | None = None) -> dict:
+    """One experiment (see `run_experiments`); `learned_path` skips training."""
+    exp = load_experiment(name_or_path, world, domain_path)
+    paths = {exp.name: learned_path} if learned_path is not None else None
+    return run_experiments([name_or_path], out_dir, workers, resume, progress, paths,
+                           world, domain_path)[0]
+
+
+def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
+              out_dir: Path) -> dict:
+    """The experiment's PNGs (trajectory map, learning curve, activation traces of one start);
+    returns {caption: file name} for the reports."""
+    from hdca_mj.outputs import plots
+    pictures = {}
+    runs = [(r["agent"], r, paths.get(run_key(r["agent"], start_key(r["start"]),
+                                                r.get("seed", 0))))
+            for r in result["runs"]]
+    name = f"{exp.name}.map.png"
+    plots.trajectory_map(runs, list(exp.agents), out_dir / name,
+                         title=f"{exp.name} ({section_label(exp.section)}): every test run, "
+                               "one panel per agent",
+                         world_map=rollout.world_physics(exp.world).world_map(),
+                         domain=exp.domain)
+    pictures["trajectory map"] = name
+    if exp.method != "hebbian":
+        name = f"{exp.name}.training.png"
+        plots.learning_curve(result["training"], out_dir / name)
+        pictures["learning curve"] = name
+    start = testing.trace_start(exp)
+    for agent in exp.agents:
+        key = run_key(agent, start, exp.seeds[0])
+        path = paths.get(key)
+        if path and "trace" in path:
+            record = next(r for r in result["runs"] if run_key(
+                r["agent"], start_key(r["start"]), r.get("seed", 0)) == key)
+            name = f"{exp.name}.trace.{agent}.png"
+            plots.activation_plot(path["trace"], exp.domain, record, out_dir / name)
+            pictures[f"activations of {agent} from {jsonable(start)}"] = name
+    return pictures
+
+
+def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
+            out_dir: Path, paths: Mapping[str, dict] | None = None) -> dict:
+    from hdca_mj.outputs import report
+    result = experiment_result(exp, learned, by_key)
+    result["provenance"] = provenance.record(provenance.experiment_inputs(exp))
+    pictures = _pictures(exp, result, paths or {}, out_dir)
+    write_json_atomic(out_dir / f"{exp.name}.json", result)
+    result["pictures"] = pictures
+    write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
+    return result
+
+
+def _read_json(path: Path) -> Any:
+    """A saved JSON file, or None if it cannot be read or parsed (it is then rewritten)."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _reusable_run(path: Path, config_hash: str) -> dict | None:
+    rec = _read_json(path)
+    if (isinstance(rec, dict) and rec.get("config_hash") == config_hash
+            and rec.get("status") in testing.STATUSES):
+        return rec
+    return None
+
+
+# Bytes a test run's record takes at least: in NAME.json (always rewritten) and in its own
+# file under NAME.runs/ (unless reused). Measured: about 1.9 kB and 1.6 kB.
+_RECORD_BYTES = 1800
+_RUN_FILE_BYTES = 1500
+
+
+def _check_space(out_dir: Path, n_jobs: int, resume: bool) -> None:
+    """Fails before the first run if the output folder's file system cannot hold even the
+    run records (a lower bound: a full disk met later still ends with one line)."""
+    st = os.statvfs(out_dir)
+    free = st.f_bavail * st.f_frsize
+    need = n_jobs * (_RECORD_BYTES + (0 if resume else _RUN_FILE_BYTES))
+    if free < need:
+        raise OutputError(out_dir, f"not enough space: {n_jobs} runs need at least "
+                          f"{need // 1024} KiB, {free // 1024} KiB free")
+
+
+def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int = 1,
+                    resume: bool = False, progress: Callable[[str], None] = lambda s: None,
+                    learned_paths: Mapping[str, str | Path] | None = None,
+                    world: str | None = None, domain_path: str | None = None,
+                    engine: jobs.Engine | None = None) -> list[dict]:
+    """Trains and tests every named experiment, sharing one pool of up to `workers`
+    processes (capped at the number of runs and of CPUs), or the given `engine`
+    (`hdca_mj.harness.jobs`; left open).
+
+    Writes, per experiment NAME: OUT/NAME.coefficients.json (the learned coefficients and
+    training log), OUT/NAME.runs/*.json (each test run, as it finishes), OUT/NAME.json and
+    OUT/NAME.md. With `resume`, coefficients and runs already written are reused if their
+    `config_hash` matches the current settings (see `hdca_mj.harness.fingerprint`); others are
+    discarded and run again. Every experiment file (and every given coefficients file) is
+    validated before the first run. Every file is written atomically by this process; a
+    write that fails raises `OutputError` (naming the file) after stopping the workers.
+    """
+    out_dir = Path(out_dir)
+    exps = [case for n in names for case in with_cases(load_experiment(n, world, domain_path))]
+    learned_paths = dict(learned_paths or {})
+    given = {e.name: load_learned(learned_paths[e.name], e.domain)
+             for e in exps if e.name in learned_paths}
+    n_jobs = sum(len(e.agents) * (len(e.seeds) * len(e.test_starts)
+                                  + len(e.extra_seeds) * len(e.extra_starts))
+                 for e in exps)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(out_dir, e.strerror or str(e)) from None
+    _check_space(out_dir, n_jobs, resume)
+    own = engine is None
+    if own:
+        engine = jobs.local_engine(jobs.worker_count(workers, n_jobs))
+    runner = jobs.Dispatcher(engine)
+    trainings: dict[str, Any] = {}
+    records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
+    paths: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
+
+    def trained(learned, exp, coeff_path):
+        learned = {**learned, "provenance": provenance.record(provenance.experiment_inputs(exp))}
+        write_json_atomic(coeff_path, learned)
+        trainings[exp.name] = learned
+        start_tests(exp, learned)
+
+    def start_tests(exp, learned):
+        _report_training(exp, learned, progress)
+        runs_dir = out_dir / f"{exp.name}.runs"
+        runs_dir.mkdir(parents=True, exist_ok=True)
+        todo, discarded = [], 0
+        for job in testing.run_jobs(exp, learned):
+            key = job.key
+            path = runs_dir / f"{key}.json"
+            rec = _reusable_run(path, job.config_hash) if resume and path.exists() else None
+            if rec is not None:
+                records[exp.name][key] = rec
+                trail = runs_dir / f"{key}.path.json"
+                saved = _read_json(trail) if trail.exists() else None
+                if isinstance(saved, dict):
+                    paths[exp.name][key] = saved
+            else:
+                discarded += resume and path.exists()
+                todo.append(job)
+        progress(f"{exp.name}: {len(todo)} test runs"
+                 + (f" ({len(records[exp.name])} reused, {discarded} discarded: made with "
+                    "other settings or unreadable)" if resume else ""))
+
+        def done(item, name=exp.name, runs_dir=runs_dir):
+            key, rec, trail = item
+            write_json_atomic(runs_dir / f"{key}.path.json", trail)
+            write_json_atomic(runs_dir / f"{key}.json", rec)
+            records[name][key] = rec
+            paths[name][key] = trail
+
+        for job in todo:
+            runner.submit(testing.run_job, job, done)
+
+    with jobs.running(engine, own):
+        for exp in exps:
+            coeff_path = out_dir / f"{exp.name}.coefficients.json"
+            if exp.name in given:
+                trainings[exp.name] = given[exp.name]
+                start_tests(exp, given[exp.name])
+                continue
+            if resume and coeff_path.exists():
+                saved = _read_json(coeff_path)
+                if isinstance(saved, dict) and saved.get("config_hash") == training_hash(exp):
+                    learned = load_learned(coeff_path, exp.domain)
+                    progress(f"{exp.name}: training reused from {coeff_path}")
+                    trainings[exp.name] = learned
+                    start_tests(exp, learned)
+                    continue
+                progress(f"{exp.name}: training in {coeff_path} discarded (made with other "
+                         "settings or unreadable)")
+            progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
+            runner.submit(training.train_job, (str(exp.path), world, domain_path),
+                          lambda learned, exp=exp, p=coeff_path: trained(learned, exp, p))
+        runner.drain()
+    return [_result(exp, trainings[exp.name], records[exp.name], out_dir, paths[exp.name])
+            for exp in exps]
+
+
+def _report_training(exp: Experiment, learned: Mapping, progress) -> None:
+    log = learned["training"]
+    for r in log.get("runs", []):
+        progress(f"{exp.name} training run {r['run']}: {r['status']}, {r['completion_time_s']}"
+                 f" s, {r['pen_tasks']} pen tasks{' (criterion met)' if r['criterion_met'] else ''}")
+    if exp.method == "hebbian":
+        progress(f"{exp.name}: route {log.get('route_time_s')} s, "
+                 f"{log.get('coactive_steps')} co-active steps")

@@ -1,0 +1,153 @@
+"""Training (paper, section 5): an experiment's learner learns its coefficients.
+
+`train` runs the experiment's training (a Hebbian route drive, or BI / HBI training runs until
+the criterion is met) and gives the learned-coefficients dict with its log;
+`training_hash` and `learned_hash` fingerprint what determines the coefficients and the
+coefficients themselves. `learned_per_agent` gives each agent kind its coefficients,
+training a kind that needs them by the experiment that defines it (`defining_experiment`).
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping
+
+from hdca_mj import rollout
+from hdca_mj.agent.domain import Domain, DomainError
+from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
+from hdca_mj.agent.learning import bi_criterion_met, bi_update, hbi_criterion_met, learned_dict
+from hdca_mj.harness.fingerprint import code_version, digest, world_version
+from hdca_mj.harness.spec import Experiment, available_experiments, jsonable, load_experiment
+from hdca_mj.outputs.report import section_label
+from hdca_mj.util.resources import data_dir
+
+
+def training_hash(exp: Experiment) -> str:
+    """The hash of everything that determines an experiment's learned coefficients."""
+    return digest("training", exp.domain.fingerprint, world_version(exp.world), code_version(),
+                  exp.method, exp.learner, jsonable(exp.train_start),
+                  [jsonable(p) for p in exp.route or []], exp.max_training_runs,
+                  exp.time_limit)
+
+
+def learned_hash(learned: Mapping) -> str:
+    """The hash of the learned coefficients themselves (what a test run uses of them)."""
+    return digest({k: learned[k] for k in ("learning", "sigma", "belief", "belief_bar")})
+
+
+def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> dict:
+    """Runs the experiment's training; returns the learned-coefficients dict (with log)."""
+    domain = exp.domain
+    c1 = domain.param("learning", "c1")
+    gamma = domain.param("learning", "gamma")
+    coefficients = domain.coefficients.copy()
+    log: dict[str, Any] = {"method": exp.method, "start": jsonable(exp.train_start),
+                           "runs": []}
+    if exp.method == "hebbian":
+        env = rollout.make_env(exp.train_start, 1, exp.time_limit,
+                               control_timestep=domain.param("cognition", "dt"), world=exp.world)
+        trainer = HebbianRouteTrainer(domain, env.physics.world_map(), _route_points(exp, env),
+                                      c1)
+        outcome = rollout.rollout(env, [trainer])
+        if outcome["timeout"]:
+            raise RuntimeError(f"{exp.name}: the Hebbian training route did not end within "
+                               f"{exp.time_limit} s")
+        coefficients.sigma = trainer.sigma
+        log["route_time_s"] = round(trainer.time, 3)
+        log["coactive_steps"] = trainer.coactive_steps
+        log["stopped"] = "end of route"
+        progress(f"hebbian route: {trainer.time:.1f} s, {trainer.coactive_steps} co-active steps")
+        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp))
+
+    hbi = exp.method == "hbi"
+    rules = domain.agent(exp.learner).learning
+    hebbian = hbi and "hebbian" in rules
+    previous_time = None
+    for i in range(exp.max_training_runs):
+        result, agent = rollout.run_errands(
+            domain, exp.learner, exp.train_start, time_limit=exp.time_limit,
+            hebbian_c1=c1 if hebbian else None, coefficients=coefficients.copy(),
+            world=exp.world)
+        rec = result.record
+        t = rec["completion_time_s"]
+        if hebbian:
+            coefficients.sigma = agent.coefficients.sigma.copy()
+        counts = rec["redundant_tasks"]
+        met = (hbi_criterion_met(counts, t, previous_time) if hbi
+               else bi_criterion_met(counts))
+        log["runs"].append({"run": i + 1, "status": rec["status"], "completion_time_s": t,
+                            "pen_tasks": rec["pen_tasks"], "sequence": rec["sequence"],
+                            "criterion_met": met})
+        progress(f"{exp.method} training run {i + 1}: {rec['status']}, {t} s, "
+                 f"{rec['pen_tasks']} pen tasks{' (criterion met)' if met else ''}")
+        if rec["status"] == "timeout" or t is None:
+            t = exp.time_limit
+        if met:
+            log["stopped"] = "criterion met"
+            break
+        if "bi" in rules:
+            bi_update(coefficients, gamma)
+        previous_time = t
+    else:
+        log["stopped"] = f"max_runs ({exp.max_training_runs}) reached"
+    log["n_runs"] = len(log["runs"])
+    learning = [r for r in ("hebbian", "bi") if r in rules]
+    return learned_dict(domain, coefficients, learning, log, training_hash(exp))
+
+
+def _route_points(exp: Experiment, env) -> list:
+    xy = env.physics.world_map()["intersections"]
+    return [xy[p] if isinstance(p, str) else p for p in exp.route]
+
+
+def train_job(args) -> dict:
+    """A training in a worker process or inline: (experiment file, world, domain path) in,
+    the learned-coefficients dict out."""
+    path, world, domain_path = args if isinstance(args, tuple) else (args, None, None)
+    return train(load_experiment(path, world, domain_path))
+
+
+# ------------------------------------------------------------ learned agents on demand
+def defining_experiment(kind: str, domain: Domain | None = None) -> Experiment:
+    """The experiment whose learner is `kind` (AL: hbi, ABI: bi, AH: hebbian); experiments
+    built on another (`base`, e.g. geography) never define a kind. With `domain`, the first
+    such experiment on a domain of the same tasks (the clinic's ABI: clinic_bi)."""
+    first = None
+    for name in available_experiments():
+        exp = load_experiment(name)
+        if exp.learner == kind and len(exp.sources) == 1:
+            if domain is None or tuple(exp.domain.tasks) == tuple(domain.tasks):
+                return exp
+            first = first or exp
+    if first is not None:
+        return first
+    raise DomainError(f"agent {kind}: no experiment in {data_dir('experiments')} trains it; "
+                      "pass a coefficients file")
+
+
+def learned_per_agent(domain: Domain, kinds: list[str], learned: Mapping | None,
+                      progress: Callable[[str], None] = print) -> list[Mapping | None]:
+    """The learned coefficients each of `kinds` runs with (None for kinds that learn nothing).
+
+    A kind that learns and is given no coefficients (`learned` None) is trained first by the
+    experiment that defines it, with one line through `progress` saying so; every such kind
+    is trained once.
+    """
+    trained: dict[str, Mapping] = {}
+    out = []
+    for kind in kinds:
+        if not domain.agent(kind).learning:
+            out.append(None)
+        elif learned is not None:
+            out.append(learned)
+        else:
+            if kind not in trained:
+                exp = defining_experiment(kind, domain)
+                if tuple(exp.domain.tasks) != tuple(domain.tasks):
+                    raise DomainError(f"agent {kind}: experiment {exp.name} trains it on "
+                                      "another domain, whose tasks differ; pass a "
+                                      "coefficients file")
+                progress(f"{kind} needs learned coefficients and none were given: training "
+                         f"them first with experiment {exp.name} ({section_label(exp.section)}; "
+                         "--coefficients FILE skips this)")
+                trained[kind] = train(exp)
+            out.append(trained[kind])
+    return out
