@@ -130,7 +130,7 @@ def cmd_run(args) -> None:
     tasks = ", ".join(f"{t['name']} {t['time']:.1f}s" for t in r["tasks"])
     clearance = "n/a" if r["min_clearance_m"] is None else f"{r['min_clearance_m']:.3f} m"
     _print(f"{r['agent']} from {r['start']}: {r['status']} in {r['completion_time_s']} s; "
-           f"tasks {tasks}; pen tasks {r['pen_tasks']}; min clearance {clearance}"
+           f"tasks {tasks}; {rollout.redundancy_text(r)}; min clearance {clearance}"
            + (f"; {r['reason']}" if r.get("reason") else ""))
     _print("wrote " + ", ".join(map(str, paths)))
 

@@ -238,6 +238,15 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
             "errands_done": timestep.observation["errands_done"].copy(), "failure": failure}
 
 
+def redundancy_text(record: Mapping) -> str:
+    """A run's redundant tasks per set, by the sets' names: "pens 1", "supplies 1, coffee 2"
+    (records without `redundant_by_set`: "redundant tasks N")."""
+    by_set = record.get("redundant_by_set")
+    if by_set:
+        return ", ".join(f"{name} {n}" for name, n in by_set.items())
+    return f"redundant tasks {record.get('redundant_count', record.get('pen_tasks'))}"
+
+
 def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> dict:
     """The JSON-able record of one agent's run."""
     tasks = agent.tasks_record()
@@ -256,8 +265,13 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "completion_time_s": None if agent.finish_time is None else round(agent.finish_time, 6),
         "tasks": tasks,
         "sequence": [t["name"] for t in tasks],
-        "pen_tasks": redundant_count([t["name"] for t in tasks], agent.domain),
+        "redundant_count": redundant_count([t["name"] for t in tasks], agent.domain),
         "redundant_tasks": per_set_counts([t["name"] for t in tasks], agent.domain),
+        "redundant_by_set": dict(zip(agent.domain.redundancy_set_names,
+                                     per_set_counts([t["name"] for t in tasks], agent.domain))),
+        # Deprecated alias of redundant_count (the office's pen tasks), kept for scripts
+        # that read it; CHANGELOG.md.
+        "pen_tasks": redundant_count([t["name"] for t in tasks], agent.domain),
         "errands_done": bool(done_errands),
         "transitions": [t.to_dict() for t in agent.transitions],
         "deliberations": sum(t.deliberated for t in agent.transitions),

@@ -125,7 +125,7 @@ CASES = [
     Case("rows not a table", RUN_D, dom(("rows = { getPens = 0.15 }", "rows = 5")),
          words=("coefficients.belief_bar_desire.rows", "5")),
     Case("redundancy.pairs a number", RUN_D,
-         dom(('pairs = [["GetPensFromSC", "GetPensFromAO"]]', "pairs = 5")),
+         dom(('sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]', "pairs = 5")),
          words=("redundancy.pairs", "5")),
     # ---- nonsense values, before any run
     Case("repeller_range 0", RUN_D, dom(("repeller_range = { value = 0.6,",

@@ -75,12 +75,12 @@ def test_same_start_within_one_control_step():
 
 
 @pytest.mark.parametrize("spec, field", [
-    ({"agent": "AX", "predicate": "pen_tasks", "value": 1}, "claims[0].agent"),
+    ({"agent": "AX", "predicate": "redundant_count", "value": 1}, "claims[0].agent"),
     ({"agent": "AL", "predicate": "faster_than"}, "claims[0].other"),
     ({"agent": "AL", "predicate": "does", "tasks": ["Coffee"]}, "claims[0].tasks"),
-    ({"agent": "AL", "predicate": "pen_tasks"}, "claims[0].value"),
+    ({"agent": "AL", "predicate": "redundant_count"}, "claims[0].value"),
     ({"agent": "AR", "predicate": "training_runs"}, "claims[0].agent"),
-    ({"agent": "AL", "predicate": "pen_tasks", "value": 1, "min": 16}, "claims[0].min"),
+    ({"agent": "AL", "predicate": "redundant_count", "value": 1, "min": 16}, "claims[0].min"),
 ])
 def test_bad_claims_fail_naming_the_field(tmp_path, spec, field):
     from hdca_mj.agent.domain import DomainError
@@ -125,13 +125,21 @@ def test_section_label_names_paper_sections_and_our_own():
 
 def test_summary_headings_name_the_domains_first_redundancy_set():
     from hdca_mj.outputs.report import _set_headings
+    from hdca_mj.agent.domain import load_domain
+    clinic = load_domain("tasks/clinic_rounds.toml")
     one, every, preferred, count = _set_headings([["GetSuppliesFromWest", "GetSuppliesFromEast"],
-                                                  ["GetCoffeeFromKitchen", "GetCoffeeFromCafe"]])
-    assert one == "exactly one of GetSuppliesFromWest/GetSuppliesFromEast"
-    assert preferred == "GetSuppliesFromWest and not GetSuppliesFromEast"
+                                                  ["GetCoffeeFromKitchen", "GetCoffeeFromCafe"]],
+                                                 clinic.abbreviations,
+                                                 list(clinic.redundancy_set_names))
+    assert one == "exactly one of SW/SE"
+    assert preferred == "SW and not SE"
     assert count == "redundant tasks (every set)"
-    assert _set_headings([["GetPensFromAO", "GetPensFromSC"]])[2:] == ("AO and not SC",
-                                                                      "AO/SC tasks")
+    office = load_domain()
+    assert _set_headings([["GetPensFromAO", "GetPensFromSC"]], office.abbreviations,
+                         list(office.redundancy_set_names))[2:] == ("AO and not SC",
+                                                                    "pens tasks")
+    assert _set_headings([["GetPensFromAO", "GetPensFromSC"]], {})[2:] == (
+        "GetPensFromAO and not GetPensFromSC", "GetPensFromAO/GetPensFromSC tasks")
 
 
 def test_summary_counts_the_first_redundancy_set_of_each_run():
@@ -142,3 +150,23 @@ def test_summary_counts_the_first_redundancy_set_of_each_run():
              "min_clearance_m": 0.2} for i, c in enumerate([[1, 1], [2, 0], [1, 0]])]
     s = summarise(runs, ("AR",), load_domain())["AR"]
     assert (s["exactly_one_pen"], s["both_pens"], s["one_of_each_set"]) == (2, 1, 1)
+    assert s["redundancy"]["pens"] == {"exactly_one": 2, "all": 1, "preferred_only": 0}
+
+
+def test_the_old_predicate_name_loads_with_one_line_of_warning(tmp_path):
+    from hdca_mj.harness.experiments import load_experiment
+    from hdca_mj.util.deprecation import FileDeprecationWarning
+    p = tmp_path / "x.toml"
+    p.write_text('base = "hbi"\n[[claims]]\nid = "c"\nclaim = "c"\nagent = "AL"\n'
+                 'predicate = "pen_tasks"\nvalue = 1\n')
+    with pytest.warns(FileDeprecationWarning, match=r"claims\[\d+\].predicate: 'pen_tasks' is "
+                      r"deprecated, use 'redundant_count'") as caught:
+        exp = load_experiment(p)
+    assert all("\n" not in str(w.message) for w in caught)
+    assert [c.predicate for c in exp.claims if c.id == "c"] == ["redundant_count"]
+    runs = [run("AL", "I00", [ML, RC, AO, GC], 60.0), run("AL", "I01", [ML, SC, AO, GC], 60.0)]
+    for r in runs:
+        r["redundant_count"] = r.pop("pen_tasks")
+    c = check({"id": "x", "claim": "", "agent": "AL", "predicate": "redundant_count",
+               "value": 1, "min": 0.5}, result(runs))
+    assert (c["count"], c["of"], c["holds"]) == (1, 2, True)

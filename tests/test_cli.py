@@ -19,7 +19,8 @@ GAMMA_LINE = f"gamma = {{ value = {load_domain().param('learning', 'gamma'):g},"
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 AGENTS = ("AR", "ANR", "AL", "AH", "ANH", "ABI", "ANBI")
-RUN_KEYS = {"agent", "start", "status", "completion_time_s", "tasks", "pen_tasks",
+RUN_KEYS = {"agent", "start", "status", "completion_time_s", "tasks", "redundant_count",
+            "redundant_tasks", "redundant_by_set", "pen_tasks",
             "transitions", "min_clearance_m"}
 TRACE_KEYS = {"time", "values", "names", "mode", "position"}
 
@@ -92,7 +93,9 @@ def test_run_json(ar_run):
     assert rec["completion_time_s"] is None
     assert isinstance(rec["tasks"], list) and isinstance(rec["transitions"], list)
     assert rec["transitions"] and rec["transitions"][0]["from"] == "start"
-    assert rec["pen_tasks"] in (0, 1, 2)
+    assert rec["redundant_count"] in (0, 1, 2)
+    assert rec["redundant_by_set"] == {"pens": rec["redundant_count"]}
+    assert rec["pen_tasks"] == rec["redundant_count"]           # the deprecated alias
     assert 0 < rec["min_clearance_m"] < 5
     prov = rec["provenance"]
     assert prov["command"] and prov["version"]

@@ -40,8 +40,15 @@ def _write(tmp_path, text, old, new):
     ("[coefficients.desire_trigger]\nvalue = 1", "[coefficients.desire_trigger]\nvalue = 0.5",
      "coefficients.desire_trigger"),
     ("[agents.AR]\ndeliberation = true", "[agents.AR]\ndeliberation = false", "agents.AR"),
-    ('pairs = [["GetPensFromSC", "GetPensFromAO"]]', 'pairs = [["GetPensFromSC", "Nap"]]',
+    ('sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]', 'pairs = [["GetPensFromSC", "Nap"]]',
      "redundancy.pairs[0]"),
+    ('sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]', 'sets = [{ name = "pens", tasks = ["GetPensFromSC", "Nap"] }]',
+     "redundancy.sets[0]"),
+    ('sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]', 'sets = [{ name = "", tasks = ["GetPensFromSC", "GetPensFromAO"] }]',
+     "redundancy.sets[0].name"),
+    ('sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]', 'sets = [{ name = "p", task = ["GetPensFromSC", "GetPensFromAO"] }]',
+     "redundancy.sets[0].task"),
+    ('abbreviation = "ML"', 'abbreviation = 3', "tasks.MailLetter.abbreviation"),
 ])
 def test_bad_fields_fail_with_one_line_naming_the_field(tmp_path, old, new, field):
     text = default_domain_path().read_text()
@@ -68,3 +75,19 @@ def test_missing_file_is_a_domain_error(tmp_path):
 def test_every_parameter_has_unit_and_reason():
     for p in load_domain().all_parameters():
         assert p.unit and len(p.why) > 10, p.name
+
+
+def test_redundancy_sets_and_tasks_have_names_for_records():
+    office, clinic = load_domain(), load_domain("tasks/clinic_rounds.toml")
+    assert office.redundancy_set_names == ("pens",)
+    assert [office.abbreviation(t) for t in office.tasks] == ["ML", "RC", "SC", "AO", "GC"]
+    assert clinic.redundancy_set_names == ("supplies", "coffee")
+
+
+def test_an_unnamed_set_is_named_by_its_tasks_abbreviations(tmp_path):
+    text = default_domain_path().read_text()
+    d = load_domain(_write(tmp_path, text,
+                           'sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]',
+                           'sets = [["GetPensFromSC", "GetPensFromAO"]]'))
+    assert d.redundancy_set_names == ("SC/AO",)
+    assert d.abbreviation("Nap") == "Nap"

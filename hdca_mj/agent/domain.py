@@ -184,10 +184,17 @@ class Domain:
     agents: dict[str, AgentKind]
     fingerprint: str = ""             # hash of the resolved file (hdca_mj.harness.fingerprint)
     redundancy_sets: tuple = ()       # tuples of task indices, one per redundancy set
+    redundancy_set_names: tuple = ()  # one name per redundancy set (records, summaries)
+    abbreviations: dict[str, str] = dataclasses.field(default_factory=dict)  # task: short
     world_beliefs: dict[str, WorldBelief] = dataclasses.field(default_factory=dict)
 
     def param(self, section: str, name: str) -> float:
         return self.parameters[section][name].value
+
+    def abbreviation(self, task: str) -> str:
+        """A task's short name for tables and plots (`tasks.NAME.abbreviation`; default:
+        the task's name)."""
+        return self.abbreviations.get(task, task)
 
     def agent(self, name: str) -> AgentKind:
         if name not in self.agents:
@@ -332,7 +339,10 @@ def _build(raw: Mapping, path: Path) -> Domain:
         field = f"tasks.{name}"
         if not isinstance(spec, Mapping):
             raise _fail(field, "must be a table {target, desire}")
-        _check_keys(spec, ("target", "desire"), field)
+        _check_keys(spec, ("target", "desire", "abbreviation"), field)
+        if not isinstance(spec.get("abbreviation", name), str) or not spec.get("abbreviation",
+                                                                                name):
+            raise _fail(field + ".abbreviation", "a short name (a non-empty string) is needed")
         if not isinstance(spec.get("target"), str):
             raise _fail(field + ".target", "a target name is needed")
         if spec.get("desire") not in desires:
@@ -350,14 +360,27 @@ def _build(raw: Mapping, path: Path) -> Domain:
         raise _fail("redundancy", "must be a table {sets} (or {pairs})")
     _check_keys(redundancy_raw, ("pairs", "sets"), "redundancy")
     # `sets`: lists of two or more tasks that all result in the same (r = 1 between every
-    # two members); `pairs`: sets of two (the older form). A task is in one set at most.
+    # two members), or tables {name, tasks} that also name the set (records and summaries
+    # speak of a set by its name; default: its tasks' abbreviations joined by "/");
+    # `pairs`: sets of two (the older form). A task is in one set at most.
+    abbreviations = {name: spec.get("abbreviation", name) for name, spec in tasks_raw.items()}
     redundancy_sets: list[tuple[int, ...]] = []
+    set_names: list[str] = []
     for key in ("pairs", "sets"):
         groups = redundancy_raw.get(key, [])
         if not isinstance(groups, list):
             raise _fail(f"redundancy.{key}", f"{groups!r}: a list of lists of task names")
         for i, group in enumerate(groups):
             field = f"redundancy.{key}[{i}]"
+            set_name = None
+            if isinstance(group, Mapping):
+                _check_keys(group, ("name", "tasks"), field)
+                set_name = group.get("name")
+                if not isinstance(set_name, str) or not set_name:
+                    raise _fail(field + ".name", f"{set_name!r}: a set name is needed")
+                if set_name in set_names:
+                    raise _fail(field + ".name", f"{set_name!r}: each set name once")
+                group = group.get("tasks")
             if (not isinstance(group, list) or len(group) < 2
                     or (key == "pairs" and len(group) != 2) or len(set(group)) != len(group)):
                 raise _fail(field, f"{group!r}: {'two' if key == 'pairs' else 'two or more'} "
@@ -373,6 +396,7 @@ def _build(raw: Mapping, path: Path) -> Domain:
                     raise _fail(field, f"task {tasks[min(shared)]} is in two redundancy sets "
                                 "(merge them into one)")
             redundancy_sets.append(members)
+            set_names.append(set_name or "/".join(abbreviations[t] for t in group))
             for a in members:
                 for b in members:
                     if a != b:
@@ -554,6 +578,7 @@ def _build(raw: Mapping, path: Path) -> Domain:
     return Domain(name=str(meta.get("name", path.stem)), path=path, tasks=tasks,
                   targets=tuple(targets), desires=desires, task_desire=tuple(task_desire),
                   redundancy_sets=tuple(redundancy_sets),
+                  redundancy_set_names=tuple(set_names), abbreviations=abbreviations,
                   initial_intentions=i0, initial_desires=d0, coefficients=coefficients,
                   parameters=parameters, agents=agents, world_beliefs=world_beliefs)
 

@@ -52,7 +52,7 @@ def bi_update(coefficients: Coefficients, gamma: float) -> None:
 
 
 def redundant_count(done_tasks: list[str], domain: Domain) -> int:
-    """How many tasks of redundant pairs a run did (for the office: pen tasks)."""
+    """How many tasks of the domain's redundancy sets a run did, over all sets."""
     redundant = {domain.tasks[a] for a in np.flatnonzero(domain.coefficients.redundancy.any(1))}
     return sum(1 for t in done_tasks if t in redundant)
 
@@ -64,21 +64,21 @@ def per_set_counts(done_tasks: list[str], domain: Domain) -> list[int]:
             for members in domain.redundancy_sets]
 
 
-def _one_of_each(pen_tasks) -> bool:
-    counts = pen_tasks if isinstance(pen_tasks, (list, tuple)) else [pen_tasks]
+def _one_of_each(redundant) -> bool:
+    counts = redundant if isinstance(redundant, (list, tuple)) else [redundant]
     return all(c == 1 for c in counts)
 
 
-def bi_criterion_met(pen_tasks) -> bool:
+def bi_criterion_met(redundant) -> bool:
     """BI stopping criterion: the run did exactly one of the redundant tasks (of each
     redundancy set, given the per-set counts)."""
-    return _one_of_each(pen_tasks)
+    return _one_of_each(redundant)
 
 
-def hbi_criterion_met(pen_tasks, time: float | None, previous_time: float | None) -> bool:
-    """HBI stopping criterion: exactly one pen task (one of each redundancy set) and no
-    faster than the run before (a run that did not finish, `time` None, never meets it)."""
-    return (_one_of_each(pen_tasks) and time is not None and previous_time is not None
+def hbi_criterion_met(redundant, time: float | None, previous_time: float | None) -> bool:
+    """HBI stopping criterion: exactly one task of each redundancy set and no faster than
+    the run before (a run that did not finish, `time` None, never meets it)."""
+    return (_one_of_each(redundant) and time is not None and previous_time is not None
             and time >= previous_time)
 
 

@@ -11,7 +11,8 @@ holds (True / False, None where reported), and the numbers behind `ours` (`count
 Predicates counted over the agent's runs (threshold: the fraction of runs, in [0, 1]):
   completed            the run completed its errands without touching the office or timing
                        out (agent "*": every agent's runs)
-  pen_tasks            the run did exactly `value` tasks of redundant pairs
+  redundant_count      the run did exactly `value` tasks of the domain's redundancy sets,
+                       over all sets (`pen_tasks`: its deprecated name)
   each_set             the run did exactly `value` tasks of each redundancy set of the
                        domain (`[redundancy] sets`)
   does                 the sequence contains every task of `tasks` and none of `without`
@@ -45,11 +46,13 @@ from pydantic import Field
 
 from hdca_mj.util.schema import Strict
 
-RUN_PREDICATES = ("completed", "pen_tasks", "each_set", "does", "next_tasks", "interrupted")
+RUN_PREDICATES = ("completed", "redundant_count", "each_set", "does", "next_tasks", "interrupted")
 PAIR_PREDICATES = ("faster_than", "slower_than", "same_sequence_as", "behind_by_less_than",
                    "same_start_as")
 VALUE_PREDICATES = ("mean_ratio", "training_runs")
 PREDICATES = RUN_PREDICATES + PAIR_PREDICATES + VALUE_PREDICATES
+# Deprecated predicate names that still load (one line of warning): old name -> new name.
+PREDICATE_ALIASES = {"pen_tasks": "redundant_count"}
 
 
 class ClaimSpec(Strict):
@@ -103,8 +106,8 @@ def validate(specs: list[ClaimSpec], agents: tuple[str, ...], learner: str,
                                      f"{', '.join(tasks)}")
         if c.predicate in ("does", "next_tasks", "same_start_as") and not c.tasks:
             raise ValueError(f"{where}.tasks: {c.predicate} needs a list of tasks")
-        if c.predicate in ("pen_tasks", "each_set") and c.value is None:
-            raise ValueError(f"{where}.value: pen_tasks needs the count (a whole number)")
+        if c.predicate in ("redundant_count", "each_set") and c.value is None:
+            raise ValueError(f"{where}.value: {c.predicate} needs the count (a whole number)")
         if c.predicate == "behind_by_less_than" and c.seconds is None:
             raise ValueError(f"{where}.seconds: behind_by_less_than needs seconds > 0")
         if c.predicate not in VALUE_PREDICATES:
@@ -153,8 +156,8 @@ def _run_holds(c: ClaimSpec, r: Mapping, o: Mapping | None, tolerance: float) ->
     p = c.predicate
     if p == "completed":
         return r["status"] == "completed"
-    if p == "pen_tasks":
-        return r["pen_tasks"] == c.value
+    if p == "redundant_count":
+        return r.get("redundant_count", r.get("pen_tasks")) == c.value
     if p == "each_set":
         return all(n == c.value for n in r["redundant_tasks"])
     if p == "interrupted":

@@ -218,7 +218,8 @@ def _report_training(exp: Experiment, learned: Mapping, progress) -> None:
     log = learned["training"]
     for r in log.get("runs", []):
         progress(f"{exp.name} training run {r['run']}: {r['status']}, {r['completion_time_s']}"
-                 f" s, {r['pen_tasks']} pen tasks{' (criterion met)' if r['criterion_met'] else ''}")
+                 f" s, {rollout.redundancy_text(r)}"
+                 f"{' (criterion met)' if r['criterion_met'] else ''}")
     if exp.method == "hebbian":
         progress(f"{exp.name}: route {log.get('route_time_s')} s, "
                  f"{log.get('coactive_steps')} co-active steps")

@@ -192,6 +192,22 @@ def domain_file(value: str | None) -> Path | None:
     return p
 
 
+def _rename_deprecated_predicates(raw: dict, path: Path) -> None:
+    """Claims that use a deprecated predicate name (claims.PREDICATE_ALIASES) load under the
+    new name, with one line of warning."""
+    from hdca_mj.harness.claims import PREDICATE_ALIASES
+    from hdca_mj.util.deprecation import deprecated_in_file
+    claims = raw.get("claims")
+    if not isinstance(claims, list):
+        return
+    for i, c in enumerate(claims):
+        if isinstance(c, dict) and c.get("predicate") in PREDICATE_ALIASES:
+            new = PREDICATE_ALIASES[c["predicate"]]
+            deprecated_in_file(f"{path}: claims[{i}].predicate: {c['predicate']!r} is "
+                               f"deprecated, use {new!r}")
+            c["predicate"] = new
+
+
 def load_experiment(name_or_path: str | Path, world: str | None = None,
                     domain_path: str | None = None) -> Experiment:
     """Loads and validates an experiment file in full (every key, every start against the
@@ -203,6 +219,7 @@ def load_experiment(name_or_path: str | Path, world: str | None = None,
                           f"{', '.join(available_experiments())} or a path to a .toml file")
     sources: list[Path] = []
     raw = _with_base(read_toml(path, "experiment file"), path, sources=sources)
+    _rename_deprecated_predicates(raw, path)
     spec = parse(_ExperimentFile, raw, str(path), DomainError)
     exp, train, test = spec.experiment, spec.training, spec.testing
     from hdca_mj.suite.world import WorldError, load_world

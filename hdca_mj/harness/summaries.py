@@ -45,13 +45,26 @@ def _first_set_count(record: Mapping) -> int:
     """How many tasks of the first redundancy set a run did (records written before the
     per-set counts: the count over every set, the same with one set)."""
     per_set = record.get("redundant_tasks")
-    return per_set[0] if per_set else record["pen_tasks"]
+    return per_set[0] if per_set else record.get("redundant_count", record.get("pen_tasks"))
+
+
+def _set_summary(rs: list[dict], seqs: list, ranked: list[str], i: int) -> dict:
+    """Of redundancy set `i` (its tasks `ranked` by initial intention): runs doing exactly
+    one of its tasks, all of them, and the preferred one (the highest initial intention)
+    and no other."""
+    count = [(r.get("redundant_tasks") or [r.get("redundant_count", r.get("pen_tasks"))])[i]
+             for r in rs]
+    preferred, others = ranked[0], ranked[1:]
+    return {"exactly_one": sum(n == 1 for n in count),
+            "all": sum(n == len(ranked) for n in count),
+            "preferred_only": sum(preferred in s and not any(o in s for o in others)
+                                  for s in seqs)}
 
 
 def summarise(records: list[dict], agents: tuple[str, ...], domain: Domain | None = None) -> dict:
-    """Per agent: runs, mean completion time, redundant-task counts (the office: pen tasks),
-    runs doing the first redundancy set's preferred task (highest initial intention; the
-    office: AO and not SC) and not the others, runs doing one task of every set, statuses."""
+    """Per agent: runs, statuses, completion times; per redundancy set, by the domain's name
+    for it (`redundancy`): runs doing exactly one of its tasks, all, and only the preferred
+    one (highest initial intention); runs doing one task of every set."""
     domain = domain or load_domain()
     ranked = first_redundant_set(domain)
     preferred, others = (ranked[0], ranked[1:]) if ranked else (None, [])
@@ -68,13 +81,18 @@ def summarise(records: list[dict], agents: tuple[str, ...], domain: Domain | Non
             "mean_completion_ci95_s": mean_ci95(times),
             "sd_completion_s": round(float(np.std(times, ddof=1)), 3) if len(times) > 1 else None,
             "range_completion_s": [round(min(times), 3), round(max(times), 3)] if times else None,
-            # Of the first redundancy set (the office: the pen tasks): exactly one, all.
+            "redundancy": {name: _set_summary(rs, seqs, ranked_set, i) for i, (name, ranked_set)
+                           in enumerate(zip(domain.redundancy_set_names,
+                                            redundant_sets(domain)))},
+            "one_of_each_set": sum(all(n == 1 for n in r.get("redundant_tasks")
+                                       or [r.get("redundant_count", r.get("pen_tasks"))])
+                                   for r in rs),
+            # Deprecated aliases (the first set's figures under the office's words), kept
+            # for scripts that read them; CHANGELOG.md.
             "exactly_one_pen": sum(_first_set_count(r) == 1 for r in rs),
             "both_pens": sum(_first_set_count(r) == len(ranked) for r in rs) if ranked else 0,
             "ao_not_sc": sum((preferred in s and not any(o in s for o in others))
                              for s in seqs) if preferred else 0,
-            "one_of_each_set": sum(all(n == 1 for n in r.get("redundant_tasks", [r["pen_tasks"]]))
-                                   for r in rs),
             "min_clearance_m": min((r["min_clearance_m"] for r in rs), default=None),
             # What decided: deliberated transitions, and those whose first task the
             # tie-break rule chose (its utility exactly equal to another candidate's).
@@ -138,6 +156,8 @@ def experiment_result(exp: Experiment, learned: Mapping, by_key: Mapping[str, di
         **({"events": [e.to_dict() for e in exp.events]} if exp.events else {}),
         "summary": summarise(records, exp.agents, exp.domain),
         "redundant_sets": redundant_sets(exp.domain),
+        "redundant_set_names": list(exp.domain.redundancy_set_names),
+        "abbreviations": dict(exp.domain.abbreviations),
         "runs": records,
     }
     if extra:

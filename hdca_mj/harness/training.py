@@ -74,10 +74,12 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         met = (hbi_criterion_met(counts, t, previous_time) if hbi
                else bi_criterion_met(counts))
         log["runs"].append({"run": i + 1, "status": rec["status"], "completion_time_s": t,
-                            "pen_tasks": rec["pen_tasks"], "sequence": rec["sequence"],
-                            "criterion_met": met})
+                            "redundant_count": rec["redundant_count"],
+                            "redundant_by_set": rec["redundant_by_set"],
+                            "pen_tasks": rec["redundant_count"],   # deprecated alias
+                            "sequence": rec["sequence"], "criterion_met": met})
         progress(f"{exp.method} training run {i + 1}: {rec['status']}, {t} s, "
-                 f"{rec['pen_tasks']} pen tasks{' (criterion met)' if met else ''}")
+                 f"{rollout.redundancy_text(rec)}{' (criterion met)' if met else ''}")
         if rec["status"] == "timeout" or t is None:
             t = exp.time_limit
         if met:

@@ -123,7 +123,8 @@ def activation_plot(trace: Mapping, domain, record: Mapping, path) -> None:
 
 
 def learning_curve(training_log: Mapping, path) -> None:
-    """Completion time and pen-task count per training run (two panels), as a 1200x900 PNG.
+    """Completion time and redundant-task count (over every redundancy set) per training
+    run (two panels), as a 1200x900 PNG.
 
     Runs whose criterion was met are marked with a star; runs that did not complete are
     drawn as hollow markers.
@@ -133,12 +134,15 @@ def learning_curve(training_log: Mapping, path) -> None:
     n = np.array([int(r.get("run", i + 1)) for i, r in enumerate(runs)], dtype=int)
     ct = np.array([np.nan if r.get("completion_time_s") is None
                    else float(r["completion_time_s"]) for r in runs], dtype=float)
-    pens = np.array([float(r.get("pen_tasks", np.nan)) for r in runs], dtype=float)
+    redundant = np.array([float(r.get("redundant_count", r.get("pen_tasks", np.nan)))
+                          for r in runs], dtype=float)
+    names = next((list(r["redundant_by_set"]) for r in runs if r.get("redundant_by_set")), [])
     met = np.array([bool(r.get("criterion_met")) for r in runs], dtype=bool)
     ok = np.array([r.get("status", "completed") == "completed" for r in runs], dtype=bool)
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=FIGSIZE, dpi=DPI, sharex=True)
-    for ax, y, label in ((a1, ct, "completion time (s)"), (a2, pens, "pen tasks")):
+    for ax, y, label in ((a1, ct, "completion time (s)"), (a2, redundant,
+                                                     f"{'/'.join(names) or 'redundant'} tasks")):
         if len(n):
             ax.plot(n, y, "-", color="0.5", lw=1.0)
             ax.plot(n[ok], y[ok], "o", color="tab:blue", ms=6, label="completed")

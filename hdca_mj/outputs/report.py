@@ -12,12 +12,31 @@ def section_label(section: str) -> str:
     return f"not in the paper: {section}" if section else "not in the paper"
 
 
-ABBREVIATIONS = {"MailLetter": "ML", "RetrieveCheck": "RC", "GetPensFromSC": "SC",
-                 "GetPensFromAO": "AO", "GetChild": "GC"}
+# The office's task abbreviations, as this module had them: a deprecated name (the domain
+# file's `tasks.NAME.abbreviation`, in a result's "abbreviations", is what tables use).
+_OFFICE_ABBREVIATIONS = {"MailLetter": "ML", "RetrieveCheck": "RC", "GetPensFromSC": "SC",
+                         "GetPensFromAO": "AO", "GetChild": "GC"}
 
 
-def _seq(record: dict) -> str:
-    return "-".join(ABBREVIATIONS.get(t, t) for t in record["sequence"])
+def __getattr__(name):
+    if name == "ABBREVIATIONS":
+        from hdca_mj.util.deprecation import deprecated_name
+        deprecated_name("hdca_mj.outputs.report.ABBREVIATIONS is deprecated: use "
+                        "Domain.abbreviation(task) (tasks.NAME.abbreviation in the domain file)")
+        return dict(_OFFICE_ABBREVIATIONS)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _short(tasks, abbreviations: dict) -> str:
+    return "-".join(abbreviations.get(t, t) for t in tasks)
+
+
+def _seq(record: dict, abbreviations: dict) -> str:
+    return _short(record["sequence"], abbreviations)
+
+
+def _count(record: dict):
+    return record.get("redundant_count", record.get("pen_tasks"))
 
 
 def _mark(holds) -> str:
@@ -32,15 +51,17 @@ def claims_table(claims: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _set_headings(sets: list[list[str]] | None) -> tuple[str, str, str, str]:
+def _set_headings(sets: list[list[str]] | None, abbreviations: dict,
+                  set_names: list[str] | None = None) -> tuple[str, str, str, str]:
     """Headings of the redundant-task columns: the summary's three on the domain's first
     redundancy set (preferred task first), and the runs' count over every set (the office,
-    one set: "exactly one of AO/SC", "all of AO/SC", "AO and not SC", "AO/SC tasks")."""
+    one set "pens": "exactly one of AO/SC", "all of AO/SC", "AO and not SC", "pens tasks")."""
     if not sets:                                    # a result written before the field
         return ("exactly one redundant task", "every redundant task",
                 "the preferred redundant task only", "redundant tasks")
-    names = [ABBREVIATIONS.get(t, t) for t in sets[0]]
-    count = f"{'/'.join(names)} tasks" if len(sets) == 1 else "redundant tasks (every set)"
+    names = [abbreviations.get(t, t) for t in sets[0]]
+    label = set_names[0] if set_names else "/".join(names)
+    count = f"{label} tasks" if len(sets) == 1 else "redundant tasks (every set)"
     return (f"exactly one of {'/'.join(names)}", f"all of {'/'.join(names)}",
             f"{names[0]} and not {'/'.join(names[1:])}", count)
 
@@ -52,16 +73,19 @@ def experiment_markdown(result: dict) -> str:
            f"{result['train_start']}; {result['training'].get('n_runs', 1)} run(s), stopped: "
            f"{result['training'].get('stopped')}.", ""]
     runs = result["training"].get("runs") or []
+    abbreviations = result.get("abbreviations") or _OFFICE_ABBREVIATIONS
+    headings = _set_headings(result.get("redundant_sets"), abbreviations,
+                             result.get("redundant_set_names"))
     if runs:
-        count = _set_headings(result.get("redundant_sets"))[3]
+        count = headings[3]
         out += [f"| training run | time (s) | {count} | sequence | criterion |",
                 "|---|---|---|---|---|"]
         for r in runs:
-            out.append(f"| {r['run']} | {r['completion_time_s']} | {r['pen_tasks']} | "
-                       f"{'-'.join(ABBREVIATIONS.get(t, t) for t in r['sequence'])} | "
+            out.append(f"| {r['run']} | {r['completion_time_s']} | {_count(r)} | "
+                       f"{_seq(r, abbreviations)} | "
                        f"{'met' if r['criterion_met'] else ''} |")
         out.append("")
-    one, both, preferred, count = _set_headings(result.get("redundant_sets"))
+    one, both, preferred, count = headings
     out += ["## Summary per agent", "",
             "| agent | runs | completed | mean completion (s) | 95% CI of the mean (s) "
             "| sd (s) | range (s) "
@@ -73,8 +97,11 @@ def experiment_markdown(result: dict) -> str:
         ci = f"{ci[0]}-{ci[1]}" if ci else "-"
         rng = s.get("range_completion_s")
         rng = f"{rng[0]}-{rng[1]}" if rng else "-"
+        first = (next(iter(s["redundancy"].values())) if s.get("redundancy") else
+                 {"exactly_one": s.get("exactly_one_pen", 0), "all": s.get("both_pens", 0),
+                  "preferred_only": s.get("ao_not_sc", 0)})
         out.append(f"| {agent} | {s['runs']} | {s['completed']} | {s['mean_completion_s']} | "
-                   f"{ci} | {s.get('sd_completion_s') or '-'} | {rng} | {s['exactly_one_pen']} | {s['both_pens']} | {s['ao_not_sc']} | "
+                   f"{ci} | {s.get('sd_completion_s') or '-'} | {rng} | {first['exactly_one']} | {first['all']} | {first['preferred_only']} | "
                    f"{s.get('one_of_each_set', '-')} | "
                    f"{s.get('deliberated_transitions', '-')} | "
                    f"{s.get('tie_break_decided', '-')} |")
@@ -85,7 +112,7 @@ def experiment_markdown(result: dict) -> str:
             "|---|---|---|---|---|---|---|"]
     for r in result["runs"] + result.get("extra_runs", []):
         out.append(f"| {r['agent']} | {r['start']} | {r.get('seed', 0)} | {r['status']} | "
-                   f"{r['completion_time_s']} | {_seq(r)} | {r['pen_tasks']} |")
+                   f"{r['completion_time_s']} | {_seq(r, abbreviations)} | {_count(r)} |")
     return "\n".join(out) + "\n"
 
 
@@ -165,8 +192,8 @@ def results_markdown(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _short_sequence(key: str) -> str:
-    return "-".join(ABBREVIATIONS.get(t, t) for t in key.split(" > ")) if key else "(none)"
+def _short_sequence(key: str, abbreviations: dict) -> str:
+    return _short(key.split(" > "), abbreviations) if key else "(none)"
 
 
 def cases_markdown(name: str, results: list[dict]) -> str:
@@ -184,7 +211,7 @@ def cases_markdown(name: str, results: list[dict]) -> str:
     for r in results:
         for agent, s in r["summary"].items():
             perceived = ", ".join(f"{k} {v}" for k, v in s.get("perceived", {}).items()) or "-"
-            seqs = ", ".join(f"{_short_sequence(k)} {v}"
+            seqs = ", ".join(f"{_short_sequence(k, r.get('abbreviations') or _OFFICE_ABBREVIATIONS)} {v}"
                              for k, v in s.get("sequences", {}).items()) or "-"
             out.append(f"| `{r.get('case', r['experiment'])}` | {agent} | "
                        f"{s['completed']}/{s['runs']} | {s['mean_completion_s']} | "
