@@ -1,0 +1,95 @@
+# The documentation site: `make docs` builds it into site/ (mkdocs build --strict).
+# Generated at build time (mkdocs-gen-files, scripts in docgen/): the parameters page from the
+# domain file, the measured pages from docs/measured/, the API reference from the package.
+site_name: hdca-mujoco
+site_description: Hybrid dynamical cognitive agents (Aaron & Admoni 2010) on MuJoCo
+docs_dir: docs
+site_dir: site
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.indexes
+    - navigation.top
+    - content.code.copy
+    - toc.follow
+
+exclude_docs: |
+  measured/pages/
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.highlight
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+
+plugins:
+  - search
+  - gen-files:
+      scripts:
+        - docgen/gen_parameters.py
+        - docgen/gen_measured.py
+        - docgen/gen_api.py
+  - literate-nav:
+      nav_file: SUMMARY.md
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            show_submodules: false
+            members_order: source
+            filters: ["!^_"]
+            show_if_no_docstring: true
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            heading_level: 1
+
+nav:
+  - Home: index.md
+  - Guide:
+      - guide/index.md
+      - Worlds and domains as data: guide/worlds-and-domains.md
+      - The clinic: guide/clinic.md
+      - World events and interruptions: guide/events.md
+      - Sweeps and the atlas: guide/sweeps.md
+      - Reliability, bad input, resume, provenance: guide/reliability.md
+      - The viewer: guide/viewer.md
+      - Gymnasium: guide/gymnasium.md
+  - File formats:
+      - Worlds: formats/worlds.md
+      - Domains: formats/domains.md
+      - Experiments and sweeps: formats/experiments.md
+  - The model: model.md
+  - Parameters: parameters.md
+  - Assumptions: assumptions.md
+  - Measured:
+      - measured/index.md
+      - Section 5 results: results/index.md
+      - What carries each result: results/ablations.md
+      - Geography: results/geography.md
+      - Interruptions: results/interruptions.md
+      - The clinic: results/clinic.md
+      - Sweeps and the atlas: results/atlas.md
+      - Speed: results/speed.md
+  - API reference: reference/
+  - Changelog: changelog.md
