@@ -1,10 +1,11 @@
-# Two commands on a fresh machine: `make demo` runs the main job, `make test` the tests.
+# Two commands on a fresh machine: `make demo` runs the main job, `make test` the tests;
+# `make docs` builds the documentation site into site/ (mkdocs build --strict).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: demo test install install-dev install-sweep clean
+.PHONY: demo test check docs install install-dev install-sweep install-docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,11 +22,23 @@ install-sweep: $(BIN)/python
 install-dev: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 
+# The documentation site's generator (MkDocs with mkdocstrings; the docs extra), editable so
+# that the API reference and the parameters page read this checkout.
+install-docs: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[docs]"
+
 demo: install
 	$(BIN)/hdca reproduce --out $(OUT)
 
 test: install-dev
 	$(BIN)/python -m pytest
 
+# The fast tier: every test not marked slow, ray or display (markers: pyproject.toml).
+check: install-dev
+	$(BIN)/python -m pytest -m "not slow and not ray and not display"
+
+docs: install-docs
+	$(BIN)/mkdocs build --strict
+
 clean:
-	rm -rf $(VENV) $(OUT) build dist *.egg-info
+	rm -rf $(VENV) $(OUT) build dist site *.egg-info
