@@ -412,11 +412,8 @@ def _engine_options(sp) -> None:
 
 
 def cmd_params(args) -> None:
-    domain = _domain(args)
-    _print("| parameter | value | unit | why |")
-    _print("|---|---|---|---|")
-    for p in domain.all_parameters():
-        _print(f"| `{p.name}` | {p.value:g} | {p.unit} | {p.why} |")
+    from hdca_mj.outputs import report
+    _print(report.parameters_markdown(_domain(args).all_parameters()).rstrip("\n"))
 
 
 def _whole_number(minimum: int):

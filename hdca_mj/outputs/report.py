@@ -158,6 +158,16 @@ def reproduce_markdown(results: list[dict], extras: dict) -> str:
     return "\n".join(out)
 
 
+def parameters_markdown(parameters) -> str:
+    """Reconstructed parameters as the Markdown table `hdca params` prints (one row each:
+    name, value, unit, why). `parameters`: anything with those four attributes, such as
+    `Domain.all_parameters()` or `hdca_mj.suite.events.documented_parameters()`; the
+    documentation's parameters page (docgen/gen_parameters.py) uses it too."""
+    lines = ["| parameter | value | unit | why |", "|---|---|---|---|"]
+    lines += [f"| `{p.name}` | {p.value:g} | {p.unit} | {p.why} |" for p in parameters]
+    return "\n".join(lines) + "\n"
+
+
 def splice_section(text: str, name: str, section: str) -> str:
     """`text` with the section `name` (between its begin/end markers) replaced by `section`,
     or appended if it has none; an empty `section` removes it."""

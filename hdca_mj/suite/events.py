@@ -44,7 +44,7 @@ import functools
 import math
 import numbers
 import xml.etree.ElementTree as ET
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 from hdca_mj.util.geometry import segment_clear
 from hdca_mj.util.resources import data_dir
@@ -104,6 +104,24 @@ def parameters() -> dict:
     import tomllib
     raw = tomllib.loads((data_dir("assets") / "events.toml").read_text())
     return {s: {k: float(v["value"]) for k, v in table.items()} for s, table in raw.items()}
+
+
+class DocumentedParameter(NamedTuple):
+    """One entry of assets/events.toml: `section.key`, its value, unit and the reason."""
+
+    name: str
+    value: float
+    unit: str
+    why: str
+
+
+def documented_parameters() -> list[DocumentedParameter]:
+    """assets/events.toml's entries in file order, with unit and why (the documentation's
+    parameters page lists them as `hdca params` lists the domain's)."""
+    import tomllib
+    raw = tomllib.loads((data_dir("assets") / "events.toml").read_text())
+    return [DocumentedParameter(f"{s}.{k}", float(v["value"]), str(v["unit"]), str(v["why"]))
+            for s, table in raw.items() for k, v in table.items()]
 
 
 def _real(value) -> bool:
