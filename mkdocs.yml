@@ -52,6 +52,11 @@ plugins:
           paths: ["."]
           options:
             docstring_style: google
+            # The package's docstrings carry no types (the signatures have them) and document
+            # related parameters in one entry ("x0, y0: ..."): not warnings about the API.
+            docstring_options:
+              warn_missing_types: false
+              warn_unknown_params: false
             show_source: false
             show_root_heading: true
             show_root_full_path: true

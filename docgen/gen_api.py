@@ -73,11 +73,12 @@ def top_level_page(modules: list[tuple[str, ...]], root: Path = ROOT,
             link = _relative(here, page_path(dotted[module]))
             out.append(f"| `{package}.{name}` | the module [`{module}`]({link}) |")
         else:
-            out.append(f"| [`{package}.{name}`](#{package}.{name}) | `{target}` |")
+            out.append(f"| [`{package}.{name}`](#{target}) | `{target}` |")
     for name, (module, attr) in lazy.items():
         if attr is None:
             continue
-        out += ["", f"::: {module}.{attr}", "    options:",
+        # Members stay on the defining module's page (one URL per object for autorefs).
+        out += ["", f"::: {module}.{attr}", "    options:", "      members: false",
                 f"      heading: \"{package}.{name}\"", "      heading_level: 3",
                 f"      toc_label: \"{package}.{name}\""]
     return "\n".join(out) + "\n"

@@ -52,7 +52,7 @@ def _world_section(path: Path, root: Path) -> list[str]:
         dims.append(f"block side {w.block_length:g} m")
     if w.pitch is not None:
         dims.append(f"pitch {w.pitch:g} m")
-    out = [f"### `{w.name}` (`{rel}`)", "", w.description, "",
+    out = [f"### `{w.name}` (`{rel}`) {{#world-{w.name}}}", "", w.description, "",
            f"{len(w.intersections)} intersections, {len(w.hallways)} hallway segments; "
            + ", ".join(dims) + f"; showcase start {w.showcase_start}.", "",
            "| target | serves errand | approach point (m) |", "|---|---|---|"]
@@ -82,16 +82,16 @@ def page(root: Path = ROOT) -> str:
     for path, domain in domains:
         rel = path.relative_to(root)
         n = len(domain.all_parameters())
-        out += [f"## Domain `{domain.name}` (`{rel}`)", "",
+        out += [f"## Domain `{domain.name}` (`{rel}`) {{#domain-{path.stem}}}", "",
                 f"{n} reconstructed parameters (`hdca params --domain {path.stem}`).", "",
                 report.parameters_markdown(domain.all_parameters())]
     rows = events.documented_parameters()
-    out += ["## World events (`assets/events.toml`)", "",
+    out += ["## World events (`assets/events.toml`) {#world-events}", "",
             "The world side of world events (`hdca_mj/suite/events.py`, the experiment "
             "`experiments/interruptions.toml`; not in the paper, none in its three "
             f"experiments): {len(rows)} parameters.", "",
             report.parameters_markdown(rows),
-            "## Worlds (`assets/*.world.toml`)", "",
+            "## Worlds (`assets/*.world.toml`) {#worlds}", "",
             "A world manifest is geometry and the errand catalogue in SI units, not "
             "reconstructed parameters; what each world is, from its loaded manifest (the "
             "format: [worlds](formats/worlds.md)):", ""]

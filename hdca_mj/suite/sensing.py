@@ -168,7 +168,7 @@ class Boxes:
         self.event_boxes = []
 
     def candidate_cells(self, k_nearest):
-        """cells[ix][iy]: the boxes that can be among the K nearest to any point of that cell.
+        """`cells[ix][iy]`: the boxes that can be among the K nearest to any point of that cell.
 
         The boxes' bounding box is cut into CELL x CELL squares. For a cell C and a box b,
         let lo(b) / hi(b) be the least / greatest distance from a point of C to b (hi at a
@@ -196,7 +196,7 @@ class Boxes:
                  for j in range(ny)] for i in range(nx)]
 
     def cells_within(self, reach):
-        """cells[ix][iy]: the boxes within `reach` of some point of that cell."""
+        """`cells[ix][iy]`: the boxes within `reach` of some point of that cell."""
         nx, ny = self.cell_count
         out = []
         for i in range(nx):
