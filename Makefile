@@ -38,7 +38,7 @@ check: install-dev
 	$(BIN)/python -m pytest -m "not slow and not ray and not display"
 
 docs: install-docs
-	DISABLE_MKDOCS_2_WARNING=true $(BIN)/mkdocs build --strict
+	DISABLE_MKDOCS_2_WARNING=true NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 clean:
 	rm -rf $(VENV) $(OUT) build dist site *.egg-info

@@ -2,7 +2,7 @@
 criteria: closed-loop MuJoCo runs of every agent, from every test start.
 
 Each test reads the measured runs directly (sequences, counts, times); it does not trust the
-report's verdicts. The thresholds are the README's (section "Claims").
+report's verdicts. The thresholds are the experiment files' (`[[claims]]`).
 """
 import numpy as np
 import pytest
@@ -148,10 +148,11 @@ def test_anr_scored_as_al_fails_the_al_claims(reproduction):
 
 
 def test_readme_results_table_is_a_fresh_runs(reproduction):
-    """The README's results table is the one `hdca reproduce` writes (results.md)."""
+    """The measured results page's table (docs/measured/pages/results.md, the site's
+    results/index.md) is the one `hdca reproduce` writes (results.md)."""
     from pathlib import Path
     from hdca_mj.outputs import report
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    table = report.section_of(readme, report.RESULTS)
+    page = (Path(__file__).parents[1] / "docs" / "measured" / "pages" / "results.md").read_text()
+    table = report.section_of(page, report.RESULTS)
     fresh = report.results_markdown([reproduction[n] for n in ("hebbian", "bi", "hbi")])
     assert table.strip() == fresh.strip()

@@ -3,7 +3,7 @@
 A change meant to keep behaviour (a move, a split, a rename of code) keeps every one of these
 records identical to the bit; `tests/test_golden.py` reruns them and compares with the
 checked-in `tests/golden/records/*.json` by `compare.first_difference`. A change of
-arithmetic is judged by the claims instead (the README's "Results" and the measured page),
+arithmetic is judged by the claims instead (the measured results page, docs/measured/pages/results.md),
 and regenerates the set with
 
     python tests/golden/cases.py            # rewrite tests/golden/records/
