@@ -11,7 +11,8 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# A non-editable install: what a user of the package gets.
+# A non-editable install: what a user of the package gets (`make demo` installs editable,
+# install-dev, so that edits of tasks/, experiments/ and assets/ in the checkout take effect).
 install: $(BIN)/python
 	$(BIN)/python -m pip install --quiet .
 
@@ -27,7 +28,7 @@ install-dev: $(BIN)/python
 install-docs: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[docs]"
 
-demo: install
+demo: install-dev
 	$(BIN)/hdca reproduce --out $(OUT)
 
 test: install-dev
