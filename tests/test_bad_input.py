@@ -107,8 +107,8 @@ class Case:
 
 CASES = [
     # ---- typos: unknown keys name the key and the valid ones
-    Case("redundancy typo", RUN_D, dom(("pairs = [[", "pair = [[")),
-         words=("d.toml", "redundancy.pair", "valid choices are pairs")),
+    Case("redundancy typo", RUN_D, dom(("sets = [{ name", "set = [{ name")),
+         words=("d.toml", "redundancy.set", "valid choices are pairs, sets")),
     Case("experiment seed typo", EXP_E, exp(("seeds = [0]", "seed = [5]")),
          words=("e.toml", "testing.seed", "seeds", "time_limit")),
     Case("experiment max_rnus", EXP_E, exp(("max_runs = 1", "max_rnus = 1")),
