@@ -42,10 +42,28 @@ def changes(name: str, unit: str, base) -> list[tuple[str, object]]:
     return out
 
 
-def plan(experiment_names: list[str], seeds: tuple[int, ...] | None = None
-         ) -> tuple[list[sweep.Point], list[dict]]:
+def chosen_parameters(names: list[str] | None, raw=None) -> list[str]:
+    """The parameters the atlas changes: every reconstructed parameter of the domain file
+    (None), or `names` (dotted names; a bare coefficient name gets its `coefficients.`
+    prefix), in file order; an unknown name is an error naming the valid ones."""
+    every = sweep.domain_parameter_names(raw)
+    if names is None:
+        return every
+    chosen = set()
+    for n in names:
+        full = sweep.resolve_name(n, f"--params {n}")
+        if full not in every:
+            raise sweep.SweepError(f"--params {n}: not a parameter of the domain file; valid "
+                                   f"choices are {', '.join(every)}")
+        chosen.add(full)
+    return [n for n in every if n in chosen]
+
+
+def plan(experiment_names: list[str], seeds: tuple[int, ...] | None = None,
+         parameters: list[str] | None = None) -> tuple[list[sweep.Point], list[dict]]:
     """The atlas's points (the baseline first) and the skipped changes with their reasons;
-    `seeds` (if given) are the test seeds of every cell."""
+    `seeds` (if given) are the test seeds of every cell; `parameters` (if given) the
+    parameters changed (default: every one)."""
     exp_paths = [str(experiments.experiment_path(n).resolve()) for n in experiment_names]
     raw = sweep.domain_raw()
     points = [sweep.Point(0, "baseline", {}, [sweep.make_cell(p, {}) for p in exp_paths],
@@ -53,7 +71,7 @@ def plan(experiment_names: list[str], seeds: tuple[int, ...] | None = None
     for c in points[0].cells:
         c.extra_starts, c.seeds = False, seeds
     skipped = []
-    for name in sweep.domain_parameter_names(raw):
+    for name in chosen_parameters(parameters, raw):
         unit = str(sweep.parameter_table(raw, name)["unit"])
         per_exp = {p: sweep.base_value(p, name) for p in exp_paths}
         labels: dict[str, list] = {}
@@ -92,9 +110,9 @@ def run(out_dir: str | Path, all_experiments: bool = False, workers: int = 2,
         address: str | None = None, resume: bool = False, serial: bool = False,
         say: Callable[[str], None] = print, tty: bool | None = None,
         experiment_names: list[str] | None = None, engine=None,
-        seeds: tuple[int, ...] | None = None) -> dict:
+        seeds: tuple[int, ...] | None = None, parameters: list[str] | None = None) -> dict:
     names = experiment_names or (["hebbian", "bi", "hbi"] if all_experiments else ["hbi"])
-    points, skipped = plan(names, seeds)
+    points, skipped = plan(names, seeds, parameters)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     n_params = len({p.meta["parameter"] for p in points if p.meta["parameter"]} |

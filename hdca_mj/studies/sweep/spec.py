@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from hdca_mj.agent.domain import DomainError, default_domain_path, load_domain, read_toml
-from hdca_mj.harness import experiments, fingerprint
+from hdca_mj.harness import claims, experiments, fingerprint
 from hdca_mj.util.resources import data_dir
 from hdca_mj.util.toml import deep_merge, unwrap_value
 
@@ -123,7 +123,7 @@ class SweepSpec:
 def sweep_path(name_or_path: str | Path) -> Path:
     """A sweep file: a path, or the name of one in experiments/sweeps/."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
+    if p.suffix == ".toml" or p.is_file():
         return p
     return data_dir("experiments") / "sweeps" / f"{name_or_path}.toml"
 
@@ -331,8 +331,9 @@ def build_experiment(cell: Cell, overrides_source: str = "sweep point"):
         if attr == "time_limit" and not v > 0:
             raise SweepError(f"{overrides_source}: {name}: {v!r}: a number of seconds > 0")
         changes[attr] = float(v) if attr == "time_limit" else v
-    if not cell.extra_starts:
+    if not cell.extra_starts:          # and the claims on them, as for a file without them
         changes["extra_starts"] = ()
+        changes["claims"] = tuple(claims.with_default(list(exp.claims), has_extra=False))
     if cell.seeds is not None:
         changes["seeds"] = tuple(cell.seeds)
     return dataclasses.replace(exp, **changes)
