@@ -79,7 +79,7 @@ def _learned_per_agent(args, domain, kinds):
     return learned_per_agent(domain, kinds, _learned(args, domain), _print)
 
 
-def cmd_run(args) -> None:
+def cmd_run(args) -> int:
     from hdca_mj import rollout, traces
     from hdca_mj.outputs import plots
     from hdca_mj.util.atomic import atomic_paths, json_text
@@ -129,10 +129,17 @@ def cmd_run(args) -> None:
     r = result.record
     tasks = ", ".join(f"{t['name']} {t['time']:.1f}s" for t in r["tasks"])
     clearance = "n/a" if r["min_clearance_m"] is None else f"{r['min_clearance_m']:.3f} m"
-    _print(f"{r['agent']} from {r['start']}: {r['status']} in {r['completion_time_s']} s; "
-           f"tasks {tasks}; {rollout.redundancy_text(r)}; min clearance {clearance}"
+    when = (f"in {r['completion_time_s']} s" if r["completion_time_s"] is not None
+            else f"(time limit {args.time_limit:g} s)")
+    _print(f"{r['agent']} from {r['start']}: {r['status']} {when}; "
+           f"tasks {tasks or 'none'}; {rollout.redundancy_text(r)}; min clearance {clearance}"
            + (f"; {r['reason']}" if r.get("reason") else ""))
     _print("wrote " + ", ".join(map(str, paths)))
+    if r["status"] != "completed":
+        print(f"hdca run: failed: the run did not complete ({r['status']}"
+              + (f": {r['reason']}" if r.get("reason") else "") + ")", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_train(args) -> None:
@@ -155,7 +162,26 @@ def cmd_train(args) -> None:
     _print(f"wrote {', '.join(map(str, written))}")
 
 
-def cmd_experiment(args) -> None:
+def _outcome(results: list[dict], what: str) -> int:
+    """The exit code of commands that run experiments: 1 (and one last line saying what
+    failed) if a test run did not complete or a thresholded claim does not hold, else 0."""
+    failed_runs = [r for res in results for r in res.get("runs", []) + res.get("extra_runs", [])
+                   if r["status"] != "completed"]
+    failed_claims = [f"{res['experiment']}:{c['id']}" for res in results for c in res["claims"]
+                     if c["holds"] is False]
+    if not failed_runs and not failed_claims:
+        return 0
+    parts = []
+    if failed_runs:
+        statuses = sorted({r["status"] for r in failed_runs})
+        parts.append(f"{len(failed_runs)} run(s) did not complete ({', '.join(statuses)})")
+    if failed_claims:
+        parts.append(f"{len(failed_claims)} claim(s) do not hold ({', '.join(failed_claims)})")
+    print(f"hdca {what}: failed: {'; '.join(parts)}", file=sys.stderr)
+    return 1
+
+
+def cmd_experiment(args) -> int:
     from hdca_mj.harness import experiments
     out = Path(args.out)
     # One result, or one per case of an experiment with cases (NAME.CASE).
@@ -175,9 +201,10 @@ def cmd_experiment(args) -> None:
         name = experiments.experiment_path(args.name).stem
         write_text_atomic(out / f"{name}.md", report.cases_markdown(name, results))
         _print(f"wrote {out / (name + '.md')} (the cases side by side)")
+    return _outcome(results, "experiment")
 
 
-def cmd_reproduce(args) -> None:
+def cmd_reproduce(args) -> int:
     from hdca_mj import rollout
     from hdca_mj.harness import experiments
     from hdca_mj.outputs import report
@@ -230,6 +257,7 @@ def cmd_reproduce(args) -> None:
             _print_claim(c)
     _print(f"{sum(c['holds'] for c in held)}/{len(held)} claims hold; "
            f"{time.perf_counter() - t0:.1f} s; wrote {out / 'report.md'}")
+    return _outcome(results, "reproduce")
 
 
 def _provenance_of(results: list[dict]) -> dict:
@@ -304,7 +332,7 @@ def _video_events(text: str | None) -> list | None:
     return [e.to_dict() for e in events]
 
 
-def cmd_video(args) -> None:
+def cmd_video(args) -> int:
     from hdca_mj.outputs import video
     _suffix(args.out, ".mp4", "--out")
     domain = _domain(args)
@@ -325,9 +353,15 @@ def cmd_video(args) -> None:
         _print(f"{rec['agent']}: {rec['status']} {when}, tasks done: "
                f"{' '.join(rec['sequence']) or 'none'}")
     _print(f"wrote {args.out}")
+    failed = [r.record["agent"] for r in results if r.record["status"] != "completed"]
+    if failed:
+        print(f"hdca video: failed: {len(failed)} courier run(s) did not complete "
+              f"({', '.join(failed)})", file=sys.stderr)
+        return 1
+    return 0
 
 
-def cmd_stress(args) -> None:
+def cmd_stress(args) -> int:
     from hdca_mj.studies import stress
     from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
     domain = _domain(args)
@@ -362,6 +396,13 @@ def cmd_stress(args) -> None:
     write_text_atomic(out / "stress.md", text)
     _print(text.rstrip())
     _print(f"wrote {out / 'stress.json'}, {out / 'stress.md'}")
+    bad = sum(1 for r in results
+              if r["status"] not in ("completed", "arrived") or r["contact_steps"])
+    if bad:
+        print(f"hdca stress: failed: {bad} of {len(results)} case(s) did not complete or "
+              "touched a wall", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_view(args) -> None:
@@ -395,7 +436,7 @@ def cmd_sensitivity(args) -> None:
     from hdca_mj.studies import sensitivity
     sensitivity.run(Path(args.out), all_experiments=args.all, workers=args.workers,
                     address=args.address, resume=args.resume, serial=args.serial, say=_print,
-                    seeds=args.seeds)
+                    seeds=args.seeds, parameters=args.params)
 
 
 def _engine_options(sp) -> None:
@@ -466,21 +507,51 @@ def _even_size(text: str) -> int:
     return v
 
 
+EXIT_CODES = """exit codes:
+  0    everything asked for holds (every run completed, every thresholded claim holds)
+  1    a run failed or timed out, or a thresholded claim does not hold (the outputs are
+       written; the last line, on stderr, says what failed)
+  2    bad input (a one-line error naming the field, the file and the valid choices)
+  130  interrupted (SIGINT), 143 terminated (SIGTERM): nothing half-written"""
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """--help shows each option's default (unless its help already says it, or there is
+    none: None, a flag's False), and the epilog as written."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if (action.option_strings and not any(default is x for x in (None, False, argparse.SUPPRESS))
+                and "default" not in text):
+            text += " (default: %(default)s)"
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with the project's one-line errors (no usage block); exit code 2."""
+    """argparse with the project's one-line errors (no usage block); exit code 2; --help
+    shows defaults and the exit codes."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _Formatter)
+        kwargs.setdefault("epilog", EXIT_CODES)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def parser() -> argparse.ArgumentParser:
+    from hdca_mj import __version__
     p = _Parser(prog="hdca", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p.add_argument("--version", action="version", version=f"hdca {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           parser_class=_Parser)
 
     def video_options(sp, default_width=640, default_height=480):
         sp.add_argument("--fps", type=_positive_int, default=20, help="frames per second")
-        sp.add_argument("--width", type=_even_size, default=default_width)
-        sp.add_argument("--height", type=_even_size, default=default_height)
+        sp.add_argument("--width", type=_even_size, default=default_width, help="pixels")
+        sp.add_argument("--height", type=_even_size, default=default_height, help="pixels")
 
     def world_options(sp):
         sp.add_argument("--world", default=None,
@@ -518,7 +589,8 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("experiment", help="train, test and summarise one experiment")
     sp.add_argument("name", help="hebbian, bi, hbi, or an experiment file")
     sp.add_argument("--out", required=True, help="output folder")
-    sp.add_argument("--workers", type=_positive_int, default=1)
+    sp.add_argument("--workers", type=_positive_int, default=2,
+                    help="worker processes for the test runs")
     sp.add_argument("--resume", action="store_true", help="skip runs already written")
     world_options(sp)
     sp.set_defaults(func=cmd_experiment)
@@ -590,6 +662,10 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--seeds", type=_seed_list, default=None,
                     help="test seeds (headings) instead of the experiments' own, e.g. 0 "
                          "(one heading per start, a third of the runs) or 0,1,2")
+    sp.add_argument("--params", type=lambda s: [x for x in s.split(",") if x], default=None,
+                    metavar="NAME[,NAME...]",
+                    help="change only these parameters (dotted names as `hdca params` lists "
+                         "them, e.g. navigation.speed,gamma; default: every one)")
     _engine_options(sp)
     sp.set_defaults(func=cmd_sensitivity)
 
@@ -628,7 +704,7 @@ def main(argv: list[str] | None = None) -> int:
     previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     _SIGNALLED.clear()
     try:
-        args.func(args)
+        code = args.func(args) or 0
     except (UsageError, DomainError, ValueError, OutputError) as e:
         if _SIGNALLED:   # e.g. ffmpeg, in the same process group, died of the signal first
             return _signal_exit(args.command)
@@ -653,7 +729,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
-    return 0
+    return code
 
 
 if __name__ == "__main__":

@@ -47,6 +47,7 @@ starts = ["I12"]
 seeds = [0]
 time_limit = 3.0
 """
+# (TINY's test runs time out: an experiment on it exits 1, its outputs written.)
 TINY_HEBBIAN = """
 [experiment]
 method = "hebbian"
@@ -214,13 +215,13 @@ CASES = [
          {**exp(), "o/e.coefficients.json/x": ""},
          words=("cannot write", "e.coefficients.json"), absent=("o/e.json", "o/e.runs")),
     # ---- resume: only matching runs are reused
-    Case("resume after a changed time limit", EXP_E + ["--resume"], exp(), code=0,
+    Case("resume after a changed time limit", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, after=exp(("time_limit = 3.0", "time_limit = 2.0")),
          words=("training in", "discarded", "0 reused, 2 discarded"), absent=()),
-    Case("resume with unchanged settings", EXP_E + ["--resume"], exp(), code=0,
+    Case("resume with unchanged settings", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, words=("training reused", "0 test runs (2 reused, 0 discarded"),
          absent=()),
-    Case("resumed run file without status", EXP_E + ["--resume"], exp(), code=0,
+    Case("resumed run file without status", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, after={"o/e.runs/ABI__I12__seed0.json": '{"agent": "ABI"}'},
          words=("1 test runs (1 reused, 1 discarded",), absent=()),
     # ---- signals: one line, 130/143, no temp files, no worker tracebacks
@@ -298,7 +299,7 @@ def test_bad_input(case: Case, tmp_path, monkeypatch, capsys):
 
     write(case.files)
     if case.before:
-        assert cli.main(case.before) == 0
+        assert cli.main(case.before) == 1          # TINY's 3 s runs time out: exit 1
         capsys.readouterr()
         write(case.after)
     if case.mode == "inline":

@@ -78,7 +78,7 @@ def ar_run(tmp_path_factory):
 
 def test_run_exit_code_and_files(ar_run):
     code, out = ar_run
-    assert code == 0
+    assert code == 1                       # a timeout (8 s for 60-80 s of errands): exit 1
     # exactly the three outputs, no temp files left behind
     assert sorted(p.name for p in out.iterdir()) == ["run.json", "trace.npz", "trace.png"]
 
@@ -133,7 +133,9 @@ def test_run_start_as_xy(tmp_path, capsys):
     out = tmp_path / "xy"
     code, stdout, err = run_cli(["run", "--agent", "ANR", "--start", "0,4", "--out", out,
                                  "--time-limit", "3"], capsys)
-    assert code == 0, err
+    assert code == 1, err
+    assert err.strip().splitlines()[-1].startswith("hdca run: failed: the run did not "
+                                                   "complete (timeout")
     rec = json.loads((out / "run.json").read_text())
     assert rec["agent"] == "ANR"
     assert rec["start"] == [0.0, 4.0]
@@ -172,7 +174,8 @@ def test_learned_agent_without_coefficients_is_trained_first(tmp_path, capsys):
     code, stdout, err = run_cli(["video", "--agents", "AR,ANR,AL", "--start", "I12",
                                  "--time-limit", "2", "--width", "160", "--height", "120",
                                  "--out", out], capsys)
-    assert code == 0, err
+    assert code == 1, err                  # 2 s: every courier's run times out
+    assert "hdca video: failed: 3 courier run(s) did not complete" in err
     lines = [line for line in stdout.splitlines() if "learned coefficients" in line]
     assert len(lines) == 1 and "AL" in lines[0] and "hbi" in lines[0]
     assert out.is_file()
@@ -181,7 +184,7 @@ def test_learned_agent_without_coefficients_is_trained_first(tmp_path, capsys):
     assert run_cli(["train", "hbi", "--out", coef], capsys)[0] == 0
     code, stdout, err = run_cli(["run", "--agent", "AL", "--start", "I12", "--time-limit", "2",
                                  "--coefficients", coef, "--out", tmp_path / "run"], capsys)
-    assert code == 0, err
+    assert code == 1, err                  # a timeout
     assert "learned coefficients" not in stdout
 
 
@@ -334,7 +337,11 @@ def test_experiment_with_a_tiny_file(tmp_path, capsys):
     path.write_text(text)
     out = tmp_path / "out"
     code, stdout, err = run_cli(["experiment", path, "--out", out], capsys)
-    assert code == 0, err
+    result = json.loads((out / "tiny_bi.json").read_text())
+    failed = ([r for r in result["runs"] if r["status"] != "completed"]
+              or [c for c in result["claims"] if c["holds"] is False])
+    assert code == (1 if failed else 0), err
+    assert ("hdca experiment: failed:" in err) == bool(failed)
     for suffix in (".json", ".md", ".coefficients.json"):
         assert (out / f"tiny_bi{suffix}").is_file(), suffix
     result = json.loads((out / "tiny_bi.json").read_text())
