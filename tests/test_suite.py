@@ -489,3 +489,16 @@ def test_compiled_observation_equals_the_python_one_bit_for_bit(n_robots):
             compiled = env.task.observation_flat(physics, k_nearest, extra)
             assert compiled.shape == reference.shape
             assert np.array_equal(compiled.view(np.int64), reference.view(np.int64)), i
+
+
+def test_huge_finite_actions_are_clipped_and_infinite_ones_refused():
+    """A finite action whose sum overflows is a valid action (clipped to the spec), while
+    an infinite or NaN value is refused with the one-line error."""
+    env = suite.load("courier", "errands", task_kwargs={"start": "I12"})
+    env.reset()
+    env.step(np.array([1e308, 1e308, 0.0]))
+    spec = env.action_spec()
+    np.testing.assert_array_equal(env.physics.data.ctrl[:2], spec.maximum[:2])
+    for bad in ([np.inf, 0.0, 0.0], [0.0, -np.inf, 0.0], [0.0, 0.0, np.nan]):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(np.array(bad))

@@ -186,13 +186,11 @@ def apply_action(action, lo, hi, normalized, wheel_limit, threshold, ctrl, ctrl_
     (`l if v < l else (h if v > h else v)`), the wheel speeds (rad/s; `wheel_limit` x
     (v - omega), (v + omega) when normalized) written to `ctrl[ctrl_index[2k]]` and
     `ctrl[ctrl_index[2k + 1]]`. Returns 1 if some courier's clipped service value exceeds
-    `threshold`, else 0; -1, writing nothing, if the action is not finite (its sum, taken
-    in order as Python's `sum`, is not)."""
-    total = 0.0
+    `threshold`, else 0; -1, writing nothing, if some value of the action is not finite
+    (NaN or infinite; finite values as large as 1e308 are clipped like any other)."""
     for i in range(action.shape[0]):
-        total += action[i]
-    if not math.isfinite(total):
-        return -1
+        if not math.isfinite(action[i]):
+            return -1
     asked = 0
     for k in range(action.shape[0] // 3):
         a, b, c = 3 * k, 3 * k + 1, 3 * k + 2
