@@ -56,8 +56,12 @@ class Experiment:
 
 
 def experiment_path(name_or_path: str | Path) -> Path:
+    """A shipped experiment's file (a name such as "hbi", or "ablations/hbi_no_bi"), or the
+    path given (anything ending in .toml, or an existing file). A folder named like an
+    experiment (an output folder `hdca experiment hbi --out hbi` made) is not a path to
+    it: the name wins."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
+    if p.suffix == ".toml" or p.is_file():
         return p
     return data_dir("experiments") / f"{name_or_path}.toml"
 
@@ -182,7 +186,7 @@ def domain_file(value: str | None) -> Path | None:
     if value is None:
         return None
     p = Path(value)
-    if p.suffix == ".toml" or p.exists():
+    if p.suffix == ".toml" or p.is_file():
         return p                       # load_domain names a missing or bad file
     p = data_dir("tasks") / f"{value}.toml"
     if not p.is_file():

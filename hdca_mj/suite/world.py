@@ -197,7 +197,7 @@ def manifest_path(world: str | Path | None) -> Path:
     p = Path(world)
     if p.suffix == ".xml":
         p = p.with_name(p.stem + ".world.toml")
-    elif p.suffix != ".toml" and not p.exists():
+    elif p.suffix != ".toml" and not p.is_file():
         p = data_dir("assets") / f"{world}.world.toml"
     if not p.is_file():
         raise WorldError(f"world {str(world)!r}: valid choices are "
