@@ -20,7 +20,7 @@ from hdca_mj.agent import HDCAAgent
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.learning import coefficients_for, per_set_counts, redundant_count
 
-DEFAULT_TIME_LIMIT = 150.0  # s; a run not finished by then is a timeout
+DEFAULT_TIME_LIMIT = suite.courier.DEFAULT_TIME_LIMIT  # s; a run not finished by then is a timeout
 # A courier in contact with the office for this many control ticks in a row is pinned: its run
 # ends there, failed (2 s at 10 Hz; a recovering courier backs off within a few ticks).
 PINNED_CONTACT_TICKS = 20
@@ -103,15 +103,33 @@ def check_start(start: Any, world: Any = None) -> Any:
 
 def check_domain_world(domain: Domain, world_map: Mapping | None = None,
                        world: Any = None) -> None:
-    """The domain against the world: every task's target is a target of the world, and the
-    world's couriers' wheels reach the cruise speed (speed <= wheel_speed_limit *
-    wheel_radius). DomainError otherwise."""
+    """The domain against the world: every task's target is a target of the world, every
+    errand of the world is served by some task's target (else every run fails "errands not
+    done"), every target's approach point (where the navigator brings a courier) is within
+    the service radius of its site, and the world's couriers' wheels reach the cruise speed
+    (speed <= wheel_speed_limit * wheel_radius). DomainError otherwise, one line."""
+    from hdca_mj.suite.task import DEFAULT_SERVICE_RADIUS
     m = world_map or world_physics(world).world_map()
     targets = list(m["targets"])
+    name = m.get("name", "")
     for task, target in zip(domain.tasks, domain.targets):
         if target not in targets:
             raise DomainError(f"tasks.{task}.target: {target!r} is not a target of the world "
-                              f"{m.get('name', '')!r}; valid choices are {', '.join(targets)}")
+                              f"{name!r}; valid choices are {', '.join(targets)}")
+    served = {m["targets"][t]["errand"] for t in domain.targets}
+    for errand in m.get("errands", ()):
+        if errand not in served:
+            at = [t for t, spec in m["targets"].items() if spec["errand"] == errand]
+            raise DomainError(f"tasks: no task serves the world {name!r}'s errand {errand!r} "
+                              f"(its targets: {', '.join(at)}); every run would fail with "
+                              "errands not done: add a task whose target is one of them")
+    for target, spec in m["targets"].items():
+        d = math.dist(spec["site"], spec["approach"])
+        if d > DEFAULT_SERVICE_RADIUS:
+            raise DomainError(f"world {name!r}: targets.{target}.approach: "
+                              f"{list(spec['approach'])!r} is {d:.2f} m from the target's site "
+                              f"{list(spec['site'])!r}; valid: within the service radius "
+                              f"{DEFAULT_SERVICE_RADIUS:g} m")
     speed = domain.param("navigation", "speed")
     top = m["wheel_speed_limit"] * m["wheel_radius"]
     if speed > top:

@@ -43,7 +43,7 @@ def test_bounded_spaces():
     pose = space["pose"]
     np.testing.assert_array_equal(pose.low, np.float32([[-1.0, -1.0, -np.pi]]))
     np.testing.assert_array_equal(pose.high, np.float32([[19.0, 19.0, np.pi]]))
-    assert space["time"].low[0] == 0.0 and space["time"].high[0] == 120.0
+    assert space["time"].low[0] == 0.0 and space["time"].high[0] == 150.0
     for key in ("target_offset", "obstacle_offset", "carrying"):
         assert np.isfinite(space[key].low).all() and np.isfinite(space[key].high).all(), key
     unbounded = {key for key, box in space.items() if not box.is_bounded()}
@@ -138,9 +138,9 @@ def test_finishing_pays_more_than_stopping_before_the_last_errand(ar_env):
     idled, idle_steps, idle_terminated, idle_truncated, inside = run(
         env, policy, idle_after=N_ERRANDS - 1)
     assert terminated and not idle_terminated and idle_truncated and inside
-    assert idle_steps == 1200 and steps < idle_steps
+    assert idle_steps == 1500 and steps < idle_steps
     assert idled == pytest.approx((N_ERRANDS - 1) * hdca_mj.gym.ERRAND_BONUS
-                                  - hdca_mj.gym.TIME_COST_PER_S * 120.0)
+                                  - hdca_mj.gym.TIME_COST_PER_S * 150.0)
     assert finished > idled
 
 

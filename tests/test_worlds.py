@@ -245,9 +245,10 @@ def test_a_class_entry_outside_its_structure_is_an_error_not_dropped(tmp_path):
 
 
 def test_redundancy_sets_of_three_and_several(tmp_path):
+    old = 'sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]'
+    assert DOMAIN.read_text().count(old) == 1
     text = DOMAIN.read_text().replace(
-        'pairs = [["GetPensFromSC", "GetPensFromAO"]]',
-        'sets = [["GetPensFromSC", "GetPensFromAO", "GetChild"], ["MailLetter", "RetrieveCheck"]]')
+        old, 'sets = [["GetPensFromSC", "GetPensFromAO", "GetChild"], ["MailLetter", "RetrieveCheck"]]')
     p = tmp_path / "d.toml"
     p.write_text(text)
     d = load_domain(p)
@@ -376,3 +377,33 @@ def test_world_events_are_checked_against_the_world():
                            "valid choices are lab")):
         with pytest.raises(ValueError, match=words):
             suite.load("courier", "errands", task_kwargs={"world": "clinic", "events": events})
+
+
+def test_a_world_errand_no_task_serves_fails_at_load(tmp_path, capsys):
+    """The printer world with the office domain (no task for get_printout): every run
+    would fail 'errands not done'; `hdca run` says so in one line, exit 2, nothing written."""
+    from hdca_mj import cli
+    world = _sixth_target_world(tmp_path)
+    with pytest.raises(DomainError, match="no task serves the world .*'get_printout' "
+                       r"\(its targets: printer\)"):
+        rollout.check_domain_world(load_domain(), world=world)
+    out = tmp_path / "o"
+    assert cli.main(["run", "--agent", "AR", "--start", "I12", "--world", str(world),
+                     "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "get_printout" in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_an_approach_point_beyond_the_service_radius_fails_at_load(tmp_path):
+    manifest = (ASSETS / "office.world.toml").read_text()
+    assert manifest.count("approach = [18.0, 3.0]") == 1
+    shutil.copy(ASSETS / "office.xml", tmp_path / "office.xml")
+    path = tmp_path / "far.world.toml"
+    path.write_text(manifest.replace("approach = [18.0, 3.0]", "approach = [18.0, 5.0]"))
+    with pytest.raises(DomainError, match=r"targets.mail_room.approach: \[18.0, 5.0\] is 2.24 m "
+                       r"from the target's site \[17.0, 3.0\]; valid: within the service "
+                       "radius 1.2 m"):
+        rollout.check_domain_world(load_domain(), world=path)
+    with pytest.raises(DomainError, match="targets.mail_room.approach"):
+        rollout.run_errands(load_domain(), "AR", "I12", world=path)

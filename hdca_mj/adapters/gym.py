@@ -22,7 +22,7 @@ The environment (`CourierErrandsEnv`, a `shimmy.DmControlCompatibilityV0`):
 * reward: `ERRAND_BONUS` per errand done, minus `TIME_COST_PER_S` per simulated second while
   errands remain (mean over couriers): the return is highest for doing every errand soonest;
 * terminated when every courier has done all its errands, truncated at the time limit
-  (`time_limit`, 120 s);
+  (`time_limit`, 150 s);
 * `metadata["render_fps"]`: the control rate (10 for the 0.1 s control step).
 
 `HDCAGymPolicy(env, "AR")` drives the couriers with HDCA agents, an observation -> action
@@ -33,7 +33,7 @@ from __future__ import annotations
 import functools
 import math
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -57,7 +57,7 @@ _RENDER_DEFAULTS = {"camera_id": "top", "height": 480, "width": 640}
 # Reward units per errand: one errand done is worth 1.
 ERRAND_BONUS = 1.0
 # Reward units per simulated second while errands remain: 0.01 per 0.1 s control step, so a
-# 66.6 s errand run costs 6.66 and a whole 120 s episode 12 (a cost per second, not per step,
+# 66.6 s errand run costs 6.66 and a whole 150 s episode 15 (a cost per second, not per step,
 # so that the return of a run does not depend on the control step).
 TIME_COST_PER_S = 0.1
 
@@ -232,7 +232,7 @@ def make(env_id: str = "courier-errands", render_mode: str | None = None,
       render_mode: None, "rgb_array", "depth_array", "human" or "multi_camera" (Shimmy's).
       render_kwargs: for `physics.render` (default: camera "top", 480 x 640).
       environment_kwargs: for dm-control's `control.Environment`.
-      time_limit: s (default the suite's 120 s): the episode is truncated there.
+      time_limit: s (default the suite's 150 s): the episode is truncated there.
       **task_kwargs: the task's keyword arguments (world, start, n_robots, start_yaw, ...).
 
     Raises:
@@ -296,20 +296,19 @@ class HDCAGymPolicy:
     Args:
       env: a `CourierErrandsEnv`, or a Gymnasium wrapper of one (`gymnasium.make`'s).
       kinds: an agent kind ("AR") or one per courier (["AR", "ANR"]).
-      domain, coefficients, progress: as `hdca_mj.adapters.policy.HDCAPolicy`'s.
+      domain, coefficients: as `hdca_mj.adapters.policy.HDCAPolicy`'s.
     """
 
     def __init__(self, env, kinds: str | Sequence[str] = "AR", domain=None,
-                 coefficients: Mapping | str | Path | None = None,
-                 progress: Callable[[str], None] = print):
+                 coefficients: Mapping | str | Path | None = None):
         from hdca_mj.adapters.policy import HDCAPolicy
         base = getattr(env, "unwrapped", env)
         if not isinstance(base, _env_class()):
             raise ValueError(f"env {type(base).__name__}: expected a CourierErrandsEnv "
                              "(hdca_mj.gym.make or gymnasium.make('hdca_mj/...'))")
         self.env = base
-        self.policy = HDCAPolicy(domain, kinds, base._env, coefficients,  # pylint: disable=protected-access
-                                 progress)
+        self.policy = HDCAPolicy(domain, kinds, base._env,  # pylint: disable=protected-access
+                                 coefficients)
 
     def __call__(self, obs) -> np.ndarray:
         timestep = self.env.dm_timestep

@@ -29,14 +29,16 @@ from hdca_mj.suite.world import load_world
 
 SUITE = containers.TaggedTasks()
 
-_DEFAULT_TIME_LIMIT = 120.0
+# s: an episode not finished by then ends (a timeout); the command line and rollouts use it
+DEFAULT_TIME_LIMIT = 150.0
+_DEFAULT_TIME_LIMIT = DEFAULT_TIME_LIMIT
 # The control step: the HDCA domain's cognitive step `cognition.dt` (tasks/office_errands.toml),
 # so that an agent's cognition runs at world time (tests/test_policy.py checks they agree).
 DEFAULT_CONTROL_TIMESTEP = 0.1
 _TASK_KWARGS = ("start", "n_robots", "start_yaw", "control_timestep", "service_radius",
                 "terminate_when_done", "normalized_actions", "world", "events")
 
-__all__ = ["DEFAULT_CONTROL_TIMESTEP", "Errands", "MAX_ROBOTS", "Physics", "SUITE",
+__all__ = ["DEFAULT_CONTROL_TIMESTEP", "DEFAULT_TIME_LIMIT", "Errands", "MAX_ROBOTS", "Physics", "SUITE",
            "check_start", "errands", "get_model_and_assets", "parse_events"]
 
 

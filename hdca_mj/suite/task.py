@@ -25,6 +25,7 @@ _K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
 # The courier centre within this distance of a target site can be serviced there (> the 1.0 m
 # from an approach point to its site).
 _DEFAULT_SERVICE_RADIUS = 1.2
+DEFAULT_SERVICE_RADIUS = _DEFAULT_SERVICE_RADIUS   # m: a service reaches a target this near
 # A random start (start="random") keeps at least this clearance from every static box, m.
 _RANDOM_START_CLEARANCE = 0.1
 
