@@ -436,7 +436,8 @@ def cmd_sensitivity(args) -> None:
     from hdca_mj.studies import sensitivity
     sensitivity.run(Path(args.out), all_experiments=args.all, workers=args.workers,
                     address=args.address, resume=args.resume, serial=args.serial, say=_print,
-                    seeds=args.seeds, parameters=args.params)
+                    seeds=args.seeds, parameters=args.params,
+                    experiment_names=args.experiments)
 
 
 def _engine_options(sp) -> None:
@@ -662,6 +663,10 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--seeds", type=_seed_list, default=None,
                     help="test seeds (headings) instead of the experiments' own, e.g. 0 "
                          "(one heading per start, a third of the runs) or 0,1,2")
+    sp.add_argument("--experiments", type=lambda s: [x for x in s.split(",") if x],
+                    default=None, metavar="NAME[,NAME...]",
+                    help="experiments (names or files) instead of hbi (or, with --all, "
+                         "hebbian, bi, hbi)")
     sp.add_argument("--params", type=lambda s: [x for x in s.split(",") if x], default=None,
                     metavar="NAME[,NAME...]",
                     help="change only these parameters (dotted names as `hdca params` lists "

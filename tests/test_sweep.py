@@ -40,7 +40,7 @@ GetChild = 4.0
 id = "5.2-ABI"
 claim = "ABI does exactly one pen task on every test start"
 agent = "ABI"
-predicate = "pen_tasks"
+predicate = "redundant_count"
 value = 1
 min = 1.0
 
@@ -48,7 +48,7 @@ min = 1.0
 id = "5.2-ANBI"
 claim = "ANBI does exactly one pen task on roughly half the starts (5 to 11 of 16)"
 agent = "ANBI"
-predicate = "pen_tasks"
+predicate = "redundant_count"
 value = 1
 min = 0.3125
 max = 0.6875
@@ -343,3 +343,32 @@ def test_a_small_atlas(files, serial, tmp_path, monkeypatch):
     assert doc["summary"].split(";")[0] in md and "`initial.intentions.GetPensFromSC` | x1.25 | 5.625" in md
     assert (tmp_path / "atlas.png").read_bytes()[:4] == b"\x89PNG"
     assert lines[-2] == doc["summary"]
+
+
+def test_the_sensitivity_command_on_a_small_subset(files, tmp_path, capsys):
+    """`hdca sensitivity` end to end on the tiny experiment with a claim on extra starts
+    (which the atlas leaves out with the extra starts: the KeyError 'extra_runs' of before)
+    and one chosen parameter: exit 0, the atlas written."""
+    from hdca_mj import cli
+    text = TINY_EXPERIMENT.replace('seeds = [0]\n', 'seeds = [0]\nextra_starts = [[3.0, 0.0]]\n')
+    text += ('\n[[claims]]\nid = "x-extra"\nclaim = "reported on the extra start"\n'
+             'agent = "ABI"\npredicate = "completed"\nstarts = "extra"\nmin = 1.0\n')
+    path = files / "tiny_extra.toml"
+    path.write_text(text)
+    out = tmp_path / "atlas"
+    code = cli.main(["sensitivity", "--experiments", str(path), "--params",
+                     "initial.intentions.GetPensFromSC", "--seeds", "0", "--serial",
+                     "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    doc = json.loads((out / "atlas.json").read_text())
+    assert [(r["parameter"], r["change"]) for r in doc["rows"]] == [
+        (None, "baseline"), ("initial.intentions.GetPensFromSC", "x0.8"),
+        ("initial.intentions.GetPensFromSC", "x1.25")]
+    assert all("x-extra" not in key for r in doc["rows"] for key in r["cells"])
+    assert (out / "atlas.md").is_file() and (out / "atlas.png").is_file()
+    code = cli.main(["sensitivity", "--experiments", str(path), "--params", "nope",
+                     "--serial", "--out", str(tmp_path / "bad")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "valid choices are" in err
+    assert "navigation.speed" in err
