@@ -378,17 +378,19 @@ def cmd_stress(args) -> int:
                          "existing folder")
     world = _world(args)
     cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents, world)
-    t0 = time.perf_counter()
-    step = max(1, len(cases) // 10)
+    from hdca_mj.util.progress import Progress
+    bar = Progress(len(cases), _print, desc="stress", unit="case", lines=True)
 
     def progress(done, total):
-        if done % step == 0 or done == total:
-            _print(f"stress: {done}/{total} cases, {time.perf_counter() - t0:.0f} s")
+        bar.update(done - bar.done)
     from hdca_mj.harness.jobs import worker_count
     from hdca_mj.harness.spec import domain_file
     path = domain_file(args.domain)
-    results = stress.run_stress(cases, None if path is None else str(path),
-                                worker_count(args.workers, len(cases)), progress, world)
+    try:
+        results = stress.run_stress(cases, None if path is None else str(path),
+                                    worker_count(args.workers, len(cases)), progress, world)
+    finally:
+        bar.close()
     summary = stress.summarise(results)
     write_json_atomic(out / "stress.json", {"seed": args.seed, "summary": summary,
                                             "cases": results})

@@ -21,6 +21,7 @@ from hdca_mj.harness.spec import (Experiment, jsonable, load_experiment, run_key
 from hdca_mj.harness.summaries import experiment_result
 from hdca_mj.harness.training import training_hash
 from hdca_mj.outputs.report import section_label
+from hdca_mj.util.progress import Progress
 from hdca_mj.util.atomic import OutputError, write_json_atomic, write_text_atomic
 
 
@@ -147,6 +148,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     if own:
         engine = jobs.local_engine(jobs.worker_count(workers, n_jobs))
     runner = jobs.Dispatcher(engine)
+    bar = Progress(0, progress, desc="test runs", lines=True)
     trainings: dict[str, Any] = {}
     records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
     paths: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
@@ -185,7 +187,9 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
             write_json_atomic(runs_dir / f"{key}.json", rec)
             records[name][key] = rec
             paths[name][key] = trail
+            bar.update()
 
+        bar.add_total(len(todo))
         for job in todo:
             runner.submit(testing.run_job, job, done)
 
@@ -209,7 +213,10 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
             progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
             runner.submit(training.train_job, (str(exp.path), world, domain_path),
                           lambda learned, exp=exp, p=coeff_path: trained(learned, exp, p))
-        runner.drain()
+        try:
+            runner.drain()
+        finally:
+            bar.close()
     return [_result(exp, trainings[exp.name], records[exp.name], out_dir, paths[exp.name])
             for exp in exps]
 

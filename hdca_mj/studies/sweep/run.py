@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import collections
 import json
-import math
-import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -31,6 +29,7 @@ from hdca_mj.harness.jobs import InlineEngine, RayEngine
 from hdca_mj.studies.sweep.report import sweep_document, sweep_markdown, sweep_plots
 from hdca_mj.studies.sweep.spec import Cell, Point, build_experiment, load_sweep, point_hash
 from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
+from hdca_mj.util.progress import Progress
 
 
 # ------------------------------------------------------------------------------ tasks
@@ -46,49 +45,7 @@ def sweep_test_run(job: experiments.RunJob) -> tuple[str, dict]:
     return key, record
 
 
-# ---------------------------------------------------------------------------- progress
-class Progress:
-    """Runs done, runs per second, time left: a tqdm bar on a terminal, plain lines else."""
-
-    def __init__(self, total: int, say: Callable[[str], None], tty: bool | None = None):
-        self.say = say
-        self.total = total
-        self.done = 0
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-        tty = sys.stderr.isatty() if tty is None else tty
-        self.bar = None
-        if tty:
-            from tqdm import tqdm
-            self.bar = tqdm(total=total, unit="run", desc="sweep", dynamic_ncols=True)
-
-    def add_total(self, n: int) -> None:
-        self.total += n
-        if self.bar is not None:
-            self.bar.total = self.total
-            self.bar.refresh()
-
-    def update(self, n: int = 1) -> None:
-        self.done += n
-        if self.bar is not None:
-            self.bar.update(n)
-
-    def line(self) -> str:
-        dt = time.perf_counter() - self.t0
-        rate = self.done / dt if dt > 0 else 0.0
-        left = (self.total - self.done) / rate if rate > 0 else float("nan")
-        return (f"{self.done}/{self.total} runs, {rate:.2f} runs/s, "
-                f"{'?' if math.isnan(left) else f'{left:.0f}'} s left")
-
-    def note(self, msg: str) -> None:
-        if self.bar is not None:
-            self.bar.write(msg)
-        else:
-            self.say(f"{msg} [{self.line()}]")
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+# progress: hdca_mj.util.progress (one class for every long command)
 
 
 # ------------------------------------------------------------------------------ runner
