@@ -1,5 +1,16 @@
-"""Shared fixtures: the paper's three experiments, run once per test session."""
+"""Shared fixtures: the paper's three experiments, run once per test session; the OpenGL
+capability rendering tests need."""
 import pytest
+
+
+@pytest.fixture(scope="session")
+def opengl():
+    """Skips (a stated missing capability) when dm_control finds no OpenGL backend for
+    MUJOCO_GL (egl, osmesa or glfw); with one, any rendering error is a failure."""
+    from dm_control import _render
+    if _render.BACKEND is None:
+        pytest.skip("no OpenGL backend for offscreen rendering (MUJOCO_GL=egl or osmesa)")
+    return _render.BACKEND
 
 
 @pytest.fixture(scope="session")

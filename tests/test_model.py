@@ -249,17 +249,14 @@ def test_wall_contacts_counts_pushing_into_a_block():
     assert np.all(physics.clearances() < 0.01)
 
 
-def test_top_camera_frame_shows_targets_and_couriers():
+def test_top_camera_frame_shows_targets_and_couriers(opengl):
     """Render the top camera (dm-control picks the OpenGL backend; skipped without one)."""
     physics = make_physics(3)
     colours = [(0.85, 0.1, 0.1), (0.1, 0.25, 0.9), (0.1, 0.7, 0.15)]
     places = [(0.0, 13.0, np.pi / 2), (9.0, 12.0, 0.0), (12.0, 3.0, -np.pi / 2)]
     for k, (x, y, yaw) in enumerate(places):
         physics.place_courier(k, x, y, yaw)
-    try:
-        image = physics.render(480, 640, camera_id="top").astype(float) / 255.0
-    except Exception as error:  # pylint: disable=broad-except
-        pytest.skip(f"no OpenGL rendering: {error}")
+    image = physics.render(480, 640, camera_id="top").astype(float) / 255.0
     cam = physics.model.name2id("top", "camera")
     center = physics.data.cam_xpos[cam]
     height = physics.model.cam_fovy[cam]
