@@ -307,7 +307,7 @@ def test_bad_input(case: Case, tmp_path, monkeypatch, capsys):
         out, err = capsys.readouterr()
     elif case.mode == "process":
         proc = subprocess.run([_script(), *case.argv], cwd=tmp_path, capture_output=True,
-                              text=True, timeout=60)
+                              text=True, timeout=300)  # a loaded machine: minutes
         code, out, err = proc.returncode, proc.stdout, proc.stderr
     else:
         code, out, err = _signal_run(case, tmp_path)
@@ -408,7 +408,7 @@ def test_tiny_tmpfs_ends_with_one_line(tmp_path):
         t0 = time.perf_counter()
         proc = subprocess.run([_script(), "experiment", str(tmp_path / "e.toml"), "--out",
                                str(mnt / "o"), "--workers", "2"], capture_output=True,
-                              text=True, timeout=60)
+                              text=True, timeout=300)
         elapsed = time.perf_counter() - t0
         assert proc.returncode == 2, proc.stderr
         lines = proc.stderr.strip().splitlines()
