@@ -34,7 +34,8 @@ demo: install-dev
 test: install-dev
 	$(BIN)/python -m pytest
 
-# The fast tier: every test not marked slow, ray or display (markers: pyproject.toml).
+# The fast tier for the edit-test loop (about 40 s on 2 cores): every test not marked slow, ray
+# or display (markers: pyproject.toml). `make test` and CI run everything.
 check: install-dev
 	$(BIN)/python -m pytest -m "not slow and not ray and not display"
 

@@ -4,6 +4,15 @@ Bad input is a one-line error naming the field and the valid choices, with exit 
 is an output that cannot be written (the message names the file). Every file a command
 reads is validated before the first run. SIGINT and SIGTERM end a command with one line and
 exit code 130 or 143, leaving no temporary file.
+
+Exit codes: 0 when everything asked for holds; 1 when a run failed or timed out or a
+thresholded claim does not hold (outputs written, the last line on stderr says what);
+2 bad input; 130/143 signals.
+
+Size: about 750 lines, over the package's 500, because it is the whole command line in
+one place (the parser, one small `cmd_*` per command, the exit-code and signal handling):
+each command's work lives in the harness, the studies and the outputs, and splitting the
+glue would scatter the one surface a user reads.
 """
 from __future__ import annotations
 
@@ -335,6 +344,7 @@ def _video_events(text: str | None) -> list | None:
 def cmd_video(args) -> int:
     from hdca_mj.outputs import video
     _suffix(args.out, ".mp4", "--out")
+    video.check_options(args.fps, args.width, args.height)   # bad sizes fail before training
     domain = _domain(args)
     agents = _couriers(args, domain)
     world = _world(args)

@@ -28,6 +28,7 @@ def run(domain, kind, world_map, start, interrupt_at=None, t_max=150.0):
     return agent, world
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("start", ["I00", "I12", "I33"])
 def test_ar_and_anr_alone(world_map, start):
     domain = load_domain()
@@ -40,6 +41,7 @@ def test_ar_and_anr_alone(world_map, start):
     assert ar.finish_time < anr.finish_time
 
 
+@pytest.mark.slow
 def test_completion_resets_and_every_transition_is_recorded(world_map):
     domain = load_domain()
     agent, _ = run(domain, "ANR", world_map, "I12")
@@ -55,6 +57,7 @@ def test_completion_resets_and_every_transition_is_recorded(world_map):
     assert np.all(np.abs(trace["values"]) <= 10.0)
 
 
+@pytest.mark.slow
 def test_interruption_forces_deliberation(world_map):
     domain = load_domain()
     agent, _ = run(domain, "ANR", world_map, "I12", interrupt_at=5.0)
@@ -64,6 +67,7 @@ def test_interruption_forces_deliberation(world_map):
     assert agent.finished
 
 
+@pytest.mark.slow
 def test_reactive_agents_never_deliberate(world_map):
     domain = load_domain()
     agent, _ = run(domain, "ANH", world_map, "I12", interrupt_at=5.0)

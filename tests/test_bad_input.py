@@ -287,7 +287,10 @@ def _signal_run(case: Case, cwd: Path) -> tuple[int, str, str]:
     return proc.returncode, out, err
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow)
+                                  if c.mode != "inline" or c.before or "training" in c.id or "in the way" in c.id
+                                  else c for c in CASES],
+                         ids=[c.id for c in CASES])
 def test_bad_input(case: Case, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
 
@@ -394,6 +397,7 @@ def test_too_small_file_system_fails_before_any_run(tmp_path, monkeypatch, capsy
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == []
 
 
+@pytest.mark.slow
 def test_tiny_tmpfs_ends_with_one_line(tmp_path):
     """A full disk (a tiny tmpfs) ends `hdca experiment` with one line naming the file and
     exit 2, workers stopped, within seconds (root only; skipped elsewhere)."""

@@ -2,7 +2,11 @@
 asserted by a timed test)."""
 import json
 
+import pytest
+
 from hdca_mj.studies import bench
+
+pytestmark = pytest.mark.slow
 
 
 def test_bench_quick_writes_every_figure(tmp_path):

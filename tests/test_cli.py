@@ -168,6 +168,7 @@ def test_bad_start_leaves_existing_folder_empty(tmp_path, capsys):
     assert_nothing_written(out)
 
 
+@pytest.mark.slow
 def test_learned_agent_without_coefficients_is_trained_first(tmp_path, capsys):
     """`hdca video --agents AR,ANR,AL --start I12` as written: AL is trained by hbi first."""
     out = tmp_path / "errands.mp4"
@@ -325,6 +326,7 @@ def test_params_of_a_custom_domain(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------------ hdca experiment
+@pytest.mark.slow
 def test_experiment_with_a_tiny_file(tmp_path, capsys):
     """experiments/bi.toml on two starts with at most two training runs (about 5 s)."""
     text = (ROOT / "experiments" / "bi.toml").read_text()
@@ -376,6 +378,7 @@ def test_script_help():
         assert command in proc.stdout
 
 
+@pytest.mark.slow
 def test_script_error(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.run([hdca_script(), "run", "--agent", "XX", "--out", str(out)],

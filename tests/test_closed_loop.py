@@ -9,6 +9,8 @@ import pytest
 
 from hdca_mj.suite.world import load_world
 
+pytestmark = pytest.mark.slow          # the paper's three experiments (about two minutes)
+
 INTERSECTIONS = tuple(load_world().intersections)
 
 PENS = ("GetPensFromSC", "GetPensFromAO")

@@ -118,6 +118,7 @@ def interrupted_runs():
     return out
 
 
+@pytest.mark.slow
 def test_every_refusal_and_block_is_an_interruption_followed_by_a_deliberation(
         interrupted_runs):
     kinds = set()
@@ -140,6 +141,7 @@ def test_every_refusal_and_block_is_an_interruption_followed_by_a_deliberation(
     assert kinds == {"hallway blocked", "refusedclosed", "refusedempty"}
 
 
+@pytest.mark.slow
 def test_the_agents_come_back_to_a_closed_target_and_never_ask_an_empty_one_again(
         interrupted_runs):
     for start in ("I12", "I03"):

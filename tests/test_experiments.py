@@ -42,6 +42,7 @@ def _files(folder):
     return sorted(p.name for p in folder.rglob("*"))
 
 
+@pytest.mark.slow
 def test_parallel_results_equal_serial(small, tmp_path):
     serial = experiments.run_experiment(small, tmp_path / "serial", workers=1)
     parallel = experiments.run_experiment(small, tmp_path / "parallel", workers=2)
@@ -56,6 +57,7 @@ def _records(runs_dir):
     return sorted(p for p in runs_dir.glob("*.json") if not p.name.endswith(".path.json"))
 
 
+@pytest.mark.slow
 def test_resume_skips_runs_already_written(small, tmp_path):
     out = tmp_path / "out"
     first = experiments.run_experiment(small, out, workers=1)
@@ -70,6 +72,7 @@ def test_resume_skips_runs_already_written(small, tmp_path):
     assert removed.exists()                       # recomputed
 
 
+@pytest.mark.slow
 def test_interrupted_experiment_leaves_no_half_written_file(small, tmp_path, monkeypatch):
     out = tmp_path / "out"
     from hdca_mj.harness import testing
@@ -143,6 +146,7 @@ def test_mean_ci95_is_students_t_interval():
     assert experiments.mean_ci95([2.0, 2.0]) == [2.0, 2.0]
 
 
+@pytest.mark.slow
 def test_provenance_in_every_output_and_not_in_the_hashes(small, tmp_path, monkeypatch):
     from hdca_mj.harness import provenance
     out = tmp_path / "out"
@@ -196,6 +200,7 @@ def _sleep_in_c_callback(job: tuple[str, float]) -> str:
     return "done"
 
 
+@pytest.mark.slow
 def test_terminate_stops_a_worker_inside_a_c_callback(tmp_path):
     """Stopping the worker pool (a write error, Ctrl-C) while a worker is inside a callback
     from C: an exception raised there is swallowed, so the worker must exit at once instead,

@@ -118,6 +118,7 @@ def ar_env():
     return env, hdca_mj.gym.HDCAGymPolicy(env, "AR")
 
 
+@pytest.mark.slow
 def test_ar_episode_matches_run_errands_and_stays_in_the_spaces(ar_env):
     env, policy = ar_env
     ret, steps, terminated, truncated, inside = run(env, policy)
@@ -132,6 +133,7 @@ def test_ar_episode_matches_run_errands_and_stays_in_the_spaces(ar_env):
                                 - hdca_mj.gym.TIME_COST_PER_S * record["completion_time_s"])
 
 
+@pytest.mark.slow
 def test_finishing_pays_more_than_stopping_before_the_last_errand(ar_env):
     env, policy = ar_env
     finished, steps, terminated, _, _ = run(env, policy)
@@ -144,6 +146,7 @@ def test_finishing_pays_more_than_stopping_before_the_last_errand(ar_env):
     assert finished > idled
 
 
+@pytest.mark.slow
 def test_a_faster_finisher_has_the_higher_return():
     results = []
     for start in ("I12", "I00"):
@@ -180,6 +183,7 @@ def test_registered_ids_and_bad_id():
         hdca_mj.gym.make("office-chores")
 
 
+@pytest.mark.slow
 def test_module_prefix_makes_without_importing_hdca_mj_gym():
     """Gymnasium 1.x loads no plugin entry points; "hdca_mj.gym:ID" imports the module."""
     code = ("import gymnasium\n"

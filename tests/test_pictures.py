@@ -9,6 +9,8 @@ from hdca_mj.harness import experiments
 from hdca_mj.outputs import report
 from hdca_mj.suite.world import load_world
 
+pytestmark = pytest.mark.slow          # the paper's three experiments (the reproduction)
+
 APPROACH_POINTS = dict(zip(load_world().targets, load_world().approach))
 
 PNG = b"\x89PNG\r\n\x1a\n"

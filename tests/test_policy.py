@@ -30,6 +30,7 @@ def test_the_suite_default_control_step_is_the_domain_cognitive_step(domain):
     assert suite.courier.DEFAULT_CONTROL_TIMESTEP == domain.param("cognition", "dt")
 
 
+@pytest.mark.slow
 def test_policy_in_a_user_loop_does_what_a_rollout_does(domain):
     """With the suite's defaults (terminate_when_done: the episode ends on the step of the last
     service), the agent still records its last completion; a second episode (FIRST) resets."""
@@ -46,6 +47,7 @@ def test_policy_in_a_user_loop_does_what_a_rollout_does(domain):
         assert policy.traces()[0]["time"][-1] == rec["completion_time_s"]
 
 
+@pytest.mark.slow
 def test_several_couriers_and_normalised_actions(domain):
     env = suite.load("courier", "errands", task_kwargs={
         "start": "I12", "start_yaw": 0.0, "n_robots": 2, "normalized_actions": True})

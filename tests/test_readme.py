@@ -1,6 +1,8 @@
 """The README's Python examples run as written (the README's prose is not test data: the
 generated documentation pages are checked in tests/test_docs.py)."""
 import re
+
+import pytest
 import subprocess
 import sys
 from pathlib import Path
@@ -41,6 +43,7 @@ def python_examples() -> list[str]:
     return re.findall(r"```python\n(.*?)```", section, re.S)
 
 
+@pytest.mark.slow
 def test_every_python_example_runs(tmp_path):
     blocks = python_examples()
     assert len(blocks) == 5        # own controller, agent in the loop, trace, viewer, gym

@@ -115,6 +115,7 @@ def test_a_pinned_courier_ends_its_run_failed_with_the_reason():
 
 
 # ------------------------------------------------------------------------ a small stress
+@pytest.mark.slow
 def test_a_small_stress_run_never_pins_times_out_or_touches():
     cases = stress.make_cases(24, 2, 11, DOMAIN, ("AR",))
     assert len({c.start for c in cases}) == len(cases)
@@ -135,6 +136,7 @@ NEAR_EQUAL = {"MailLetter": 5.2, "RetrieveCheck": 4.9, "GetPensFromAO": 5.1,
               "GetPensFromSC": 5.0, "GetChild": 4.8}
 
 
+@pytest.mark.slow
 def test_hbi_trained_al_with_near_equal_priorities_recovers_after_its_task_switch(tmp_path):
     """AL completes GetPensFromAO, turns to GetPensFromSC and is overtaken by RetrieveCheck
     next to the west wall: the U-turn there used to pin it against the wall."""
@@ -184,6 +186,7 @@ def test_free_distance_of_a_rotated_box_in_its_own_frame():
     assert sum(a < 1.0 for a, _ in aligned) > 5
 
 
+@pytest.mark.slow
 def test_stress_on_two_workers_equals_serial():
     cases = stress.make_cases(4, 0, 2, DOMAIN)
     assert stress.run_stress(cases, workers=2) == stress.run_stress(cases)

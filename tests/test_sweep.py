@@ -92,6 +92,7 @@ def _point_files(out):
     return {p.name: p.read_bytes() for p in sorted((out / "points").glob("*.json"))}
 
 
+@pytest.mark.slow
 def test_serial_sweep_writes_points_summary_and_plot(serial):
     out, doc = serial["out"], serial["doc"]
     assert sorted(_point_files(out)) == ["0000.json", "0001.json"]
@@ -111,6 +112,7 @@ def test_serial_sweep_writes_points_summary_and_plot(serial):
     assert "12/12 runs" in progress[-1]
 
 
+@pytest.mark.slow
 def test_the_point_values_reach_the_runs(serial):
     """The two points differ only in GetPensFromSC: their ANBI runs must see it."""
     docs = [json.loads((serial["out"] / "points" / f).read_text())
@@ -119,6 +121,7 @@ def test_the_point_values_reach_the_runs(serial):
     assert runs[0] != runs[1]
 
 
+@pytest.mark.ray
 def test_ray_equals_serial_bit_for_bit(files, serial, ray_engine, tmp_path):
     doc = sweep.run_sweep(files / "tiny_sweep.toml", tmp_path, engine=ray_engine,
                           say=lambda s: None, tty=False)
@@ -144,6 +147,7 @@ def _kill_first(task_name: str, stop: threading.Event, killed: list) -> None:
         time.sleep(0.005)
 
 
+@pytest.mark.ray
 def test_a_killed_worker_has_its_run_retried(files, serial, ray_engine, tmp_path):
     stop, killed = threading.Event(), []
     killer = threading.Thread(target=_kill_first, args=("sweep_test_run", stop, killed))
@@ -160,6 +164,7 @@ def test_a_killed_worker_has_its_run_retried(files, serial, ray_engine, tmp_path
     assert _point_files(tmp_path) == _point_files(serial["out"])
 
 
+@pytest.mark.slow
 def test_resume_skips_finished_points_and_reruns_changed_ones(files, serial, tmp_path, capsys):
     import shutil
     out = tmp_path / "out"
@@ -258,6 +263,7 @@ def test_worked_sweeps_load():
         assert len(spec.points) == 8 and Path(spec.experiments[0]).stem == "bi"
 
 
+@pytest.mark.slow
 def test_figures_agree_with_the_claims(reproduction):
     """Every threshold band of `claims.figures` decides as the claim does."""
     for name in ("bi", "hbi"):
@@ -280,6 +286,7 @@ def test_sensitivity_change_rules():
     assert sensitivity.changes("x", "1/s", -0.02) == [("x0.8", -0.016), ("x1.25", -0.025)]
 
 
+@pytest.mark.slow
 def test_sensitivity_plan_covers_every_parameter_and_says_what_it_skips():
     points, skipped = sensitivity.plan(["hbi"])
     names = {p.meta["parameter"] for p in points[1:]} | {s["parameter"] for s in skipped}
@@ -294,6 +301,7 @@ def test_sensitivity_plan_covers_every_parameter_and_says_what_it_skips():
     assert [p.values["learning.c1"] for p in c1] == [1.2e6, 1.875e6]
 
 
+@pytest.mark.slow
 def test_sensitivity_seeds_replace_the_experiments_own():
     """--seeds 0: every cell tests on seed 0 only (a third of hbi's runs), and the point's
     hash differs from the same point on the file's seeds (a resume reruns it)."""
@@ -319,6 +327,7 @@ def test_progress_bar_on_a_terminal(capsys):
     assert "run/s" in captured.err and "<" in captured.err  # rate, elapsed<left
 
 
+@pytest.mark.slow
 def test_a_small_atlas(files, serial, tmp_path, monkeypatch):
     """The atlas of two parameters on the tiny experiment: rows, verdicts, summary, picture."""
     monkeypatch.setattr(sweep, "domain_parameter_names", lambda raw=None: [
@@ -345,6 +354,7 @@ def test_a_small_atlas(files, serial, tmp_path, monkeypatch):
     assert lines[-2] == doc["summary"]
 
 
+@pytest.mark.slow
 def test_the_sensitivity_command_on_a_small_subset(files, tmp_path, capsys):
     """`hdca sensitivity` end to end on the tiny experiment with a claim on extra starts
     (which the atlas leaves out with the extra starts: the KeyError 'extra_runs' of before)

@@ -19,6 +19,7 @@ def hdca_script() -> str:
     return str(script) if script.exists() else shutil.which("hdca")
 
 
+@pytest.mark.display
 @pytest.mark.skipif(XVFB_RUN is None, reason="xvfb-run is not installed (Debian: apt-get "
                     "install xvfb): the interactive viewer needs a display")
 def test_viewer_opens_under_xvfb_with_the_policy_running(tmp_path):

@@ -81,10 +81,10 @@ class HDCAAgent:
         # Row of each task's target in the observation's canonical target order (None: the
         # same order, no reindexing needed).
         rows = [targets.index(t) for t in domain.targets]
-        self._target_rows = None if rows == list(range(len(targets))) else np.array(rows)
+        self.target_rows = None if rows == list(range(len(targets))) else np.array(rows)
         self._approach = np.array([world_map["targets"][t]["approach"]
                                    for t in domain.targets], dtype=float)
-        self._approach_xy = [tuple(xy) for xy in self._approach.tolist()]
+        self.approach_xy = [tuple(xy) for xy in self._approach.tolist()]
         self.navigator = make_navigator(domain, world_map)
         self.graph = self.navigator.graph
         self.deliberation = deliberation.DeliberationParams(
@@ -96,7 +96,7 @@ class HDCAAgent:
         # Exactly equal utilities: by the initial intentions, or (None) by task order.
         self._priorities = (domain.initial_intentions
                             if kind.mechanisms.tie_break == "initial_priorities" else None)
-        self._dt = domain.param("cognition", "dt")
+        self.dt = domain.param("cognition", "dt")
         self._eps = domain.param("cognition", "epsilon")
         self._ground = (domain.param("cognition", "radius_of_perception"),
                         domain.param("cognition", "ground_boost"),
@@ -115,7 +115,7 @@ class HDCAAgent:
         self.perception: perception.Perception | None = None
         self.state = cognition.CognitiveState.initial(self.domain)
         self._remaining = np.arange(len(self.domain.tasks))
-        self.cognition = cognition.CognitiveSystem(self.coefficients, self._dt, self._eps)
+        self.cognition = cognition.CognitiveSystem(self.coefficients, self.dt, self._eps)
         self.mode: int | None = None
         self.transitions: list[Transition] = []
         self.completed: list[tuple[str, float]] = []
@@ -164,8 +164,8 @@ class HDCAAgent:
             learning.hebbian_update(self.coefficients.sigma, self.state.ground, self.hebbian_c1)
 
         serviced = observation["serviced"][k]
-        if self._target_rows is not None:
-            serviced = serviced[self._target_rows]
+        if self.target_rows is not None:
+            serviced = serviced[self.target_rows]
         newly = automaton.completed_guard(serviced, self.state.beliefs, len(self.completed))
         if len(newly):
             for task in newly:
@@ -196,7 +196,7 @@ class HDCAAgent:
         self._record()
         if self.finished:
             return np.zeros(3)
-        return self.drive_to(observation, self._approach_xy[self.mode],
+        return self.drive_to(observation, self.approach_xy[self.mode],
                              service=distances[self.mode] < self._service_radius
                              and (self.perception is None
                                   or self.perception.may_ask(self.mode)))
@@ -206,10 +206,10 @@ class HDCAAgent:
         (m) from the courier to each task's target, a (T,) array (the agent's own, which the
         next tick overwrites)."""
         offsets = observation["target_offset"][self.courier]
-        if self._target_rows is not None:
-            offsets = offsets[self._target_rows]
+        if self.target_rows is not None:
+            offsets = offsets[self.target_rows]
         # cognition.update_ground on the distances, compiled.
-        kernels.perceive_targets(offsets, self.state.ground, self._dt, *self._ground,
+        kernels.perceive_targets(offsets, self.state.ground, self.dt, *self._ground,
                                  self._distances)
         return self._distances
 

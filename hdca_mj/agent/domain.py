@@ -3,6 +3,12 @@
 A domain file (TOML, see `tasks/office_errands.toml` for the documented format) is loaded
 into a `Domain`: names, and NumPy arrays laid out for the vectorised cognitive step. Loading
 validates everything and fails with a `DomainError` whose one-line message names the field.
+
+Size: over 500 lines because the domain file's meaning checks (signs the paper fixes,
+links against tasks and desires, redundancy sets, agent kinds, mechanisms) are validated by
+hand here, each with its one-line message; moving them to pydantic models with a
+meaning-check pass (as the world, experiment and sweep files are) is the open part of
+issue 21's one way to validate.
 """
 from __future__ import annotations
 

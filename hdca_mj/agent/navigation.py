@@ -33,6 +33,10 @@ courier brakes when the way ahead closes, stops at s_stop, and backs off, as far
 behind allows, when it is nearer than s_stop or touching. The attractor's weight |w_tar| is
 v / v_free (clipped to [0, 1]): 1 in free space; where the way is blocked the repellers alone
 turn the courier in place until the way ahead is free.
+
+Size: over 500 lines because the navigator is one equation set (the heading dynamics
+with its attractor and repellers, the speed law, the route planner over the hallway graph)
+that a reader finds in one place, with its compiled forms' Python references beside them.
 """
 from __future__ import annotations
 

@@ -63,7 +63,7 @@ class Perception:
                                          "belief": belief.name,
                                          "task": agent.domain.tasks[a]})
         refused = observation["refused"][k]
-        rows = agent._target_rows
+        rows = agent.target_rows
         if rows is not None:
             refused = refused[rows]
         for a, code in enumerate(refused.tolist()):
@@ -139,14 +139,14 @@ class Perception:
         agent = self.agent
         if agent.mode is None or agent.mode < 0:
             return None
-        return agent.graph.route((x, y), agent._approach_xy[agent.mode])[0]
+        return agent.graph.route((x, y), agent.approach_xy[agent.mode])[0]
 
     # ------------------------------------------------------------------ cognition
     def feed(self, state) -> None:
         """Each believed world belief's term of dI/dt (one Euler step, then the clip)."""
         if not (self.values > 0).any():
             return
-        dt = self.agent._dt
+        dt = self.agent.dt
         for b, belief in enumerate(self.beliefs):
             gate = (self.values[b] + 10.0) / 20.0
             state.intentions += dt * belief.intention * gate

@@ -13,6 +13,10 @@ ffmpeg as they are made (`mediapy.VideoWriter`), so memory stays flat however lo
 
 The video runs at real time: a frame every 1/fps simulated seconds (control steps are sampled;
 an fps above the control rate repeats frames), then the final state for one second.
+
+Size: over 500 lines: the recorder (rollout hooks, MuJoCo rendering), the side panel
+(activations and done tasks drawn with NumPy), and the atomic, signal-safe encoder are one
+pipeline sharing the frame buffers; each part is a section of its own.
 """
 from __future__ import annotations
 
@@ -534,8 +538,10 @@ class _Recorder:
             self.renderer = None
 
 
-def _record(domain, agent_kinds, start, path, learned, time_limit, fps, width, height, seed,
-            world=None, events=None):
+def record_with_stats(domain, agent_kinds, start, path, learned, time_limit, fps, width,
+                      height, seed, world=None, events=None):
+    """`record`, also returning the recording's statistics (frames, the time spent
+    rendering, drawing the panel and encoding: what `hdca bench` measures)."""
     import mediapy
 
     from hdca_mj import rollout
@@ -603,7 +609,7 @@ def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None 
 
     Returns the runs' `RunResult`s, courier order. Bad sizes or fps raise ValueError.
     """
-    results, _ = _record(domain, agent_kinds, start, path, learned, time_limit, fps, width,
+    results, _ = record_with_stats(domain, agent_kinds, start, path, learned, time_limit, fps, width,
                          height, seed, world, events)
     return results
 
@@ -619,7 +625,7 @@ def measure_fps(width: int = 640, height: int = 480, seconds: float = 10.0) -> d
     domain = load_domain()
     with tempfile.TemporaryDirectory() as d:
         from hdca_mj.suite.world import load_world
-        _, st = _record(domain, ["AR", "ANR", "ANR"], load_world().showcase_start,
+        _, st = record_with_stats(domain, ["AR", "ANR", "ANR"], load_world().showcase_start,
                         Path(d) / "fps.mp4", None,
                         float(seconds), 20, width, height, 0)
     n = max(1, st["frames"])

@@ -228,7 +228,7 @@ def _video_peak_rss(seconds: float, fps: float) -> dict:
             "from hdca_mj.outputs import video\n"
             "from hdca_mj.agent.domain import load_domain\n"
             "with tempfile.TemporaryDirectory() as d:\n"
-            "    results, st = video._record(load_domain(), ['AR', 'ANR', 'ANR'], None,\n"
+            "    results, st = video.record_with_stats(load_domain(), ['AR', 'ANR', 'ANR'], None,\n"
             "        pathlib.Path(d) / 'm.mp4', None, float(sys.argv[1]), float(sys.argv[2]),\n"
             "        640, 480, 0)\n"
             "print(json.dumps({'rss_kb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,\n"
