@@ -425,7 +425,22 @@ def cmd_view(args) -> None:
 
 def cmd_bench(args) -> None:
     from hdca_mj.studies import bench
+    if args.setup:
+        bench.run_setup(Path(args.out), sizes=args.sizes, world=args.world,
+                        domain=args.domain, progress=_print)
+        return
     bench.run(Path(args.out), quick=args.quick, progress=_print, sweep=args.sweep)
+
+
+def cmd_world_generate(args) -> None:
+    from hdca_mj.suite.generate import grid_world
+    from hdca_mj.suite.world import load_world
+    path = grid_world(args.rows, args.cols, pitch=args.pitch, hallway_width=args.hallway_width,
+                      closed_fraction=args.closed_fraction, seed=args.seed, out_dir=args.out,
+                      name=args.name)
+    w = load_world(path)
+    _print(f"wrote {path} and {w.mjcf.name}: {len(w.intersections)} intersections, "
+           f"{len(w.hallways)} hallway segments, start {w.default_start}")
 
 
 def cmd_sweep(args) -> None:
@@ -652,7 +667,36 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--quick", action="store_true", help="fewer repetitions")
     sp.add_argument("--sweep", action="store_true",
                     help="also the sweep figures on Ray (about 2 minutes; the sweep extra)")
+    sp.add_argument("--setup", action="store_true",
+                    help="only the setup figures: seconds from make_env to the first "
+                         "observation and the planner, and peak memory, of generated "
+                         "square worlds (--sizes) and of --world")
+    sp.add_argument("--sizes", type=lambda t: [_positive_int(x) for x in t.split(",")],
+                    default=[8, 16, 32], metavar="N[,N...]",
+                    help="with --setup: generated N x N worlds")
+    world_options(sp)
     sp.set_defaults(func=cmd_bench)
+
+    sp = sub.add_parser("world", help="world files: generate a grid office")
+    wsub = sp.add_subparsers(dest="world_command", required=True, metavar="WORLD_COMMAND",
+                             parser_class=_Parser)
+    sp = wsub.add_parser("generate", help="a grid office of N x M intersections (the office's "
+                         "targets, errands and obstacles, scaled) -> DIR/NAME.xml and "
+                         "DIR/NAME.world.toml")
+    sp.add_argument("--rows", type=_whole_number(2), required=True,
+                    help="intersections north-south")
+    sp.add_argument("--cols", type=_whole_number(2), required=True,
+                    help="intersections west-east")
+    sp.add_argument("--seed", type=int, default=0, help="draws the closed hallways")
+    sp.add_argument("--closed-fraction", type=float, default=0.0,
+                    help="share of hallway segments closed, in [0, 1) (the graph stays "
+                         "connected)")
+    sp.add_argument("--pitch", type=_positive_float, default=6.0,
+                    help="m between intersections")
+    sp.add_argument("--hallway-width", type=_positive_float, default=2.0, help="m")
+    sp.add_argument("--name", default=None, help="file names (default: gridNxM[_sS])")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.set_defaults(func=cmd_world_generate, command="world generate")
 
     sp = sub.add_parser("sweep", help="a parameter sweep (sweep file) on Ray")
     sp.add_argument("file", help="a sweep file (TOML), or anbi, gamma (experiments/sweeps/)")

@@ -152,28 +152,95 @@ def _norm2(dx: float, dy: float) -> float:
     return math.sqrt(dx * dx + dy * dy)
 
 
-def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.ndarray) -> dict:
-    """Per _EDGE_CELL square over the graph's extent (1 m beyond it), the blocks that can
-    be nearest to some point of the square, in block order: for a square of centre c and
-    half-diagonal h, no point of it is nearer to block e than dist(c, e) - h nor farther
-    than its largest corner distance (distance to a segment is convex); a block whose
-    least exceeds the smallest largest is never nearest there."""
-    lo = nodes.min(axis=0) - 1.0
-    count = np.ceil((nodes.max(axis=0) + 1.0 - lo) / _EDGE_CELL).astype(int)
+_EDGE_TILE = 12        # cells per side of the tiles `_edge_cells` is built in
+_EDGE_RHO = 3.0        # m, a tile's first search radius for blocks (grown x1.25 as needed)
 
+
+def _edge_keep(corner: np.ndarray, a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray,
+               with_reach: bool = False):
+    """`_edge_cells`' test of the cells with lower corners `corner` (a, b, 2) against the
+    blocks (a_end, ab, len2): keep (a, b, E), and with `with_reach` also each cell's least
+    largest corner distance + 1e-9 (a, b)."""
     def dist(points):                                   # (..., 2) -> (..., E)
         p = points[..., None, :]
         t = np.clip(np.einsum("...ij,ij->...i", p - a_end, ab) / len2, 0, 1)
         return np.linalg.norm(a_end + t[..., None] * ab - p, axis=-1)
 
-    ix, iy = np.meshgrid(np.arange(count[0]), np.arange(count[1]), indexing="ij")
-    corner = np.stack([ix, iy], axis=-1) * _EDGE_CELL + lo            # (nx, ny, 2)
     half = _EDGE_CELL / 2
     near = dist(corner + half) - half * math.sqrt(2.0)
     far = np.max([dist(corner + (u, v)) for u in (0, _EDGE_CELL) for v in (0, _EDGE_CELL)],
                  axis=0)
-    keep = near <= far.min(axis=-1, keepdims=True) + 1e-9
-    rows = [(e, *a_end[e].tolist(), *ab[e].tolist(), float(len2[e])) for e in range(len(ab))]
+    reach = far.min(axis=-1, keepdims=True) + 1e-9
+    keep = near <= reach
+    return (keep, reach[..., 0]) if with_reach else keep
+
+
+def _edge_grid(nodes: np.ndarray):
+    lo = nodes.min(axis=0) - 1.0
+    count = np.ceil((nodes.max(axis=0) + 1.0 - lo) / _EDGE_CELL).astype(int)
+    ix, iy = np.meshgrid(np.arange(count[0]), np.arange(count[1]), indexing="ij")
+    corner = np.stack([ix, iy], axis=-1) * _EDGE_CELL + lo            # (nx, ny, 2)
+    return lo, count, corner
+
+
+def _edge_rows(a_end, ab, len2):
+    return [(e, *a_end[e].tolist(), *ab[e].tolist(), float(len2[e])) for e in range(len(ab))]
+
+
+def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.ndarray) -> dict:
+    """Per _EDGE_CELL square over the graph's extent (1 m beyond it), the blocks that can
+    be nearest to some point of the square, in block order: for a square of centre c and
+    half-diagonal h, no point of it is nearer to block e than dist(c, e) - h nor farther
+    than its largest corner distance (distance to a segment is convex); a block whose
+    least exceeds the smallest largest is never nearest there.
+
+    Built per tile of _EDGE_TILE x _EDGE_TILE squares against the blocks whose bounding box
+    comes within rho + h of the tile (no other block can be kept, nor be the nearest, in a
+    square whose smallest largest distance is within rho; rho grows until every square's
+    is): the same lists as `_edge_cells_reference`, at a cost that grows with the floor,
+    not with floor x blocks."""
+    lo, count, corner = _edge_grid(nodes)
+    rows = _edge_rows(a_end, ab, len2)
+    seg_lo = np.minimum(a_end, a_end + ab)
+    seg_hi = np.maximum(a_end, a_end + ab)
+    h = _EDGE_CELL / 2 * math.sqrt(2.0)
+    cells = [[None] * int(count[1]) for _ in range(int(count[0]))]
+    start = _EDGE_RHO
+    for i0 in range(0, count[0], _EDGE_TILE):
+        for j0 in range(0, count[1], _EDGE_TILE):
+            i1, j1 = min(i0 + _EDGE_TILE, count[0]), min(j0 + _EDGE_TILE, count[1])
+            tile = corner[i0:i1, j0:j1]
+            g = np.maximum(0.0, np.maximum(seg_lo - (tile[-1, -1] + _EDGE_CELL),
+                                           tile[0, 0] - seg_hi))
+            gap = np.hypot(g[:, 0], g[:, 1])
+            rho = start
+            while True:
+                sub = np.flatnonzero(gap <= rho + h + 1e-6)
+                if len(sub) == len(ab):
+                    keep, reach = _edge_keep(tile, a_end, ab, len2), None
+                    break
+                if len(sub):
+                    keep, reach = _edge_keep(tile, a_end[sub], ab[sub], len2[sub], True)
+                    if reach.max() <= rho:
+                        break
+                rho *= 1.25
+            start = max(_EDGE_RHO, rho / 1.25)
+            if reach is None:
+                sub = np.arange(len(ab))
+            for a in range(i1 - i0):
+                for b in range(j1 - j0):
+                    cells[i0 + a][j0 + b] = tuple(rows[e] for e in sub[keep[a, b]].tolist())
+    return {"_cell_grid": (float(lo[0]), float(lo[1]), int(count[0]), int(count[1])),
+            "_edge_cells": tuple(tuple(column) for column in cells)}
+
+
+def _edge_cells_reference(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray,
+                          nodes: np.ndarray) -> dict:
+    """`_edge_cells` by every square against every block (the brute-force form; tests
+    compare the two)."""
+    lo, count, corner = _edge_grid(nodes)
+    keep = _edge_keep(corner, a_end, ab, len2)
+    rows = _edge_rows(a_end, ab, len2)
     return {"_cell_grid": (float(lo[0]), float(lo[1]), int(count[0]), int(count[1])),
             "_edge_cells": tuple(tuple(tuple(rows[e] for e in np.flatnonzero(keep[i, j]))
                                        for j in range(count[1])) for i in range(count[0]))}

@@ -25,6 +25,41 @@ CELL = 0.5             # cell size (m) of the nearest-box candidate lists
 CELL_INV = 1.0 / CELL
 _CELL_TABLES: dict = {}  # (boxes, what) -> per-cell box lists; see Boxes.shared_cells
 
+TILE = 12              # cells per side of the tiles the per-cell tables are built in
+_TILE_RHO = 4.0        # m, the first search radius of a tile's boxes (grown x1.5 as needed)
+
+
+def _tiles(nx, ny, size=TILE):
+    """(i0, i1, j0, j1) of the tiles of size x size cells covering nx x ny cells."""
+    for i0 in range(0, nx, size):
+        for j0 in range(0, ny, size):
+            yield i0, min(i0 + size, nx), j0, min(j0 + size, ny)
+
+
+def _rect_gap(r_lo, r_hi, lo, hi):
+    """(M,) distance from the rectangle [r_lo, r_hi] to each box [lo, hi] (m)."""
+    g = np.maximum(0.0, np.maximum(lo - r_hi, r_lo - hi))
+    return np.hypot(g[:, 0], g[:, 1])
+
+
+def _nearest_keep(c_lo, c_hi, lo, hi, k, with_reach=False):
+    """`Boxes.candidate_cells`' test of cells [c_lo, c_hi] (a, b, 2) against boxes [lo, hi]
+    (M, 2): keep (a, b, M), and with `with_reach` also each cell's R + 1e-9 (a, b)."""
+    c_lo = c_lo[:, :, None, :]                                             # (a, b, 1, 2)
+    c_hi = c_hi[:, :, None, :]
+    gap = np.maximum(0.0, np.maximum(lo - c_hi, c_lo - hi))
+    near = np.hypot(gap[..., 0], gap[..., 1])                              # (a, b, M)
+    far = np.zeros_like(near)
+    for cx in (c_lo[..., 0], c_hi[..., 0]):
+        for cy in (c_lo[..., 1], c_hi[..., 1]):
+            corner = np.stack(np.broadcast_arrays(cx, cy), axis=-1)
+            off = _clip(corner, lo, hi) - corner       # np.clip's ufunc
+            far = np.maximum(far, np.hypot(off[..., 0], off[..., 1]))
+    reach = np.partition(far, k - 1, axis=-1)[..., k - 1:k] + 1e-9          # rounding
+    keep = near <= reach
+    return (keep, reach[..., 0]) if with_reach else keep
+
+
 # The clip ufunc (np.clip's wrapper costs more than the clipping itself).
 _clip = (getattr(np, "_core", None) or np.core).umath.clip
 
@@ -175,28 +210,99 @@ class Boxes:
         corner of C: the distance to a box is convex), and R the K-th smallest hi. Every point
         of C has K boxes within R, so a box with lo(b) > R is farther than K others from every
         point of C: dropping it changes nothing, ties included. Boxes keep their order.
+
+        Built per tile of TILE x TILE cells against the boxes near the tile only (a box
+        whose gap to the tile exceeds rho cannot be kept, nor among the K nearest, in a cell
+        whose R is within rho; rho grows until every cell's R is): the same lists as
+        `candidate_cells_reference` (every cell against every box), at a cost that grows
+        with the floor, not with floor x boxes.
         """
         k = max(1, min(k_nearest, len(self.tuples)))
+        c_lo, c_hi = self._cell_bounds()
+        lo, hi = self.lo, self.hi
+        out = [[None] * self.cell_count[1] for _ in range(self.cell_count[0])]
+        start = _TILE_RHO
+        for i0, i1, j0, j1 in _tiles(*self.cell_count):
+            t_lo, t_hi = c_lo[i0:i1, j0:j1], c_hi[i0:i1, j0:j1]
+            gap = _rect_gap(t_lo[0, 0], t_hi[-1, -1], lo, hi)
+            rho = start                     # the previous tile's radius: neighbours alike
+            while True:
+                sub = np.flatnonzero(gap <= rho + 1e-6)
+                if len(sub) == len(lo):
+                    keep, reach = _nearest_keep(t_lo, t_hi, lo, hi, k), None
+                    break
+                if len(sub) >= k:
+                    keep, reach = _nearest_keep(t_lo, t_hi, lo[sub], hi[sub], k, True)
+                    if reach.max() <= rho:
+                        break
+                rho *= 1.25
+            start = max(_TILE_RHO, rho / 1.25)
+            if reach is None:
+                sub = np.arange(len(lo))
+            for a in range(i1 - i0):
+                for b in range(j1 - j0):
+                    out[i0 + a][j0 + b] = [self.tuples[m] for m in sub[keep[a, b]].tolist()]
+        return out
+
+    def candidate_cells_reference(self, k_nearest):
+        """`candidate_cells` by every cell against every box (the brute-force form; tests
+        compare the two)."""
+        k = max(1, min(k_nearest, len(self.tuples)))
+        c_lo, c_hi = self._cell_bounds()
+        keep = _nearest_keep(c_lo, c_hi, self.lo, self.hi, k)
         nx, ny = self.cell_count
-        ix, iy = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-        c_lo = np.stack([ix, iy], axis=-1) * CELL + self.cell_origin          # (nx, ny, 2)
-        c_lo = c_lo[:, :, None, :]                                             # (nx, ny, 1, 2)
-        c_hi = c_lo + CELL
-        gap = np.maximum(0.0, np.maximum(self.lo - c_hi, c_lo - self.hi))
-        near = np.hypot(gap[..., 0], gap[..., 1])                              # (nx, ny, M)
-        far = np.zeros_like(near)
-        for cx in (c_lo[..., 0], c_hi[..., 0]):
-            for cy in (c_lo[..., 1], c_hi[..., 1]):
-                corner = np.stack(np.broadcast_arrays(cx, cy), axis=-1)
-                off = np.clip(corner, self.lo, self.hi) - corner
-                far = np.maximum(far, np.hypot(off[..., 0], off[..., 1]))
-        reach = np.sort(far, axis=-1)[..., k - 1:k] + 1e-9                     # rounding
-        keep = near <= reach
         return [[[b for b, kept in zip(self.tuples, keep[i, j]) if kept]
                  for j in range(ny)] for i in range(nx)]
 
+    def _cell_bounds(self):
+        """(nx, ny, 2) lower and upper corners of the cells."""
+        nx, ny = self.cell_count
+        ix, iy = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        c_lo = np.stack([ix, iy], axis=-1) * CELL + self.cell_origin          # (nx, ny, 2)
+        return c_lo, c_lo + CELL
+
     def cells_within(self, reach):
-        """`cells[ix][iy]`: the boxes within `reach` of some point of that cell."""
+        """`cells[ix][iy]`: the boxes within `reach` of some point of that cell.
+
+        Per tile of cells against the boxes within `reach` of the tile (no other box can be
+        within reach of its cells); each survivor gets `cells_within_reference`'s test (its
+        arithmetic, in NumPy, with the rare case within 1e-9 of the bound decided by the
+        reference's own expression), so the lists are the same, in box order."""
+        c_lo, _ = self._cell_bounds()
+        lo, hi = self.lo, self.hi
+        out = [[None] * self.cell_count[1] for _ in range(self.cell_count[0])]
+        r2 = reach ** 2
+        for i0, i1, j0, j1 in _tiles(*self.cell_count):
+            t_lo = c_lo[i0:i1, j0:j1]
+            gap = _rect_gap(t_lo[0, 0], t_lo[-1, -1] + CELL, lo, hi)
+            sub = np.flatnonzero(gap <= reach + 1e-6)
+            lx, ly = t_lo[..., 0:1], t_lo[..., 1:2]                           # (a, b, 1)
+            bl, bh = lo[sub], hi[sub]
+            gx = np.maximum(np.maximum(bl[:, 0] - (lx + CELL), lx - bh[:, 0]), 0.0)
+            gy = np.maximum(np.maximum(bl[:, 1] - (ly + CELL), ly - bh[:, 1]), 0.0)
+            d2 = gx * gx + gy * gy
+            for a in range(i1 - i0):
+                for b in range(j1 - j0):
+                    row = d2[a, b]
+                    cell = []
+                    for m, v in zip(sub.tolist(), row.tolist()):
+                        if v <= r2 - 1e-9:
+                            cell.append(self.tuples[m])
+                        elif v <= r2 + 1e-9 and self._within(m, i0 + a, j0 + b, reach):
+                            cell.append(self.tuples[m])
+                    out[i0 + a][j0 + b] = cell
+        return out
+
+    def _within(self, m, i, j, reach):
+        """The reference's test of box m and cell (i, j)."""
+        b = self.tuples[m]
+        lx = self.cell_origin[0] + i * CELL
+        ly = self.cell_origin[1] + j * CELL
+        return (max(b[0] - (lx + CELL), lx - b[2], 0.0) ** 2
+                + max(b[1] - (ly + CELL), ly - b[3], 0.0) ** 2 <= reach ** 2)
+
+    def cells_within_reference(self, reach):
+        """`cells_within` by every cell against every box (the brute-force form)."""
         nx, ny = self.cell_count
         out = []
         for i in range(nx):

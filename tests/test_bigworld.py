@@ -1,0 +1,87 @@
+"""Large worlds: the per-cell tables built per tile equal the brute-force tables, and the
+grid-world generator (hdca_mj.suite.generate, `hdca world generate`)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hdca_mj import cli, rollout
+from hdca_mj.agent import navigation
+from hdca_mj.agent.agent import make_navigator
+from hdca_mj.agent.domain import load_domain
+from hdca_mj.suite import sensing
+from hdca_mj.suite.generate import grid_world
+from hdca_mj.suite.world import load_world
+
+
+@pytest.fixture(scope="module")
+def grid12(tmp_path_factory):
+    return str(grid_world(12, 12, closed_fraction=0.2, seed=5,
+                          out_dir=tmp_path_factory.mktemp("grid12")))
+
+
+def _world(name, grid12):
+    return grid12 if name == "grid12" else name
+
+
+@pytest.mark.parametrize("name", ["office", "clinic", "grid12"])
+def test_observation_cell_tables_equal_the_brute_force_ones(name, grid12):
+    boxes = rollout.make_env(None, world=_world(name, grid12)).physics.boxes
+    for k in (6, 2):
+        assert boxes.candidate_cells(k) == boxes.candidate_cells_reference(k), k
+    reach = sensing.FREE_DISTANCE_RANGE + boxes.footprint_radius
+    assert boxes.cells_within(reach) == boxes.cells_within_reference(reach)
+
+
+@pytest.mark.parametrize("name", ["office", "clinic", "grid12"])
+def test_planner_cell_tables_equal_the_brute_force_ones(name, grid12):
+    env = rollout.make_env(None, world=_world(name, grid12))
+    g = make_navigator(load_domain(), env.physics.world_map()).graph
+    args = (g._a, g._ab, g._len2, g.nodes)
+    fast, reference = navigation._edge_cells(*args), navigation._edge_cells_reference(*args)
+    assert fast["_cell_grid"] == reference["_cell_grid"]
+    assert fast["_edge_cells"] == reference["_edge_cells"]
+
+
+def test_generated_worlds_validate_and_are_deterministic(tmp_path, grid12):
+    w = load_world(grid12)
+    assert len(w.intersections) == 144 and w.default_start == "I00_00"
+    assert "I11_11" in w.intersections
+    assert len(w.hallways) == round(0.8 * 264)          # 20 % of 2 x 12 x 11 closed
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out in (a, b):
+        grid_world(12, 12, closed_fraction=0.2, seed=5, out_dir=out)
+    for f in ("grid12x12_s5.xml", "grid12x12_s5.world.toml"):
+        assert (a / f).read_bytes() == (b / f).read_bytes()
+    other = load_world(grid_world(12, 12, closed_fraction=0.2, seed=6, out_dir=tmp_path / "c"))
+    assert other.hallways != w.hallways
+    # 4 x 4 with the defaults: the office's layout, targets and names.
+    office, small = load_world("office"), load_world(grid_world(4, 4, out_dir=tmp_path / "d"))
+    assert small.intersections == office.intersections and small.hallways == office.hallways
+    assert small.approach == office.approach and small.targets == office.targets
+    env = rollout.make_env(None, world=str(small.manifest))
+    ref = rollout.make_env(None, world="office")
+    key = np.lexsort(env.physics.boxes.lo.T), np.lexsort(ref.physics.boxes.lo.T)
+    np.testing.assert_array_equal(env.physics.boxes.lo[key[0]], ref.physics.boxes.lo[key[1]])
+    np.testing.assert_array_equal(env.physics.boxes.hi[key[0]], ref.physics.boxes.hi[key[1]])
+
+
+def test_generated_8x8_every_point_of_the_graph_is_free_and_ar_starts(tmp_path):
+    path = grid_world(8, 8, closed_fraction=0.1, seed=1, out_dir=tmp_path)
+    w = load_world(path)
+    env = rollout.make_env(None, world=str(path))
+    points = list(w.intersections.values()) + list(w.midpoints()) + list(w.approach)
+    assert (env.physics.clearance_at(points) > 0.2).all()
+
+
+def test_world_generate_cli(tmp_path, capsys):
+    assert cli.main(["world", "generate", "--rows", "3", "--cols", "5", "--seed", "1",
+                     "--out", str(tmp_path)]) == 0
+    assert load_world(tmp_path / "grid3x5.world.toml").default_start == "I00"
+    for bad in (["--rows", "1", "--cols", "3"], ["--rows", "3", "--cols", "x"],
+                ["--rows", "3", "--cols", "3", "--closed-fraction", "1.0"],
+                ["--rows", "3", "--cols", "3", "--hallway-width", "3"]):
+        capsys.readouterr()
+        assert cli.main(["world", "generate", *bad, "--out", str(tmp_path)]) == 2, bad
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("hdca world generate: error:") and "\n" not in err, err
