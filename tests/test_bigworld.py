@@ -85,3 +85,12 @@ def test_world_generate_cli(tmp_path, capsys):
         assert cli.main(["world", "generate", *bad, "--out", str(tmp_path)]) == 2, bad
         err = capsys.readouterr().err.strip()
         assert err.startswith("hdca world generate: error:") and "\n" not in err, err
+
+
+def test_bench_setup_figures(tmp_path):
+    from hdca_mj.studies import bench
+    result = bench.run_setup(tmp_path, sizes=[4], progress=lambda _: None)
+    (figure,) = result["setup"]
+    assert figure["world"] == "grid4x4" and figure["intersections"] == 16
+    assert figure["setup_s"] > 0 and figure["rss_mb"] > figure["imports_rss_mb"] > 0
+    assert (tmp_path / "bench_setup.json").is_file()

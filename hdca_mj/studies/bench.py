@@ -401,3 +401,65 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
         progress(f"{f['name']:32} {f['value']:10.3f} {f['unit']:9} {f['goal']}")
     progress(f"wrote {Path(out) / 'bench.json'}")
     return result
+
+
+# ------------------------------------------------------------------------- setup figures
+_SETUP_CODE = """\
+import json, resource, sys, time
+from hdca_mj import rollout
+from hdca_mj.agent.domain import load_domain
+from hdca_mj.suite.world import load_world
+world, domain_name = sys.argv[1], sys.argv[2] or None
+domain = load_domain(domain_name) if domain_name else load_domain()
+w = load_world(world)
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t0 = time.perf_counter()
+env = rollout.make_env(w.default_start, world=world, domain=domain)
+env.reset()
+t1 = time.perf_counter()
+rollout.make_agent(domain, "AR", env.physics.world_map())
+t2 = time.perf_counter()
+print(json.dumps({"observation_s": t1 - t0, "planner_s": t2 - t1,
+                  "rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                  "imports_rss_kb": rss0, "intersections": len(w.intersections)}))
+"""
+
+
+def setup_cost(world: str, domain: str | None = None) -> dict:
+    """Seconds from `make_env` to the first observation (the observation's per-cell tables),
+    then to an AR agent (the planner's tables), and the peak resident memory (MB, ru_maxrss),
+    of `world` in a fresh Python process (nothing built before, nothing shared)."""
+    out = subprocess.run([sys.executable, "-c", _SETUP_CODE, str(world), domain or ""],
+                         capture_output=True, text=True, check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    scale = 1.0 / 1024 if sys.platform != "darwin" else 1.0 / 2 ** 20
+    return {"observation_s": r["observation_s"], "planner_s": r["planner_s"],
+            "setup_s": r["observation_s"] + r["planner_s"], "rss_mb": r["rss_kb"] * scale,
+            "imports_rss_mb": r["imports_rss_kb"] * scale, "intersections": r["intersections"]}
+
+
+def run_setup(out: Path, sizes=(8, 16, 32), world: str | None = None,
+              domain: str | None = None, progress: Callable[[str], None] = print) -> dict:
+    """`hdca bench --setup`: `setup_cost` of generated N x N grid offices (each N of
+    `sizes`; `hdca_mj.suite.generate.grid_world`, no closed hallways) and of `world` if
+    given; goal for 32 x 32 (1,024 intersections): under 5 s and 1 GB. Writes
+    OUT/bench_setup.json."""
+    from hdca_mj.suite.generate import grid_world
+    figures = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [(f"grid{n}x{n}", str(grid_world(n, n, out_dir=tmp))) for n in sizes]
+        if world is not None:
+            cases.append((str(world), str(world)))
+        for name, path in cases:
+            progress(f"setup of {name} (a fresh process) ...")
+            c = setup_cost(path, domain)
+            c["world"] = name
+            figures.append(c)
+            progress(f"  {name}: {c['intersections']} intersections, observation "
+                     f"{c['observation_s']:.2f} s, planner {c['planner_s']:.2f} s, total "
+                     f"{c['setup_s']:.2f} s, peak RSS {c['rss_mb']:.0f} MB (imports "
+                     f"{c['imports_rss_mb']:.0f} MB)")
+    result = {"setup": figures, "goal": "32x32: setup_s < 5, rss_mb < 1024"}
+    write_json_atomic(Path(out) / "bench_setup.json", result)
+    progress(f"wrote {Path(out) / 'bench_setup.json'}")
+    return result

@@ -4,8 +4,8 @@
 `pitch` apart (row 0 north, column 0 west; x = pitch c, y = pitch (n_rows - 1 - r)), joined
 by hallways `hallway_width` wide, office blocks (static boxes) filling the squares between
 hallways, outer walls 0.2 m thick with their inner faces half a hallway beyond the outer
-intersections. The office's five targets (mail room, payroll, supply cabinet, admin office,
-child pickup) and three hallway obstacles sit at the office's positions scaled to the grid
+intersections. The office's five targets (in its manifest's order, with its errands and
+labels) and three hallway obstacles sit at the office's positions scaled to the grid
 (a 4 x 4 grid with the defaults is the office's geometry), so the shipped office domain
 (tasks/office_errands.toml) runs on any generated world. Each target is a site on a block
 or wall face; its approach point is on the hallway centre line in front of it, half a
@@ -125,7 +125,7 @@ def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: floa
     sr = {k: _scaled_segment(k, n_rows) for k in range(3)}
     sc = {k: _scaled_segment(k, n_cols) for k in range(3)}
     office = tomllib.loads((data_dir("assets") / "office.world.toml").read_text())
-    targets = {}   # name -> (segment, site (x, y), site half sizes, approach (x, y))
+    # target -> (segment, site (x, y), site half sizes, approach (x, y))
 
     def on_horizontal(r, c, t, side):       # a site on the face north (+1) / south (-1)
         (x0, y0), (x1, _) = xy(r, c), xy(r, c + 1)
@@ -137,11 +137,15 @@ def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: floa
         y = y0 + t * (y1 - y0)
         return ((r, c), (r + 1, c)), (x0 + side * half, y), (0.2, 0.25), (x0, y)
 
-    targets["mail_room"] = on_vertical(sr[2], hc[3], 0.5, -1)
-    targets["payroll"] = on_horizontal(hr[1], sc[0], 0.5, -1)
-    targets["supply_cabinet"] = on_vertical(sr[1], hc[0], 1 / 3, -1)
-    targets["admin_office"] = on_vertical(sr[1], hc[0], 2 / 3, +1)
-    targets["child_pickup"] = on_horizontal(hr[0], sc[2], 0.5, -1)
+    # The office manifest's targets in file order, each at its office place scaled: (segment
+    # kind, row or segment, column or segment, fraction along, side of the site).
+    slots = (on_vertical(sr[2], hc[3], 0.5, -1), on_horizontal(hr[1], sc[0], 0.5, -1),
+             on_vertical(sr[1], hc[0], 1 / 3, -1), on_vertical(sr[1], hc[0], 2 / 3, +1),
+             on_horizontal(hr[0], sc[2], 0.5, -1))
+    if len(office["targets"]) != len(slots):
+        raise ValueError(f"grid world: the office manifest has {len(office['targets'])} "
+                         f"targets; the generator places {len(slots)}")
+    targets = dict(zip(office["targets"], slots))
     used = {seg for seg, *_ in targets.values()}
     obstacles = []
     offset = half - _OBSTACLE
@@ -210,10 +214,17 @@ def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: floa
         geoms.append(f'    <site name="target_{t}" class="target" pos="{_num(x)} {_num(y)} '
                      f'0.25" size="{_num(sx)} {_num(sy)} 0.25"/>')
     view = max(right, top) + w + 1.0
+    # The top camera: orthographic (fovy = the visible height, m) while MuJoCo takes the
+    # height (under 180); beyond, a perspective view from high enough to see every wall.
+    if top + w + 1.0 < 180:
+        camera = (f'projection="orthographic" fovy="{_num(top + w + 1.0)}"',
+                  max(30.0, view))
+    else:
+        camera = ('fovy="60"', 1.0 + 0.55 * view / np.tan(np.radians(30.0)) * 1.0)
     xml = _MJCF.format(
         name=name, rows=n_rows, cols=n_cols, pitch=_num(pitch), w=_num(w), seed=seed,
         closed=len(closed), cx=_num(cx), cy=_num(cy), extent=_num(max(cx, cy) + 2),
-        zfar=_num(max(200.0, 4 * view)), cam_z=_num(max(30.0, view)), fovy=_num(top + w + 1.0),
+        zfar=_num(max(200.0, 4 * view)), cam_z=_num(round(camera[1], 1)), camera=camera[0],
         fx=_num(extent_x), fy=_num(extent_y),
         repeat=_num(max(1.0, round(max(extent_x, extent_y) * 2 / 1.05))),
         geoms="\n".join(geoms))
@@ -300,7 +311,7 @@ _MJCF = """\
 
   <worldbody>
     <light name="sun" pos="{cx} {cy} {cam_z}" dir="0 0 -1" directional="true" castshadow="false" diffuse="0.25 0.25 0.25" specular="0 0 0"/>
-    <camera name="top" mode="fixed" pos="{cx} {cy} {cam_z}" xyaxes="1 0 0 0 1 0" projection="orthographic" fovy="{fovy}"/>
+    <camera name="top" mode="fixed" pos="{cx} {cy} {cam_z}" xyaxes="1 0 0 0 1 0" {camera}/>
     <geom name="floor" type="plane" pos="{cx} {cy} 0" size="{fx} {fy} 1" material="floor" contype="1" conaffinity="1" condim="3"/>
 
 {geoms}

@@ -244,6 +244,7 @@ def _load(path_text: str, _content_hash: str) -> World:
         if not (lo[0] < x < hi[0] and lo[1] < y < hi[1]):
             raise fail(f"intersections.{k}", f"{[x, y]!r}: outside world.interior")
     segments = set()
+    position = {name: i for i, name in enumerate(names)}
     for i, (a, b) in enumerate(m.hallways.segments):
         for end in (a, b):
             if end not in inter:
@@ -251,19 +252,21 @@ def _load(path_text: str, _content_hash: str) -> World:
                            f"choices are {', '.join(names)}")
         if a == b:
             raise fail(f"hallways.segments[{i}]", f"{[a, b]!r}: two different intersections")
-        pair = tuple(sorted((names.index(a), names.index(b))))
+        pair = tuple(sorted((position[a], position[b])))
         if pair in segments:
             raise fail(f"hallways.segments[{i}]", f"{[a, b]!r}: each segment once")
         segments.add(pair)
     # Every intersection reachable from every other (one connected graph).
+    neighbours = {}
+    for a, b in segments:
+        neighbours.setdefault(a, []).append(b)
+        neighbours.setdefault(b, []).append(a)
     reach, todo = {0}, [0]
     while todo:
-        n = todo.pop()
-        for a, b in segments:
-            for u, v in ((a, b), (b, a)):
-                if u == n and v not in reach:
-                    reach.add(v)
-                    todo.append(v)
+        for v in neighbours.get(todo.pop(), ()):
+            if v not in reach:
+                reach.add(v)
+                todo.append(v)
     if len(reach) != len(names):
         cut = [names[i] for i in range(len(names)) if i not in reach]
         raise fail("hallways.segments", f"intersections {', '.join(cut)} are not connected "
