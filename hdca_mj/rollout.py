@@ -328,19 +328,20 @@ def run_status(finished: bool, errands_done: bool, contact_steps: int, pinned: b
 
 def make_agent(domain: Domain, kind_name: str, world_map: Mapping,
                learned: Mapping | None = None, courier: int = 0,
-               hebbian_c1: float | None = None, coefficients=None) -> HDCAAgent:
+               hebbian_c1: float | None = None, coefficients=None,
+               graded_learning: bool = False) -> HDCAAgent:
     kind = domain.agent(kind_name)
     check_domain_world(domain, world_map)
     if coefficients is None:
         coefficients = coefficients_for(domain, kind, learned)
     return HDCAAgent(domain, kind, world_map, coefficients, courier=courier,
-                     hebbian_c1=hebbian_c1)
+                     hebbian_c1=hebbian_c1, graded_learning=graded_learning)
 
 
 def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | None = None,
                 time_limit: float = DEFAULT_TIME_LIMIT, hebbian_c1: float | None = None,
                 coefficients=None, env=None, world: Any = None,
-                events=None) -> tuple[RunResult, HDCAAgent]:
+                events=None, graded_learning: bool = False) -> tuple[RunResult, HDCAAgent]:
     """One agent's errand run from `start` in `world`. Returns the result and the agent
     (whose coefficients, after a run with `hebbian_c1`, carry what Hebbian learning
     changed). `events`: world events of the environment made here (with `env`: that
@@ -349,7 +350,8 @@ def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | N
                           control_timestep=domain.param("cognition", "dt"), world=world,
                           events=events)
     agent = make_agent(domain, kind_name, env.physics.world_map(), learned,
-                       hebbian_c1=hebbian_c1, coefficients=coefficients)
+                       hebbian_c1=hebbian_c1, coefficients=coefficients,
+                       graded_learning=graded_learning)
     outcome = rollout(env, [agent])
     return RunResult(run_record(agent, start, outcome), agent.trace()), agent
 

@@ -63,13 +63,28 @@ class HDCAAgent:
       courier: which courier of the observation this agent drives.
       hebbian_c1: if given, Hebbian learning (eq. 4) runs at every tick with this c1,
         changing `self.coefficients.sigma` (HBI training runs).
+      graded_learning: if true, the agent is a demonstrator for the graded_ground
+        extension: each of its deliberations adds to `self.graded_links` by
+        `learning.graded_update` (its own cognition does not use them).
     """
 
     def __init__(self, domain: Domain, kind: AgentKind, world_map: Mapping,
                  coefficients: Coefficients | None = None, courier: int = 0,
-                 hebbian_c1: float | None = None):
+                 hebbian_c1: float | None = None, graded_learning: bool = False):
         self.domain, self.kind, self.courier = domain, kind, courier
         self.hebbian_c1 = hebbian_c1
+        # The graded_ground extension (mechanisms.py): on for this kind, or demonstrating.
+        self._graded_on = kind.mechanisms.graded_ground
+        self._graded_learning = graded_learning
+        if (self._graded_on or graded_learning) and "graded_ground" not in domain.parameters:
+            raise ValueError("the graded_ground extension needs the domain's [graded_ground] "
+                             "parameters")
+        self._graded_params = None
+        if self._graded_on or graded_learning:
+            self._graded_params = tuple(domain.param("graded_ground", n) for n in
+                                        ("length_scale", "settle_time", "learning_scale"))
+        self.graded_links = np.zeros((len(domain.tasks), len(domain.tasks)))
+        self._gt = None
         self.coefficients = mechanisms.apply((coefficients if coefficients is not None
                                               else domain.coefficients).copy(),
                                              kind.mechanisms)
@@ -160,6 +175,9 @@ class HDCAAgent:
         self.time = float(observation["time"][0])
         self._position = pose[:2].tolist()
         distances = self.perceive(observation)
+        if self._graded_params is not None:
+            self._gt = cognition.graded_ground(distances, self._ground[1],
+                                               self._graded_params[0])
         if self.hebbian_c1 is not None:
             learning.hebbian_update(self.coefficients.sigma, self.state.ground, self.hebbian_c1)
 
@@ -179,22 +197,29 @@ class HDCAAgent:
             if event is not None and self.mode is not None and not self.finished:
                 self.interrupt(event)
         cause = automaton.discrete_guard(self.mode, newly, self._interrupted)
+        if (cause == "start" and self._graded_on
+                and self.time < self._graded_params[1] - 1e-9):
+            cause = None          # graded_ground: cognition settles at the start first
         if cause is not None:
             if cause != "start":
                 self._interrupted = None
             self._select(cause, force_deliberation=cause not in ("start", "completed"))
 
         if not self.finished:
-            self.cognition.step(self.state, self.mode)
+            if self._graded_on and self.mode is None:   # graded input while settling
+                self.cognition.step(self.state, self.mode, self._gt)
+            else:
+                self.cognition.step(self.state, self.mode)
             if self.perception is not None:
                 self.perception.feed(self.state)
-            cause = automaton.continuous_guard(self.state.intentions, self.mode,
-                                               self._remaining)
-            if cause is not None:
-                self._select(cause)
+            if self.mode is not None:      # (None: settling at the start, graded_ground)
+                cause = automaton.continuous_guard(self.state.intentions, self.mode,
+                                                   self._remaining)
+                if cause is not None:
+                    self._select(cause)
 
         self._record()
-        if self.finished:
+        if self.finished or self.mode is None:
             return np.zeros(3)
         return self.drive_to(observation, self._approach_xy[self.mode],
                              service=distances[self.mode] < self._service_radius
@@ -234,6 +259,9 @@ class HDCAAgent:
                 distances, kind.distance_bias, kind.minimal_effort, self.deliberation,
                 self._priorities, **world)
             options = deliberation.candidates(state.intentions, remaining)
+            if self._graded_learning:      # a demonstration for the graded ground links
+                learning.graded_update(self.graded_links, self._gt, state.intentions,
+                                       plan.sequence, self._graded_params[2])
         new = automaton.next_mode(state.intentions, options)
         if new != self.mode or plan is not None or force_deliberation:
             tasks = self.domain.tasks

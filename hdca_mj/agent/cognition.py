@@ -20,6 +20,12 @@ in the mode of task m (the hybrid automaton's current mode; [a = m] is 1 in a's 
             baseline 0 (dG_a/dt = -boost / tau until G_a = 0), so targets are co-active
             (both > 0, eq. 4) only for a bounded time after leaving r_p
 
+With the graded_ground extension (a mechanism switch, off by default; not the paper's), each
+target also has a graded ground concept Gt_a = boost exp(-d_a / L) (`graded_ground`: d_a the
+straight-line distance to the target, L the domain's `graded_ground.length_scale`), which
+adds sum_b h_ab Gt_b to dI_a/dt (h: the `graded` links, learned by `learning.graded_update`).
+It is an input like G (set by perception, nothing feeds it), kept beside the state vector.
+
 Integration is one forward-Euler step per control tick, then a clip to [-10, 10] (with the
 leak terms s_a, s_d this keeps the linear system bounded).
 
@@ -130,6 +136,12 @@ def update_ground(ground: np.ndarray, target_distances: np.ndarray, dt: float,
                  for g, r in zip(ground.tolist(), list(target_distances))]
 
 
+def graded_ground(target_distances, boost: float, length_scale: float) -> np.ndarray:
+    """The graded ground concepts Gt_a = boost exp(-d_a / length_scale), (T,): how near each
+    target is at every range, decreasing in the straight-line distance d_a (m)."""
+    return boost * np.exp(-np.asarray(target_distances, dtype=float) / length_scale)
+
+
 class CognitiveSystem:
     """The agents' cognitive step (eqs. 1-3, 5): one forward-Euler step in the current mode,
     then the clip to [-10, 10]. The belief terms are cached: beliefs change only at
@@ -158,6 +170,7 @@ class CognitiveSystem:
                               if np.any(coefficients.ground_cross) else None)
         self._intention_desire = (coefficients.intention_desire
                                   if np.any(coefficients.intention_desire) else None)
+        self._graded = coefficients.graded if np.any(coefficients.graded) else None
         self._pf = bool(coefficients.persistence)   # eq. 3 on; off: PF = 1
         self._key = b""
         self._drive_i = self._drive_d = None
@@ -176,8 +189,10 @@ class CognitiveSystem:
             self._key = key
         return self._drive_i, self._drive_d
 
-    def step(self, state: CognitiveState, mode: int | None = None) -> None:
+    def step(self, state: CognitiveState, mode: int | None = None,
+             graded: np.ndarray | None = None) -> None:
         """One forward-Euler step in `mode`, in place, then the clip; equals `reference_step`.
+        `graded`: the graded ground concepts (T,) (`graded_ground`; None: none).
 
         The sums over other elements are NumPy matrix products here; the rest of each
         element's rate, the Euler step and the clip are `kernels.euler_step`."""
@@ -185,6 +200,8 @@ class CognitiveSystem:
         i, d = state.intentions, state.desires
         if self._ground_cross is not None:          # G_b of other tasks' targets on I_a
             drive_i = drive_i + self._ground_cross.dot(state.ground)
+        if self._graded is not None and graded is not None:   # the graded_ground extension
+            drive_i = drive_i + self._graded.dot(graded)
         if self._intention_desire is not None:      # eq. 1's a3/a5: intentions on desires
             drive_d = drive_d + self._intention_desire.dot(i)
         # (`a.dot(x)` is `a @ x`, the same BLAS matrix-vector product, with less dispatch.)
@@ -195,9 +212,11 @@ class CognitiveSystem:
 
 
 def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
-                   eps: float, mode: int | None = None) -> CognitiveState:
+                   eps: float, mode: int | None = None,
+                   graded: np.ndarray | None = None) -> CognitiveState:
     """`CognitiveSystem.step`, written term by term from the paper's equations (slow; the
-    tests check the fast path against it). Returns the new state."""
+    tests check the fast path against it). `graded`: the graded ground concepts (T,) of the
+    graded_ground extension, or None. Returns the new state."""
     k = coefficients
     n_t, n_d = len(state.intentions), len(state.desires)
     I, D = list(state.intentions), list(state.desires)
@@ -223,6 +242,9 @@ def reference_step(state: CognitiveState, coefficients: Coefficients, dt: float,
         for b in range(n_t):
             if b != a:
                 rate += k.ground_cross[a, b] * G[b]                      # [links] G_b
+        if graded is not None:
+            for b in range(n_t):
+                rate += k.graded[a, b] * graded[b]                       # extension: h Gt
         new_i.append(min(10.0, max(-10.0, I[a] + dt * rate)))
     for dd in range(n_d):
         rate = k.desire_self[dd] * D[dd]

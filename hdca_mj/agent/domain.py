@@ -55,8 +55,12 @@ _SECTIONS = {
     "learning": ("c1", "gamma"),
     "perception": ("recheck_range",),
 }
+# Optional sections: absent, the mechanisms that need them cannot be switched on.
+_OPTIONAL_SECTIONS = {
+    "graded_ground": ("length_scale", "settle_time", "learning_scale"),
+}
 _TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "links",
-              "agents", "mechanisms", "world_beliefs", *_SECTIONS)
+              "agents", "mechanisms", "world_beliefs", *_SECTIONS, *_OPTIONAL_SECTIONS)
 # Eq. 1's links, `[links."ROW"] SOURCE = {value, unit, why}`: which element kinds may feed
 # which derivative (intention <- desire, belief, intention, ground concept; desire <- belief,
 # intention; the paper's section 2.2). Beliefs change only by mode-transition resets and
@@ -154,11 +158,12 @@ class Coefficients:
     ground_cross: np.ndarray | None = None
     belief_desire: np.ndarray | None = None
     intention_desire: np.ndarray | None = None
+    graded: np.ndarray | None = None
 
     def __post_init__(self):
         n_t, n_d = len(self.intention_self), len(self.desire_self)
         for name, shape in (("ground_cross", (n_t, n_t)), ("belief_desire", (n_d, n_t)),
-                            ("intention_desire", (n_d, n_t))):
+                            ("intention_desire", (n_d, n_t)), ("graded", (n_t, n_t))):
             if getattr(self, name) is None:
                 setattr(self, name, np.zeros(shape))
 
@@ -509,6 +514,18 @@ def _build(raw: Mapping, path: Path) -> Domain:
             if n not in table:
                 raise _fail(f"{section}.{n}", "missing parameter")
             parameters[section][n] = _parameter(table[n], f"{section}.{n}", f"{section}.{n}")
+    for section, names in _OPTIONAL_SECTIONS.items():
+        if section not in raw:
+            continue
+        table = _table(raw, section, section)
+        _check_keys(table, names, section)
+        parameters[section] = {}
+        for n in names:
+            if n not in table:
+                raise _fail(f"{section}.{n}", "missing parameter")
+            parameters[section][n] = _parameter(table[n], f"{section}.{n}", f"{section}.{n}")
+            if parameters[section][n].value <= 0:
+                raise _fail(f"{section}.{n}", f"{parameters[section][n].value:g}: must be > 0")
     if parameters["learning"]["gamma"].value <= 1.0:
         raise _fail("learning.gamma", f"{parameters['learning']['gamma'].value} must be > 1 "
                     "(eq. 6 strengthens links)")
@@ -569,6 +586,10 @@ def _build(raw: Mapping, path: Path) -> Domain:
                                      default_mechanisms)
         except ValueError as e:
             raise DomainError(str(e)) from None
+        if mech.graded_ground and "graded_ground" not in parameters:
+            raise _fail(f"{field}.mechanisms.graded_ground", "needs the domain's "
+                        "[graded_ground] parameters (length_scale, settle_time, "
+                        "learning_scale)")
         agents[aname] = AgentKind(aname, spec["deliberation"], spec["distance_bias"],
                                   spec["minimal_effort"], tuple(learning), mech)
     if not agents:

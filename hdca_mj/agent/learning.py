@@ -8,6 +8,17 @@
              k_ab <- k_ab [1 + r_ab (gamma - 1)]     (and likewise k_abbar)
          r_ab = 0 leaves k_ab alone; gamma > 1 strengthens links and never flips a sign.
 
+Graded ground links (the graded_ground extension, not the paper's): Hebbian, from a
+demonstrator's choices. At each deliberation of the demonstrator (AR) at where it stands, with
+the graded ground concepts Gt there and the intentions I just written back for the sequence S
+it chose (earlier tasks higher):
+             h_ab <- h_ab + (I_a - mean_{c in S} I_c) Gt_b / c_g     for a in S, every b
+         (pre: graded ground concept b; post: intention a, centred over the sequence, so
+         the links learned from one choice add nothing to the sum of the intentions; c_g:
+         `graded_ground.learning_scale`). A learner with these links and the extension on
+         gets, at a place like one the demonstrator chose from, an input that raises the
+         tasks it put first there.
+
 Stopping criteria: BI stops at the first run with exactly one pen task (one task of a
 redundant pair); HBI at the first run that has exactly one and takes no less time than the
 run before it. The Hebbian training route ends where the route ends.
@@ -41,6 +52,17 @@ def hebbian_update(sigma: np.ndarray, ground: np.ndarray, c1: float) -> None:
     pair = np.outer(active, active)
     np.fill_diagonal(pair, False)
     sigma += pair * (ground[None, :] / c1)
+
+
+def graded_update(graded_links: np.ndarray, graded: np.ndarray, intentions: np.ndarray,
+                  sequence, scale: float) -> None:
+    """The graded ground links' Hebbian rule (module docstring), in place: for the tasks of
+    the deliberated `sequence`, h_ab += (I_a - mean_S I) Gt_b / scale."""
+    seq = np.asarray(list(sequence), dtype=int)
+    if len(seq) < 2:
+        return
+    post = intentions[seq] - intentions[seq].mean()
+    graded_links[seq] += np.outer(post, graded) / scale
 
 
 def bi_update(coefficients: Coefficients, gamma: float) -> None:
@@ -101,15 +123,20 @@ def coefficients_for(domain: Domain, kind: AgentKind,
     if "bi" in kind.learning:
         coefficients.belief = np.array(learned["belief"], dtype=float)
         coefficients.belief_bar = np.array(learned["belief_bar"], dtype=float)
+    if kind.mechanisms.graded_ground and learned.get("graded") is not None:
+        coefficients.graded = np.array(learned["graded"], dtype=float)
     return coefficients
 
 
 def learned_dict(domain: Domain, coefficients: Coefficients, learning: list[str],
-                 log: Mapping[str, Any], config_hash: str | None = None) -> dict:
+                 log: Mapping[str, Any], config_hash: str | None = None,
+                 graded: np.ndarray | None = None) -> dict:
     out = {"format": FORMAT, "domain": domain.name, "tasks": list(domain.tasks),
            "learning": list(learning), "sigma": coefficients.sigma.tolist(),
            "belief": coefficients.belief.tolist(),
            "belief_bar": coefficients.belief_bar.tolist(), "training": dict(log)}
+    if graded is not None:      # the graded_ground extension's learned links
+        out["graded"] = np.asarray(graded).tolist()
     if config_hash is not None:
         out["config_hash"] = config_hash
     return out
@@ -125,6 +152,7 @@ class LearnedFile(Strict):
     sigma: list[list[float]]
     belief: list[list[float]]
     belief_bar: list[list[float]]
+    graded: list[list[float]] | None = None    # the graded_ground extension (learned links)
     training: dict[str, Any] = Field(default_factory=dict)
     config_hash: str | None = None
     provenance: dict[str, Any] | None = None   # hdca_mj.harness.provenance (never hashed)
@@ -150,22 +178,26 @@ def load_learned(path: str | Path, domain: Domain) -> dict:
                           f"{list(domain.tasks)}")
     n = len(domain.tasks)
     base = domain.coefficients
-    for key in ("sigma", "belief", "belief_bar"):
+    for key in ("sigma", "belief", "belief_bar", "graded"):
+        if key == "graded" and data.get(key) is None:
+            continue
         try:
             arr = np.asarray(data.get(key), dtype=float)
         except ValueError:  # ragged rows
             arr = np.zeros(0)
         if arr.shape != (n, n) or not np.all(np.isfinite(arr)):
             raise DomainError(f"{path}: {key}: a finite {n}x{n} matrix is needed")
-        if key != "sigma" and np.any(np.sign(arr) * np.sign(getattr(base, key)) < 0):
+        if key in ("belief", "belief_bar") and np.any(np.sign(arr) * np.sign(getattr(base, key)) < 0):
             raise DomainError(f"{path}: {key}: BI learning never flips a sign (eq. 6)")
     if np.any(np.diag(np.asarray(data["sigma"])) != 0):
         raise DomainError(f"{path}: sigma: the diagonal must be 0 (self terms are not sigma)")
     from hdca_mj.agent import stability
     coefficients = base.copy()
     coefficients.sigma = np.asarray(data["sigma"], dtype=float)
+    if data.get("graded") is not None:
+        coefficients.graded = np.asarray(data["graded"], dtype=float)
     problem = stability.check(coefficients, domain.param("cognition", "dt"), domain.tasks,
-                              domain.desires)
+                              domain.desires, domain.param("cognition", "ground_boost"))
     if problem:
         raise DomainError(f"{path}: sigma: {problem}")
     return data

@@ -16,6 +16,18 @@ others are ours, not the paper's, and are switched here too, so that an ablation
                       its initial activation.
   intention_desire    eq. 1's a3/a5 links (a desire fed by intentions, `[links."D.d"]
                       "I.task"` in the domain file); off: those links are 0.
+  graded_ground       (an extension, off by default) every target's graded ground concept
+                      Gt_a = boost exp(-d_a / length_scale), d_a the straight-line distance
+                      (m) to the target: how near it is at every range, not only inside
+                      r_p. The agent's first selection waits `graded_ground.settle_time`
+                      of cognition at its start, during which Gt feeds intentions through
+                      the links h_ab (`graded`: Gt_b on dI_a/dt; zero unless learned,
+                      `learning.graded_update`): a start-dependent input for every task
+                      at the first choice. After it the input is off (on throughout a run,
+                      the learned drive of a task the demonstrator puts late from
+                      everywhere pulls its intention below 0 and the agent finishes with
+                      it undone: measured, geography_graded). Off: h = 0, no settling,
+                      the agent as without the extension.
   tie_break           how deliberation orders candidates of exactly equal utility:
                       "initial_priorities" (the agent's initial intentions, then task order)
                       or "task_order" (the domain file's task order alone: a neutral rule).
@@ -24,9 +36,9 @@ others are ours, not the paper's, and are switched here too, so that an ablation
                       `deliberation.tie_margin`. 0: deliberation only on exact ties and
                       interruptions.
 
-A domain file's `[mechanisms]` table sets the defaults of every agent kind (all on, ties by
-initial priorities); an agent kind's `mechanisms = {...}` overrides some of them. Unknown
-keys are errors. `apply` turns the coefficient switches into the coefficients an agent runs
+A domain file's `[mechanisms]` table sets the defaults of every agent kind (all on but the
+graded_ground extension, ties by initial priorities); an agent kind's `mechanisms = {...}`
+overrides some of them. Unknown keys are errors. `apply` turns the coefficient switches into the coefficients an agent runs
 with; the others are read by the agent (`HDCAAgent`) and deliberation.
 """
 from __future__ import annotations
@@ -38,7 +50,7 @@ import numpy as np
 
 TIE_BREAKS = ("initial_priorities", "task_order")
 SWITCHES = ("persistence_factor", "commitment", "ground_intention", "desire_drive",
-            "intention_desire")
+            "intention_desire", "graded_ground")
 KEYS = (*SWITCHES, "tie_break", "tie_margin")
 
 
@@ -51,6 +63,7 @@ class Mechanisms:
     ground_intention: bool = True
     desire_drive: bool = True
     intention_desire: bool = True
+    graded_ground: bool = False
     tie_break: str = "initial_priorities"
     tie_margin: float | None = None
 
@@ -102,4 +115,6 @@ def apply(coefficients, mechanisms: Mechanisms):
         coefficients.intention_desire = np.zeros_like(coefficients.intention_desire)
     if not mechanisms.intention_desire:
         coefficients.intention_desire = np.zeros_like(coefficients.intention_desire)
+    if not mechanisms.graded_ground:
+        coefficients.graded = np.zeros_like(coefficients.graded)
     return coefficients

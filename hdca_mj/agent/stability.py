@@ -23,6 +23,11 @@ Checked, for the coefficients an agent runs with:
     resets), not part of the linear part. With eq. 1's a3/a5 links (a desire fed by
     intentions) the linear part is that of intentions and desires together,
     [[A_m, k t], [u, diag(s_d)]].
+  * the graded ground links h of the graded_ground extension (`graded`), an input like the
+    belief and ground terms (nothing feeds Gt, so h is not part of the linear part): finite,
+    and with the largest graded ground concept (`graded_max`, the boost) one step moves an
+    intention by at most 1 activation, dt sum_b |h_ab| Gt_max <= 1 (the deliberation's level
+    step: one tick of it cannot reorder a deliberated sequence).
 """
 from __future__ import annotations
 
@@ -39,9 +44,13 @@ def _bad(lam: complex, dt: float) -> bool:
 
 
 def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
-          desires: tuple[str, ...]) -> str | None:
+          desires: tuple[str, ...], graded_max: float | None = None) -> str | None:
     """None if the Euler step at `dt` is stable (see the module docstring), else a one-line
-    message that names the coefficient, the element and the valid range."""
+    message that names the coefficient, the element and the valid range. `graded_max`: the
+    largest graded ground concept (None: the graded links are not checked)."""
+    problem = _check_graded(coefficients, dt, tasks, graded_max)
+    if problem:
+        return problem
     limit = f"valid range is >= {-1 / dt:g} /s (1 + dt*lambda >= 0 at cognition.dt = {dt:g} s)"
     k = coefficients
     for a, name in enumerate(tasks):
@@ -72,4 +81,22 @@ def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
                         f"eigenvalue {complex(lam):.3g} /s, for which forward Euler at "
                         f"cognition.dt = {dt:g} s multiplies by |1 + dt*lambda| = "
                         f"{abs(1 + dt * lam):.3g} (must be <= 1, real part >= 0)")
+    return None
+
+
+def _check_graded(k: Coefficients, dt: float, tasks: tuple[str, ...],
+                  graded_max: float | None) -> str | None:
+    h = np.asarray(k.graded, dtype=float)
+    if not np.any(h):
+        return None
+    if not np.all(np.isfinite(h)):
+        return "coefficients.graded: the graded ground links must be finite"
+    if graded_max is None:
+        return None
+    rows = np.abs(h).sum(axis=1) * graded_max * dt
+    a = int(np.argmax(rows))
+    if rows[a] > 1.0 + 1e-12:
+        return (f"coefficients.graded of {tasks[a]}: the graded ground input moves the "
+                f"intention by up to {rows[a]:.3g} activation per step (dt sum_b |h_ab| "
+                f"Gt_max); valid range is <= 1 (the deliberation's level step)")
     return None

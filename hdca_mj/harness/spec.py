@@ -53,6 +53,10 @@ class Experiment:
     case: str = ""                # the case this experiment is (`with_cases`)
     world: str | None = None      # the world's manifest (None: the paper's office)
     domain_path: str | None = None  # the domain file (None: tasks/office_errands.toml)
+    # The graded_ground extension's demonstrations (training, before the learner's runs):
+    # the demonstrating agent kind and its starts (never a test start).
+    demonstrator: str | None = None
+    demonstration_starts: tuple = ()
 
 
 def experiment_path(name_or_path: str | Path) -> Path:
@@ -87,6 +91,10 @@ class _TrainingTable(Strict):
     start: Any
     route: Any = None
     max_runs: int = Field(40, ge=1)
+    # The graded_ground extension: an agent kind (AR) whose deliberations, one run from
+    # each of `demonstration_starts`, train the learner's graded ground links.
+    demonstrator: str | None = None
+    demonstration_starts: Any = None
 
 
 class _TestingTable(Strict):
@@ -294,6 +302,25 @@ def load_experiment(name_or_path: str | Path, world: str | None = None,
     extra_seeds = tuple(test.extra_seeds) if test.extra_seeds is not None else tuple(test.seeds)
     if len(set(extra_seeds)) != len(extra_seeds):
         raise DomainError(f"{path}: testing.extra_seeds: {list(extra_seeds)}: each seed once")
+    demonstrator, demo_starts = train.demonstrator, ()
+    if (demonstrator is None) != (train.demonstration_starts is None):
+        raise DomainError(f"{path}: training: demonstrator and demonstration_starts go "
+                          "together (the graded_ground extension's demonstrations)")
+    if demonstrator is not None:
+        try:
+            domain.agent(demonstrator)
+        except DomainError as e:
+            raise DomainError(f"{path}: training.demonstrator: {e}") from None
+        if not learner.mechanisms.graded_ground:
+            raise DomainError(f"{path}: training.demonstrator: the learner {learner.name} "
+                              "does not have the graded_ground mechanism on")
+        demo_starts = _starts(train.demonstration_starts, "training.demonstration_starts",
+                              path, world_spec)
+        tested = {run_key("", s, 0) for s in test_starts + extra_starts}
+        for s in demo_starts:
+            if run_key("", s, 0) in tested:
+                raise DomainError(f"{path}: training.demonstration_starts: {jsonable(s)!r} "
+                                  "is a test start: the learner must not see the test runs")
     from hdca_mj.harness import claims as claims_module
     try:
         claims_module.validate(spec.claims, tuple(exp.agents), learner.name, domain.tasks,
@@ -314,7 +341,8 @@ def load_experiment(name_or_path: str | Path, world: str | None = None,
         time_limit=float(test.time_limit),
         domain_overrides=overrides, domain=domain,
         claims=tuple(claims_module.with_default(spec.claims, bool(extra_starts))),
-        sources=tuple(sources), world=world, domain_path=domain_path)
+        sources=tuple(sources), world=world, domain_path=domain_path,
+        demonstrator=demonstrator, demonstration_starts=demo_starts)
 
 
 def _with_base(raw: dict, path: Path, depth: int = 0, sources: list | None = None) -> dict:

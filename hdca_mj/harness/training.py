@@ -25,12 +25,16 @@ def training_hash(exp: Experiment) -> str:
     return digest("training", exp.domain.fingerprint, world_version(exp.world), code_version(),
                   exp.method, exp.learner, jsonable(exp.train_start),
                   [jsonable(p) for p in exp.route or []], exp.max_training_runs,
-                  exp.time_limit)
+                  exp.time_limit,
+                  *([exp.demonstrator, [jsonable(s) for s in exp.demonstration_starts]]
+                    if exp.demonstrator else []))
 
 
 def learned_hash(learned: Mapping) -> str:
     """The hash of the learned coefficients themselves (what a test run uses of them)."""
-    return digest({k: learned[k] for k in ("learning", "sigma", "belief", "belief_bar")})
+    keys = ("learning", "sigma", "belief", "belief_bar") + (
+        ("graded",) if learned.get("graded") is not None else ())
+    return digest({k: learned[k] for k in keys})
 
 
 def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> dict:
@@ -41,6 +45,10 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
     coefficients = domain.coefficients.copy()
     log: dict[str, Any] = {"method": exp.method, "start": jsonable(exp.train_start),
                            "runs": []}
+    graded = None
+    if exp.demonstrator is not None:       # the graded_ground extension, learned first
+        graded = demonstrate_graded(exp, progress, log)
+        coefficients.graded = graded.copy()    # the learner's own runs use them
     if exp.method == "hebbian":
         env = rollout.make_env(exp.train_start, 1, exp.time_limit,
                                control_timestep=domain.param("cognition", "dt"), world=exp.world)
@@ -55,7 +63,8 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["coactive_steps"] = trainer.coactive_steps
         log["stopped"] = "end of route"
         progress(f"hebbian route: {trainer.time:.1f} s, {trainer.coactive_steps} co-active steps")
-        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp))
+        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp),
+                            graded)
 
     hbi = exp.method == "hbi"
     rules = domain.agent(exp.learner).learning
@@ -92,7 +101,32 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["stopped"] = f"max_runs ({exp.max_training_runs}) reached"
     log["n_runs"] = len(log["runs"])
     learning = [r for r in ("hebbian", "bi") if r in rules]
-    return learned_dict(domain, coefficients, learning, log, training_hash(exp))
+    return learned_dict(domain, coefficients, learning, log, training_hash(exp), graded)
+
+
+def demonstrate_graded(exp: Experiment, progress: Callable[[str], None] = lambda s: None,
+                       log: dict | None = None):
+    """The graded_ground extension's training: one run of the demonstrator from each
+    demonstration start, its deliberations adding to the graded ground links
+    (`learning.graded_update`), summed over the runs. Returns the links (T, T)."""
+    import numpy as np
+    links = np.zeros((len(exp.domain.tasks), len(exp.domain.tasks)))
+    runs = []
+    for s in exp.demonstration_starts:
+        result, agent = rollout.run_errands(exp.domain, exp.demonstrator, s,
+                                            time_limit=exp.time_limit, world=exp.world,
+                                            graded_learning=True)
+        links += agent.graded_links
+        rec = result.record
+        runs.append({"start": jsonable(s), "status": rec["status"],
+                     "completion_time_s": rec["completion_time_s"],
+                     "sequence": rec["sequence"]})
+        progress(f"graded demonstration by {exp.demonstrator} from {jsonable(s)}: "
+                 f"{rec['status']}, {' '.join(rec['sequence'])}")
+    if log is not None:
+        log["demonstrations"] = {"agent": exp.demonstrator, "runs": runs,
+                                 "n_runs": len(runs)}
+    return links
 
 
 def _route_points(exp: Experiment, env) -> list:
