@@ -83,7 +83,11 @@ class HDCAAgent:
         if self._graded_on or graded_learning:
             self._graded_params = tuple(domain.param("graded_ground", n) for n in
                                         ("length_scale", "settle_time", "learning_scale"))
-        self.graded_links = np.zeros((len(domain.tasks), len(domain.tasks)))
+        n = len(domain.tasks)
+        # A demonstrator's sums (`learning.graded_links` centres them over demonstrations).
+        self.graded_links = np.zeros((n, n))
+        self.graded_post_sum, self.graded_pre_sum = np.zeros(n), np.zeros(n)
+        self.graded_count = 0
         self._gt = None
         self.coefficients = mechanisms.apply((coefficients if coefficients is not None
                                               else domain.coefficients).copy(),
@@ -262,6 +266,12 @@ class HDCAAgent:
             if self._graded_learning:      # a demonstration for the graded ground links
                 learning.graded_update(self.graded_links, self._gt, state.intentions,
                                        plan.sequence, self._graded_params[2])
+                if len(plan.sequence) >= 2:
+                    seq = np.array(plan.sequence)
+                    self.graded_post_sum[seq] += (state.intentions[seq]
+                                                  - state.intentions[seq].mean())
+                    self.graded_pre_sum += self._gt
+                    self.graded_count += 1
         new = automaton.next_mode(state.intentions, options)
         if new != self.mode or plan is not None or force_deliberation:
             tasks = self.domain.tasks

@@ -15,9 +15,14 @@ it chose (earlier tasks higher):
              h_ab <- h_ab + (I_a - mean_{c in S} I_c) Gt_b / c_g     for a in S, every b
          (pre: graded ground concept b; post: intention a, centred over the sequence, so
          the links learned from one choice add nothing to the sum of the intentions; c_g:
-         `graded_ground.learning_scale`). A learner with these links and the extension on
-         gets, at a place like one the demonstrator chose from, an input that raises the
-         tasks it put first there.
+         `graded_ground.learning_scale`). Over all demonstrations the pre side is centred
+         too (the covariance form of the Hebbian rule, `graded_links`):
+             h_ab = sum_i post_ia (Gt_ib - mean_i Gt_i b) / c_g
+         so that an order the demonstrator keeps from every place (a task it puts first
+         from everywhere) is not learned as a preference of every place: the initial
+         intentions hold that; h holds what differs between places. A learner with these
+         links and the extension on gets, at a place like one the demonstrator chose from,
+         an input that raises the tasks it put first there.
 
 Stopping criteria: BI stops at the first run with exactly one pen task (one task of a
 redundant pair); HBI at the first run that has exactly one and takes no less time than the
@@ -63,6 +68,16 @@ def graded_update(graded_links: np.ndarray, graded: np.ndarray, intentions: np.n
         return
     post = intentions[seq] - intentions[seq].mean()
     graded_links[seq] += np.outer(post, graded) / scale
+
+
+def graded_links(products: np.ndarray, post_sum: np.ndarray, pre_sum: np.ndarray,
+                 count: int, scale: float) -> np.ndarray:
+    """The covariance form of the graded rule over `count` demonstrated choices: from the
+    sums of post Gt^T (`products`, already divided by `scale`, as `graded_update` adds
+    them), of post and of Gt, h = products - post_sum pre_sum^T / (count scale)."""
+    if count == 0:
+        return products.copy()
+    return products - np.outer(post_sum, pre_sum) / (count * scale)
 
 
 def bi_update(coefficients: Coefficients, gamma: float) -> None:

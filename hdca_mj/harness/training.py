@@ -13,7 +13,9 @@ from typing import Any, Callable, Mapping
 from hdca_mj import rollout
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
-from hdca_mj.agent.learning import bi_criterion_met, bi_update, hbi_criterion_met, learned_dict
+from hdca_mj.agent import stability
+from hdca_mj.agent.learning import (bi_criterion_met, bi_update, graded_links,
+                                    hbi_criterion_met, learned_dict)
 from hdca_mj.harness.fingerprint import code_version, digest, world_version
 from hdca_mj.harness.spec import Experiment, available_experiments, jsonable, load_experiment
 from hdca_mj.outputs.report import section_label
@@ -110,22 +112,35 @@ def demonstrate_graded(exp: Experiment, progress: Callable[[str], None] = lambda
     demonstration start, its deliberations adding to the graded ground links
     (`learning.graded_update`), summed over the runs. Returns the links (T, T)."""
     import numpy as np
-    links = np.zeros((len(exp.domain.tasks), len(exp.domain.tasks)))
+    n = len(exp.domain.tasks)
+    products, post_sum, pre_sum, count = np.zeros((n, n)), np.zeros(n), np.zeros(n), 0
     runs = []
     for s in exp.demonstration_starts:
         result, agent = rollout.run_errands(exp.domain, exp.demonstrator, s,
                                             time_limit=exp.time_limit, world=exp.world,
                                             graded_learning=True)
-        links += agent.graded_links
+        products += agent.graded_links
+        post_sum += agent.graded_post_sum
+        pre_sum += agent.graded_pre_sum
+        count += agent.graded_count
         rec = result.record
         runs.append({"start": jsonable(s), "status": rec["status"],
                      "completion_time_s": rec["completion_time_s"],
                      "sequence": rec["sequence"]})
         progress(f"graded demonstration by {exp.demonstrator} from {jsonable(s)}: "
                  f"{rec['status']}, {' '.join(rec['sequence'])}")
+    links = graded_links(products, post_sum, pre_sum, count,
+                         exp.domain.param("graded_ground", "learning_scale"))
+    coefficients = exp.domain.coefficients.copy()
+    coefficients.graded = links
+    problem = stability.check(coefficients, exp.domain.param("cognition", "dt"),
+                              exp.domain.tasks, exp.domain.desires,
+                              exp.domain.param("cognition", "ground_boost"))
+    if problem:
+        raise RuntimeError(f"{exp.name}: the learned graded ground links: {problem}")
     if log is not None:
         log["demonstrations"] = {"agent": exp.demonstrator, "runs": runs,
-                                 "n_runs": len(runs)}
+                                 "n_runs": len(runs), "choices": count}
     return links
 
 
