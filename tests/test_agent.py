@@ -106,3 +106,21 @@ def test_packed_state_values_follow_every_array():
     state.desires = state.desires + 1.0
     assert state.values() == by_array(state)
     assert state.copy().values() == by_array(state)
+
+
+def test_graded_ground_agent_settles_at_its_start_then_chooses():
+    """The graded_ground switch on: no task is chosen before settle_time, the courier stands
+    still meanwhile; a demonstrator (graded_learning) adds to its links at each deliberation."""
+    from hdca_mj import rollout as _rollout
+    on = load_domain(overrides={"agents": {"AL": {"mechanisms": {"graded_ground": True}}}})
+    result, agent = _rollout.run_errands(on, "AL", "I12", time_limit=3.0,
+                                         coefficients=on.coefficients.copy())
+    first = agent.transitions[0]
+    assert first.cause == "start" and abs(first.time - on.param("graded_ground",
+                                                                "settle_time")) < 1e-9
+    from hdca_mj.harness.spec import load_experiment
+    near_equal = load_experiment("geography_graded").domain   # AR deliberates at its start
+    result, demo = _rollout.run_errands(near_equal, "AR", "I12", time_limit=3.0,
+                                        graded_learning=True)
+    assert demo.graded_count >= 1 and np.any(demo.graded_links)
+    assert not np.any(demo.coefficients.graded)      # its own cognition does not use them

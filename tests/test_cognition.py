@@ -33,15 +33,21 @@ def random_state(domain, rng):
                           beliefs_bar=-beliefs, ground=rng.uniform(0, 5, n_t))
 
 
+@pytest.mark.parametrize("graded_on", [False, True])
 @pytest.mark.parametrize("seed", range(25))
-def test_vectorised_step_equals_reference(domain, seed):
+def test_vectorised_step_equals_reference(domain, seed, graded_on):
+    """With the graded_ground extension on (random links h, random graded concepts) too."""
     rng = np.random.default_rng(seed)
     k = random_coefficients(domain, rng)
     state = random_state(domain, rng)
     mode = int(rng.integers(-1, len(domain.tasks)))
-    expected = cognition.reference_step(state, k, 0.05, 1e-6, mode)
+    graded = None
+    if graded_on:
+        k.graded = rng.normal(0, 0.3, k.graded.shape)
+        graded = cognition.graded_ground(rng.uniform(0, 25, len(domain.tasks)), 5.0, 6.0)
+    expected = cognition.reference_step(state, k, 0.05, 1e-6, mode, graded)
     cached = state.copy()
-    CognitiveSystem(k, 0.05, 1e-6).step(cached, mode)
+    CognitiveSystem(k, 0.05, 1e-6).step(cached, mode, graded)
     for got in (cached,):
         np.testing.assert_allclose(got.intentions, expected.intentions, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(got.desires, expected.desires, rtol=1e-12, atol=1e-12)
@@ -223,3 +229,61 @@ def test_compiled_perception_equals_update_ground():
         assert ground_fast.view(np.int64).tolist() == ground_ref.view(np.int64).tolist()
         falling.update(g for g in ground_ref.tolist() if 0.0 < g < 5.0)
     assert falling and ground_ref.tolist() == [0.0] * 5
+
+
+def test_graded_ground_decreases_with_distance_and_is_the_boost_at_zero():
+    d = np.array([0.0, 1.0, 6.0, 12.0, 30.0])
+    g = cognition.graded_ground(d, 5.0, 6.0)
+    assert g[0] == 5.0 and np.all(np.diff(g) < 0) and np.all(g > 0)
+    np.testing.assert_allclose(g[2], 5.0 / np.e)
+
+
+def test_graded_links_zero_or_no_graded_input_change_nothing(domain):
+    """Links h = 0 (the switch off): the step with graded concepts equals the step without,
+    bit for bit; links on, the input adds dt h Gt."""
+    rng = np.random.default_rng(3)
+    k = random_coefficients(domain, rng)
+    state = random_state(domain, rng)
+    state.intentions[:] = rng.uniform(-3, 3, len(state.intentions))
+    graded = cognition.graded_ground(rng.uniform(0, 25, len(domain.tasks)), 5.0, 6.0)
+    a, b = state.copy(), state.copy()
+    CognitiveSystem(k, 0.1, 1e-6).step(a, 1)
+    CognitiveSystem(k, 0.1, 1e-6).step(b, 1, graded)
+    assert a.intentions.tobytes() == b.intentions.tobytes()
+    k.graded = rng.normal(0, 0.1, k.graded.shape)
+    c = state.copy()
+    CognitiveSystem(k, 0.1, 1e-6).step(c, 1, graded)
+    np.testing.assert_allclose(c.intentions - a.intentions, 0.1 * k.graded @ graded,
+                               atol=1e-12)
+
+
+def test_graded_rule_raises_the_demonstrated_first_task_where_it_was_chosen():
+    """The Hebbian graded rule, covariance form: two places, a different first task from
+    each; the learned input at each place favours the task chosen there."""
+    n = 3
+    near_a = cognition.graded_ground([1.0, 12.0, 12.0], 5.0, 6.0)
+    near_b = cognition.graded_ground([12.0, 1.0, 12.0], 5.0, 6.0)
+    products, post, pre = np.zeros((n, n)), np.zeros(n), np.zeros(n)
+    for gt, first in ((near_a, 0), (near_b, 1)):
+        levels = np.zeros(n)
+        seq = [first, 1 - first, 2]
+        levels[seq] = [9.0, 8.0, 7.0]
+        learning.graded_update(products, gt, levels, seq, 200.0)
+        post[seq] += levels[seq] - levels[seq].mean()
+        pre += gt
+    h = learning.graded_links(products, post, pre, 2, 200.0)
+    assert (h @ near_a)[0] > (h @ near_a)[1]
+    assert (h @ near_b)[1] > (h @ near_b)[0]
+    # Task 2, last from both places: no place-independent push (the covariance form).
+    np.testing.assert_allclose(h[2], 0.0, atol=1e-12)
+
+
+def test_stability_check_bounds_the_graded_links(domain):
+    from hdca_mj.agent import stability
+    k = domain.coefficients.copy()
+    assert stability.check(k, 0.1, domain.tasks, domain.desires, 5.0) is None
+    k.graded[0, :] = 0.5              # 0.1 * 2.5 * 5 = 1.25 activation per step
+    problem = stability.check(k, 0.1, domain.tasks, domain.desires, 5.0)
+    assert problem and "coefficients.graded of MailLetter" in problem
+    k.graded[0, :] = np.nan
+    assert "finite" in stability.check(k, 0.1, domain.tasks, domain.desires, 5.0)

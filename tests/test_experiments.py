@@ -221,3 +221,37 @@ def test_terminate_stops_a_worker_inside_a_c_callback(tmp_path):
         for process in getattr(runner.pool, "_pool", []):
             if process.is_alive():
                 process.kill()
+
+
+def test_graded_demonstrations_train_links_from_the_starts_given():
+    """A tiny graded training: AR demonstrates from two hallway midpoints; the learned links
+    are finite, not all zero, within the stability bound, and logged per run; a
+    demonstration start that is a test start is refused."""
+    import dataclasses
+    import numpy as np
+    from hdca_mj.agent import stability
+    from hdca_mj.agent.domain import DomainError as _DomainError
+    from hdca_mj.harness.spec import load_experiment as _load
+    from hdca_mj.harness.training import demonstrate_graded
+    exp = _load("geography_graded")
+    assert exp.demonstrator == "AR" and len(exp.demonstration_starts) == 24
+    assert not set(exp.demonstration_starts) & set(exp.test_starts)
+    exp = dataclasses.replace(exp, demonstration_starts=exp.demonstration_starts[:2])
+    log = {}
+    links = demonstrate_graded(exp, log=log)
+    assert links.shape == (5, 5) and np.all(np.isfinite(links)) and np.any(links)
+    assert log["demonstrations"]["n_runs"] == 2 and log["demonstrations"]["choices"] >= 2
+    k = exp.domain.coefficients.copy()
+    k.graded = links
+    assert stability.check(k, 0.1, exp.domain.tasks, exp.domain.desires, 5.0) is None
+
+
+def test_graded_demonstration_from_a_test_start_is_refused(tmp_path):
+    from hdca_mj.agent.domain import DomainError as _DomainError
+    from hdca_mj.harness.spec import load_experiment as _load
+    from hdca_mj.util.resources import data_dir
+    f = tmp_path / "demo_on_test.toml"
+    f.write_text(f'base = "{data_dir("experiments") / "geography_graded.toml"}"\n'
+                 '[training]\ndemonstration_starts = ["I12"]\n')
+    with pytest.raises(_DomainError, match="is a test start"):
+        _load(f)

@@ -183,3 +183,24 @@ def test_bad_switches_fail_naming_the_field(over, field):
     with pytest.raises(DomainError) as e:
         load_domain(overrides=over)
     assert field in str(e.value) and "\n" not in str(e.value)
+
+
+def test_graded_ground_is_off_by_default_and_off_zeroes_its_links(domain):
+    assert not Mechanisms().graded_ground
+    assert all(not kind.mechanisms.graded_ground for kind in domain.agents.values())
+    k = domain.coefficients.copy()
+    k.graded = np.ones_like(k.graded)
+    assert not np.any(mechanisms.apply(k.copy(), Mechanisms()).graded)
+    np.testing.assert_array_equal(
+        mechanisms.apply(k.copy(), Mechanisms(graded_ground=True)).graded, k.graded)
+    on = load_domain(overrides={"agents": {"AL": {"mechanisms": {"graded_ground": True}}}})
+    assert on.agent("AL").mechanisms.graded_ground and not on.agent("AR").mechanisms.graded_ground
+    assert on.param("graded_ground", "length_scale") == 6.0
+
+
+def test_graded_links_reach_only_a_kind_with_the_switch_on(domain):
+    on = load_domain(overrides={"agents": {"AL": {"mechanisms": {"graded_ground": True}}}})
+    learned = learned_dict(on, on.coefficients, ["hebbian", "bi"], {},
+                           graded=np.full((5, 5), 0.01))
+    assert np.all(coefficients_for(on, on.agent("AL"), learned).graded == 0.01)
+    assert not np.any(coefficients_for(domain, domain.agent("AL"), learned).graded)
