@@ -13,7 +13,9 @@ from typing import Any, Callable, Mapping
 from hdca_mj import rollout
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
-from hdca_mj.agent.learning import bi_criterion_met, bi_update, hbi_criterion_met, learned_dict
+from hdca_mj.agent import stability
+from hdca_mj.agent.learning import (bi_criterion_met, bi_update, graded_links,
+                                    hbi_criterion_met, learned_dict)
 from hdca_mj.harness.fingerprint import code_version, digest, world_version
 from hdca_mj.harness.spec import Experiment, available_experiments, jsonable, load_experiment
 from hdca_mj.outputs.report import section_label
@@ -25,12 +27,16 @@ def training_hash(exp: Experiment) -> str:
     return digest("training", exp.domain.fingerprint, world_version(exp.world), code_version(),
                   exp.method, exp.learner, jsonable(exp.train_start),
                   [jsonable(p) for p in exp.route or []], exp.max_training_runs,
-                  exp.time_limit)
+                  exp.time_limit,
+                  *([exp.demonstrator, [jsonable(s) for s in exp.demonstration_starts]]
+                    if exp.demonstrator else []))
 
 
 def learned_hash(learned: Mapping) -> str:
     """The hash of the learned coefficients themselves (what a test run uses of them)."""
-    return digest({k: learned[k] for k in ("learning", "sigma", "belief", "belief_bar")})
+    keys = ("learning", "sigma", "belief", "belief_bar") + (
+        ("graded",) if learned.get("graded") is not None else ())
+    return digest({k: learned[k] for k in keys})
 
 
 def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> dict:
@@ -41,6 +47,10 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
     coefficients = domain.coefficients.copy()
     log: dict[str, Any] = {"method": exp.method, "start": jsonable(exp.train_start),
                            "runs": []}
+    graded = None
+    if exp.demonstrator is not None:       # the graded_ground extension, learned first
+        graded = demonstrate_graded(exp, progress, log)
+        coefficients.graded = graded.copy()    # the learner's own runs use them
     if exp.method == "hebbian":
         env = rollout.make_env(exp.train_start, 1, exp.time_limit,
                                control_timestep=domain.param("cognition", "dt"), world=exp.world)
@@ -55,7 +65,8 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["coactive_steps"] = trainer.coactive_steps
         log["stopped"] = "end of route"
         progress(f"hebbian route: {trainer.time:.1f} s, {trainer.coactive_steps} co-active steps")
-        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp))
+        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp),
+                            graded)
 
     hbi = exp.method == "hbi"
     rules = domain.agent(exp.learner).learning
@@ -92,7 +103,45 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["stopped"] = f"max_runs ({exp.max_training_runs}) reached"
     log["n_runs"] = len(log["runs"])
     learning = [r for r in ("hebbian", "bi") if r in rules]
-    return learned_dict(domain, coefficients, learning, log, training_hash(exp))
+    return learned_dict(domain, coefficients, learning, log, training_hash(exp), graded)
+
+
+def demonstrate_graded(exp: Experiment, progress: Callable[[str], None] = lambda s: None,
+                       log: dict | None = None):
+    """The graded_ground extension's training: one run of the demonstrator from each
+    demonstration start, its deliberations adding to the graded ground links
+    (`learning.graded_update`), summed over the runs. Returns the links (T, T)."""
+    import numpy as np
+    n = len(exp.domain.tasks)
+    products, post_sum, pre_sum, count = np.zeros((n, n)), np.zeros(n), np.zeros(n), 0
+    runs = []
+    for s in exp.demonstration_starts:
+        result, agent = rollout.run_errands(exp.domain, exp.demonstrator, s,
+                                            time_limit=exp.time_limit, world=exp.world,
+                                            graded_learning=True)
+        products += agent.graded_links
+        post_sum += agent.graded_post_sum
+        pre_sum += agent.graded_pre_sum
+        count += agent.graded_count
+        rec = result.record
+        runs.append({"start": jsonable(s), "status": rec["status"],
+                     "completion_time_s": rec["completion_time_s"],
+                     "sequence": rec["sequence"]})
+        progress(f"graded demonstration by {exp.demonstrator} from {jsonable(s)}: "
+                 f"{rec['status']}, {' '.join(rec['sequence'])}")
+    links = graded_links(products, post_sum, pre_sum, count,
+                         exp.domain.param("graded_ground", "learning_scale"))
+    coefficients = exp.domain.coefficients.copy()
+    coefficients.graded = links
+    problem = stability.check(coefficients, exp.domain.param("cognition", "dt"),
+                              exp.domain.tasks, exp.domain.desires,
+                              exp.domain.param("cognition", "ground_boost"))
+    if problem:
+        raise RuntimeError(f"{exp.name}: the learned graded ground links: {problem}")
+    if log is not None:
+        log["demonstrations"] = {"agent": exp.demonstrator, "runs": runs,
+                                 "n_runs": len(runs), "choices": count}
+    return links
 
 
 def _route_points(exp: Experiment, env) -> list:
