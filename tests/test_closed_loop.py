@@ -83,14 +83,14 @@ def test_5_2_bi(reproduction):
     training = result["training"]
     assert training["stopped"] == "criterion met"
     assert 3 <= training["n_runs"] <= 30                      # paper: 7
-    assert [r["pen_tasks"] for r in training["runs"]][-1] == 1
-    assert all(r["pen_tasks"] == 2 for r in training["runs"][:-1])
+    assert [r["redundant_count"] for r in training["runs"]][-1] == 1
+    assert all(r["redundant_count"] == 2 for r in training["runs"][:-1])
     abi, anbi = runs_of(result, "ABI"), runs_of(result, "ANBI")
     assert len(abi) == len(anbi) == 48                         # 16 starts x 3 headings
-    assert sum(r["pen_tasks"] == 1 for r in abi) == 48         # paper: 16/16
-    assert 15 <= sum(r["pen_tasks"] == 1 for r in anbi) <= 33  # paper: 8/16
+    assert sum(r["redundant_count"] == 1 for r in abi) == 48         # paper: 16/16
+    assert 15 <= sum(r["redundant_count"] == 1 for r in anbi) <= 33  # paper: 8/16
     seed0 = [r for r in anbi if r["seed"] == 0]
-    assert 5 <= sum(r["pen_tasks"] == 1 for r in seed0) <= 11  # the paper's 16 starts
+    assert 5 <= sum(r["redundant_count"] == 1 for r in seed0) <= 11  # the paper's 16 starts
 
 
 def test_5_3_hbi(reproduction):
@@ -98,8 +98,8 @@ def test_5_3_hbi(reproduction):
     ar, al, anr = (by_start(runs_of(result, a)) for a in ("AR", "AL", "ANR"))
     t = lambda r: r["completion_time_s"]
     assert all(set(PENS) & set(r["sequence"]) == {"GetPensFromAO"} for r in ar.values())
-    assert all(r["pen_tasks"] == 1 for r in al.values())
-    assert all(r["pen_tasks"] == 2 for r in anr.values())
+    assert all(r["redundant_count"] == 1 for r in al.values())
+    assert all(r["redundant_count"] == 2 for r in anr.values())
     assert all(t(al[s]) < t(anr[s]) for s in PAIRS)
     assert all(t(al[s]) > t(ar[s]) for s in PAIRS)                # paper: 16/16
     mean = lambda d: np.mean([t(r) for r in d.values()])
