@@ -70,7 +70,18 @@ def _world(args):
 
 
 def _start(args, which: str = "default_start"):
-    """--start, or the world's default (or showcase) start."""
+    """--start, or the world's default (or showcase) start. `random` is drawn here, from
+    --seed (a free hallway point, as the suite draws one), and returned as that point, so
+    that the record holds the start that ran and the same seed gives the same start."""
+    if args.start == "random":
+        from hdca_mj import suite
+        env = suite.load("courier", "errands", task_kwargs={
+            "start": "random", "world": _world(args),
+            "random": int(getattr(args, "seed", 0) or 0)})
+        env.reset()
+        x, y = env.task.start_point
+        _print(f"random start from seed {getattr(args, 'seed', 0)}: ({x:.4f}, {y:.4f})")
+        return (x, y)
     if args.start is not None:
         return args.start
     from hdca_mj.suite.world import load_world
@@ -83,7 +94,14 @@ def _learned(args, domain):
 
 
 def _learned_per_agent(args, domain, kinds):
-    """Per agent its learned coefficients: --coefficients, or trained first (one line)."""
+    """Per agent its learned coefficients: --coefficients, or trained first (one line).
+    Coefficients given for kinds none of which learns would be ignored: a usage error."""
+    if getattr(args, "coefficients", None) and not any(domain.agent(k).learning for k in kinds):
+        learners = ", ".join(n for n, a in domain.agents.items() if a.learning)
+        raise UsageError(f"--coefficients {args.coefficients}: {', '.join(kinds)} "
+                         f"{'does' if len(kinds) == 1 else 'do'} not learn, so the "
+                         f"coefficients would be ignored; valid choices are a kind that "
+                         f"learns ({learners})")
     from hdca_mj.harness.training import learned_per_agent
     return learned_per_agent(domain, kinds, _learned(args, domain), _print)
 
@@ -502,6 +520,17 @@ _positive_int = _whole_number(1)
 _non_negative_int = _whole_number(0)
 
 
+def _seed(text: str) -> int:
+    """A whole number >= 0 (a seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a whole number >= 0")
+    return value
+
+
 def _seed_list(text: str) -> tuple[int, ...]:
     """A comma-separated list of distinct whole numbers >= 0."""
     try:
@@ -594,7 +623,7 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument("--coefficients", default=None,
                         help="learned coefficients (JSON written by training)")
         sp.add_argument("--time-limit", type=_positive_float, default=150.0, help="seconds")
-        sp.add_argument("--seed", type=int, default=0,
+        sp.add_argument("--seed", type=_seed, default=0,
                         help="start heading: 0 faces east, others draw one from the seed")
 
     sp = sub.add_parser("run", help="one agent's errand run")
@@ -660,7 +689,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--errand-cases", type=_non_negative_int, default=50,
                     help="errand runs per agent kind of --agents from random starts and headings")
     sp.add_argument("--agents", default="AR,ANR", help="agent kinds for the errand cases")
-    sp.add_argument("--seed", type=int, default=0, help="draws every case")
+    sp.add_argument("--seed", type=_seed, default=0, help="draws every case")
     sp.add_argument("--workers", type=_positive_int, default=2)
     world_options(sp)
     sp.set_defaults(func=cmd_stress)
@@ -697,7 +726,7 @@ def parser() -> argparse.ArgumentParser:
                     help="intersections north-south")
     sp.add_argument("--cols", type=_whole_number(2), required=True,
                     help="intersections west-east")
-    sp.add_argument("--seed", type=int, default=0, help="draws the closed hallways")
+    sp.add_argument("--seed", type=_seed, default=0, help="draws the closed hallways")
     sp.add_argument("--closed-fraction", type=float, default=0.0,
                     help="share of hallway segments closed, in [0, 1) (the graph stays "
                          "connected)")
@@ -755,9 +784,35 @@ def _signal_exit(command: str) -> int:
     return 143
 
 
+# Options whose value may start with "-" (a point west or south of the origin: --start
+# -0.5,10), which argparse would read as an option.
+_POINT_OPTIONS = ("--start", "--video-start")
+_MUJOCO_GL = ("egl", "osmesa", "glfw", "")
+
+
+def _join_point_values(argv: list[str]) -> list[str]:
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a in _POINT_OPTIONS and i + 1 < len(argv) and argv[i + 1][:1] == "-" and \
+                argv[i + 1][1:2].isdigit():
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     from hdca_mj.agent.domain import DomainError
     from hdca_mj.util.atomic import OutputError
+    argv = _join_point_values(list(sys.argv[1:] if argv is None else argv))
+    gl = os.environ.get("MUJOCO_GL", "")
+    if gl.lower() not in _MUJOCO_GL:
+        print(f"hdca: error: MUJOCO_GL={gl}: valid choices are egl, osmesa, glfw (or unset)",
+              file=sys.stderr)
+        return 2
     try:
         args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or an argparse error already printed

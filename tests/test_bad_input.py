@@ -102,6 +102,7 @@ class Case:
     mode: str = "inline"
     before: list | None = None    # a command run first (must exit 0), then `after` written
     after: dict = dataclasses.field(default_factory=dict)
+    remove: tuple = ()            # files deleted after `before`
     wait_for: str = "line"        # signal modes: the first output line, or a "temp" file
     group: bool = True            # signal modes: to the process group (as Ctrl-C), or the pid
 
@@ -110,6 +111,16 @@ CASES = [
     # ---- typos: unknown keys name the key and the valid ones
     Case("redundancy typo", RUN_D, dom(("sets = [{ name", "set = [{ name")),
          words=("d.toml", "redundancy.set", "valid choices are pairs, sets")),
+    Case("the same start by name and by coordinates", EXP_E,
+         exp(('starts = ["I12"]', 'starts = ["I12", [12.0, 12.0]]')),
+         words=("e.toml", "testing.starts", "[12.0, 12.0] appears twice", "as 'I12'")),
+    Case("coefficients for a kind that does not learn", ["run", "--agent", "ANR", "--out", "o",
+                                                        "--coefficients", "c.json"],
+         {"c.json": "{}"}, words=("--coefficients", "ANR does not learn", "AL")),
+    Case("MUJOCO_GL that does not exist", ["run", "--agent", "AR", "--out", "o"],
+         mode="process_bogus_gl", words=("MUJOCO_GL=bogus", "valid choices are egl")),
+    Case("a negative stress seed", ["stress", "--seed", "-1", "--out", "o"],
+         words=("--seed", "'-1'", "a whole number >= 0")),
     Case("experiment seed typo", EXP_E, exp(("seeds = [0]", "seed = [5]")),
          words=("e.toml", "testing.seed", "seeds", "time_limit")),
     Case("experiment max_rnus", EXP_E, exp(("max_runs = 1", "max_rnus = 1")),
@@ -221,6 +232,9 @@ CASES = [
     Case("resume with unchanged settings", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, words=("training reused", "0 test runs (2 reused, 0 discarded"),
          absent=()),
+    Case("resume after deleting a run's path file", EXP_E + ["--resume"], exp(), code=1,
+         before=EXP_E, remove=("o/e.runs/ABI__I12__seed0.path.json",),
+         words=("1 test runs (1 reused, 1 discarded",), absent=()),
     Case("resumed run file without status", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, after={"o/e.runs/ABI__I12__seed0.json": '{"agent": "ABI"}'},
          words=("1 test runs (1 reused, 1 discarded",), absent=()),
@@ -305,18 +319,25 @@ def test_bad_input(case: Case, tmp_path, monkeypatch, capsys):
         assert cli.main(case.before) == 1          # TINY's 3 s runs time out: exit 1
         capsys.readouterr()
         write(case.after)
+        for name in case.remove:
+            (tmp_path / name).unlink()
     if case.mode == "inline":
         code = cli.main(case.argv)
         out, err = capsys.readouterr()
-    elif case.mode == "process":
+    elif case.mode in ("process", "process_bogus_gl"):
+        env = {**os.environ, "MUJOCO_GL": "bogus"} if case.mode == "process_bogus_gl" else None
         proc = subprocess.run([_script(), *case.argv], cwd=tmp_path, capture_output=True,
-                              text=True, timeout=300)  # a loaded machine: minutes
+                              text=True, timeout=300, env=env)  # a loaded machine: minutes
         code, out, err = proc.returncode, proc.stdout, proc.stderr
     else:
         code, out, err = _signal_run(case, tmp_path)
     assert code == case.code, (out, err)
     assert "Traceback" not in err, err
-    if case.code != 0:
+    if case.code == 1:         # a run or claim failed: outputs written, one last line says so
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and " failed: " in lines[0], err
+        message = out + err
+    elif case.code != 0:
         lines = err.strip().splitlines()
         assert len(lines) == 1, err
         message = lines[0]

@@ -386,3 +386,27 @@ def test_script_error(tmp_path):
     assert_usage_error(proc.returncode, proc.stderr, "agent", "'XX'", *AGENTS)
     assert proc.stdout == ""
     assert_nothing_written(out)
+
+
+def test_a_random_start_is_drawn_from_the_seed_and_recorded_as_the_point(tmp_path, capsys):
+    """`hdca run --start random --seed S` twice: the same point, recorded as [x, y] (not
+    "random"), so the run can be repeated from its record."""
+    starts = []
+    for i in range(2):
+        out = tmp_path / f"r{i}"
+        code, stdout, _ = run_cli(["run", "--agent", "AR", "--start", "random", "--seed", "3",
+                                   "--time-limit", "1", "--out", out], capsys)
+        assert code == 1                                    # 1 s: a timeout
+        starts.append(json.loads((out / "run.json").read_text())["start"])
+        assert "random start from seed 3" in stdout
+    assert starts[0] == starts[1] and isinstance(starts[0], list) and len(starts[0]) == 2
+    code, _, _ = run_cli(["run", "--agent", "AR", "--start", "random", "--seed", "4",
+                          "--time-limit", "1", "--out", tmp_path / "r4"], capsys)
+    assert json.loads((tmp_path / "r4" / "run.json").read_text())["start"] != starts[0]
+
+
+def test_a_start_west_of_the_origin_needs_no_equals_sign(tmp_path, capsys):
+    code, _, err = run_cli(["run", "--agent", "AR", "--start", "-0.5,10", "--time-limit", "1",
+                            "--out", tmp_path / "w"], capsys)
+    assert code == 1, err                                   # ran (a timeout), not refused
+    assert json.loads((tmp_path / "w" / "run.json").read_text())["start"] == [-0.5, 10.0]

@@ -168,12 +168,12 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
             key = job.key
             path = runs_dir / f"{key}.json"
             rec = _reusable_run(path, job.config_hash) if resume and path.exists() else None
-            if rec is not None:
+            # A run is reused only with every file it owns: its record and its path.
+            trail = runs_dir / f"{key}.path.json"
+            saved = _read_json(trail) if rec is not None and trail.exists() else None
+            if rec is not None and isinstance(saved, dict):
                 records[exp.name][key] = rec
-                trail = runs_dir / f"{key}.path.json"
-                saved = _read_json(trail) if trail.exists() else None
-                if isinstance(saved, dict):
-                    paths[exp.name][key] = saved
+                paths[exp.name][key] = saved
             else:
                 discarded += resume and path.exists()
                 todo.append(job)

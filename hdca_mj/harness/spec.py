@@ -288,15 +288,19 @@ def load_experiment(name_or_path: str | Path, world: str | None = None,
     test_starts = _starts(test.starts, "testing.starts", path, world_spec)
     extra_starts = _starts(test.extra_starts, "testing.extra_starts", path, world_spec,
                            allow_empty=True)
-    seen: dict[str, str] = {}
+    seen: dict[tuple, tuple] = {}
     for field, starts in (("testing.starts", test_starts),
                           ("testing.extra_starts", extra_starts)):
         for s in starts:
-            key = run_key("", s, 0)
-            if key in seen:
+            # The same point by any spelling (a name, or its coordinates) is one start.
+            xy = world_spec.intersections[s] if isinstance(s, str) else s
+            point = (round(float(xy[0]), 9), round(float(xy[1]), 9))
+            if point in seen:
+                other, where = seen[point]
+                also = f"as {jsonable(other)!r} " if jsonable(other) != jsonable(s) else ""
                 raise DomainError(f"{path}: {field}: {jsonable(s)!r} appears twice (also "
-                                  f"in {seen[key]}): each start once")
-            seen[key] = field
+                                  f"{also}in {where}): each start once")
+            seen[point] = (s, field)
     if len(set(test.seeds)) != len(test.seeds):
         raise DomainError(f"{path}: testing.seeds: {list(test.seeds)}: each seed once")
     extra_seeds = tuple(test.extra_seeds) if test.extra_seeds is not None else tuple(test.seeds)
