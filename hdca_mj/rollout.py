@@ -101,8 +101,61 @@ def check_start(start: Any, world: Any = None) -> Any:
     return courier.check_start(start_value(start), world_physics(world))
 
 
+# Hallway segments are sampled this often along their length to check that they run through
+# free floor (m): a tenth of the office's 2 m hallway width.
+SEGMENT_SAMPLE_STEP = 0.2
+
+
+def check_world_geometry(m: Mapping) -> None:
+    """What a world file means, checked against its MJCF's static boxes: every intersection
+    and every target's approach point is free floor where the courier's footprint fits, and
+    every hallway segment runs through free floor (sampled every SEGMENT_SAMPLE_STEP m) past
+    the blocks (boxes at least half a hallway wide both ways; the smaller obstacles a courier
+    steers around are allowed on a segment). DomainError, one line, otherwise."""
+    name, r = m.get("name", ""), float(m["footprint_radius"])
+    inter = m["intersections"]
+    boxes = [(np.array(o["center"], dtype=float), np.array(o["half_size"], dtype=float))
+             for o in m.get("obstacles", ())]
+
+    def clearance(points, min_half=0.0):
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        best = np.full(len(pts), np.inf)
+        for c, h in boxes:
+            if min(h) < min_half:
+                continue
+            d = np.maximum(np.abs(pts - c) - h, 0.0)
+            best = np.minimum(best, np.hypot(d[:, 0], d[:, 1]))
+        return best - r
+
+    for k, xy in inter.items():
+        c = clearance([xy])[0]
+        if c < 0:
+            raise DomainError(f"world {name!r}: intersections.{k}: {list(xy)!r} is not free "
+                              f"floor (the courier's footprint, radius {r:.2f} m, overlaps a "
+                              f"static box by {-c:.2f} m); valid: a point in a hallway")
+    for target, spec in m["targets"].items():
+        c = clearance([spec["approach"]])[0]
+        if c < 0:
+            raise DomainError(f"world {name!r}: targets.{target}.approach: "
+                              f"{list(spec['approach'])!r} is not free floor (the courier's "
+                              f"footprint overlaps a static box by {-c:.2f} m); valid: a point "
+                              "in the hallway beside the target")
+    min_half = 0.25 * float(m.get("hallway_width", 2.0))
+    for a, b in m["hallways"]:
+        pa, pb = np.array(inter[a], dtype=float), np.array(inter[b], dtype=float)
+        n = max(2, int(math.ceil(math.dist(pa, pb) / SEGMENT_SAMPLE_STEP)) + 1)
+        pts = pa + np.linspace(0.0, 1.0, n)[:, None] * (pb - pa)
+        c = clearance(pts, min_half)
+        worst = int(np.argmin(c))
+        if c[worst] < 0:
+            raise DomainError(f"world {name!r}: hallways.segments: [{a!r}, {b!r}] runs into a "
+                              f"block at ({pts[worst][0]:.2f}, {pts[worst][1]:.2f}) (by "
+                              f"{-c[worst]:.2f} m for the courier's footprint); valid: "
+                              "segments along hallways, between neighbouring intersections")
+
+
 def check_domain_world(domain: Domain, world_map: Mapping | None = None,
-                       world: Any = None) -> None:
+                       world: Any = None, geometry: bool = True) -> None:
     """The domain against the world: every task's target is a target of the world, every
     errand of the world is served by some task's target (else every run fails "errands not
     done"), every target's approach point (where the navigator brings a courier) is within
@@ -123,6 +176,8 @@ def check_domain_world(domain: Domain, world_map: Mapping | None = None,
             raise DomainError(f"tasks: no task serves the world {name!r}'s errand {errand!r} "
                               f"(its targets: {', '.join(at)}); every run would fail with "
                               "errands not done: add a task whose target is one of them")
+    if geometry:              # once per command, not per agent (make_agent skips it)
+        check_world_geometry(m)
     for target, spec in m["targets"].items():
         d = math.dist(spec["site"], spec["approach"])
         if d > DEFAULT_SERVICE_RADIUS:
@@ -331,7 +386,7 @@ def make_agent(domain: Domain, kind_name: str, world_map: Mapping,
                hebbian_c1: float | None = None, coefficients=None,
                graded_learning: bool = False) -> HDCAAgent:
     kind = domain.agent(kind_name)
-    check_domain_world(domain, world_map)
+    check_domain_world(domain, world_map, geometry=False)
     if coefficients is None:
         coefficients = coefficients_for(domain, kind, learned)
     return HDCAAgent(domain, kind, world_map, coefficients, courier=courier,

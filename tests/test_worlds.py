@@ -407,3 +407,29 @@ def test_an_approach_point_beyond_the_service_radius_fails_at_load(tmp_path):
         rollout.check_domain_world(load_domain(), world=path)
     with pytest.raises(DomainError, match="targets.mail_room.approach"):
         rollout.run_errands(load_domain(), "AR", "I12", world=path)
+
+
+def _office_copy(tmp_path, old, new):
+    manifest = (ASSETS / "office.world.toml").read_text()
+    assert manifest.count(old) == 1, old
+    shutil.copy(ASSETS / "office.xml", tmp_path / "office.xml")
+    path = tmp_path / "lie.world.toml"
+    path.write_text(manifest.replace(old, new))
+    return path
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ("I12 = [12.0, 12.0]", "I12 = [9.0, 9.0]",
+     "intersections.I12: [9.0, 9.0] is not free floor"),
+    ("approach = [18.0, 3.0]", "approach = [16.5, 3.0]",
+     "targets.mail_room.approach: [16.5, 3.0] is not free floor"),
+    ('["I00", "I01"], ["I01", "I02"]', '["I00", "I01"], ["I00", "I11"], ["I01", "I02"]',
+     "hallways.segments: ['I00', 'I11'] runs into a block"),
+])
+def test_a_world_file_that_lies_is_refused_at_load(tmp_path, old, new, words):
+    """A point or a segment in a block loads as a file (its form is right); what it means
+    is checked against the MJCF's boxes, one line, before any run."""
+    path = _office_copy(tmp_path, old, new)
+    with pytest.raises(DomainError) as e:
+        rollout.check_domain_world(load_domain(), world=path)
+    assert words in str(e.value) and "\n" not in str(e.value)
