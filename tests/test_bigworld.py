@@ -92,5 +92,6 @@ def test_bench_setup_figures(tmp_path):
     result = bench.run_setup(tmp_path, sizes=[4], progress=lambda _: None)
     (figure,) = result["setup"]
     assert figure["world"] == "grid4x4" and figure["intersections"] == 16
-    assert figure["setup_s"] > 0 and figure["rss_mb"] > figure["imports_rss_mb"] > 0
+    assert figure["setup_s"] > 0
+    assert figure["rss_mb"] >= figure["imports_rss_mb"] > 0   # a small world may add nothing
     assert (tmp_path / "bench_setup.json").is_file()
