@@ -27,7 +27,7 @@ if ("MUJOCO_GL" not in os.environ and sys.platform.startswith("linux")
 
 __version__ = "0.1.0"
 
-__all__ = ["HDCAPolicy", "agent", "gym", "load_domain", "policy", "rollout", "suite",
+__all__ = ["HDCAPolicy", "agent", "gym", "load_domain", "load_runs", "policy", "rollout", "suite",
            "__version__"]
 
 # Loaded on first use (`import hdca_mj` stays cheap and sets MUJOCO_GL first).
@@ -37,7 +37,8 @@ _LAZY = {"policy": ("hdca_mj.adapters.policy", "policy"),
          "agent": ("hdca_mj.agent", None),
          "gym": ("hdca_mj.adapters.gym", None),
          "rollout": ("hdca_mj.rollout", None),
-         "suite": ("hdca_mj.suite", None)}
+         "suite": ("hdca_mj.suite", None),
+         "load_runs": ("hdca_mj.outputs.tables", "load_runs")}
 
 
 def __getattr__(name):

@@ -20,6 +20,8 @@ from hdca_mj.agent import HDCAAgent
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.learning import coefficients_for, per_set_counts, redundant_count
 
+# The run record's format: its name and version (docs: the run record's fields).
+RECORD_SCHEMA = "hdca-run/1"
 DEFAULT_TIME_LIMIT = suite.courier.DEFAULT_TIME_LIMIT  # s; a run not finished by then is a timeout
 # A courier in contact with the office for this many control ticks in a row is pinned: its run
 # ends there, failed (2 s at 10 Hz; a recovering courier backs off within a few ticks).
@@ -308,7 +310,8 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
             "pinned": pinned,
             "min_clearance_m": np.array(min_clearance), "wall_contacts": np.array(contacts),
             "contact_intervals": intervals,
-            "errands_done": timestep.observation["errands_done"].copy(), "failure": failure}
+            "errands_done": timestep.observation["errands_done"].copy(), "failure": failure,
+            "world": env.physics.world.name}
 
 
 def redundancy_text(record: Mapping) -> str:
@@ -331,6 +334,10 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
     start = start_value(start)
     clearance = float(outcome["min_clearance_m"][k])
     record = {
+        # What the record is (its format, the world and domain it ran in): RECORD_SCHEMA.
+        "schema": RECORD_SCHEMA,
+        "world": outcome.get("world"),
+        "domain": agent.domain.name,
         "agent": agent.kind.name,
         "start": list(start) if isinstance(start, tuple) else start,
         "status": status,

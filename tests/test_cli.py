@@ -410,3 +410,21 @@ def test_a_start_west_of_the_origin_needs_no_equals_sign(tmp_path, capsys):
                             "--out", tmp_path / "w"], capsys)
     assert code == 1, err                                   # ran (a timeout), not refused
     assert json.loads((tmp_path / "w" / "run.json").read_text())["start"] == [-0.5, 10.0]
+
+
+def test_load_runs_gives_a_tidy_table_of_an_output_folder(tmp_path, capsys):
+    import hdca_mj
+    run_cli(["run", "--agent", "ANR", "--start", "I12", "--time-limit", "2",
+             "--out", tmp_path / "a"], capsys)
+    runs = tmp_path / "x.runs"
+    runs.mkdir()
+    rec = json.loads((tmp_path / "a" / "run.json").read_text())
+    (runs / "AR__I00__seed0.json").write_text(json.dumps({**rec, "agent": "AR"}))
+    (runs / "AR__I00__seed0.path.json").write_text("{}")
+    (tmp_path / "x.json").write_text("{}")
+    rows = hdca_mj.load_runs(tmp_path)
+    assert [(r["experiment"], r["agent"], r["file"]) for r in rows] == [
+        (None, "ANR", "a/run.json"), ("x", "AR", "x.runs/AR__I00__seed0.json")]
+    assert rows[0]["schema"] == "hdca-run/1" and rows[0]["world"] == "office"
+    assert rows[0]["domain"] == "office_errands" and rows[0]["start"] == "I12"
+    assert rows[0]["status"] == "timeout" and rows[0]["redundant_count"] == 0
