@@ -103,7 +103,8 @@ def _learned_per_agent(args, domain, kinds):
                          f"coefficients would be ignored; valid choices are a kind that "
                          f"learns ({learners})")
     from hdca_mj.harness.training import learned_per_agent
-    return learned_per_agent(domain, kinds, _learned(args, domain), _print)
+    return learned_per_agent(domain, kinds, _learned(args, domain), _print,
+                             getattr(args, "train", None))
 
 
 def cmd_run(args) -> int:
@@ -622,6 +623,9 @@ def parser() -> argparse.ArgumentParser:
         world_options(sp)
         sp.add_argument("--coefficients", default=None,
                         help="learned coefficients (JSON written by training)")
+        sp.add_argument("--train", default=None, metavar="EXPERIMENT",
+                        help="without --coefficients, train a learner with this experiment "
+                             "(a name or file; default: the experiment that defines it)")
         sp.add_argument("--time-limit", type=_positive_float, default=150.0, help="seconds")
         sp.add_argument("--seed", type=_seed, default=0,
                         help="start heading: 0 faces east, others draw one from the seed")

@@ -175,10 +175,12 @@ def defining_experiment(kind: str, domain: Domain | None = None) -> Experiment:
 
 
 def learned_per_agent(domain: Domain, kinds: list[str], learned: Mapping | None,
-                      progress: Callable[[str], None] = print) -> list[Mapping | None]:
+                      progress: Callable[[str], None] = print,
+                      experiment: str | None = None) -> list[Mapping | None]:
     """The learned coefficients each of `kinds` runs with (None for kinds that learn nothing).
 
-    A kind that learns and is given no coefficients (`learned` None) is trained first by the
+    A kind that learns and is given no coefficients (`learned` None) is trained first by
+    `experiment` (a name or file, whose learner must be that kind) or, without one, by the
     experiment that defines it, with one line through `progress` saying so; every such kind
     is trained once.
     """
@@ -191,7 +193,12 @@ def learned_per_agent(domain: Domain, kinds: list[str], learned: Mapping | None,
             out.append(learned)
         else:
             if kind not in trained:
-                exp = defining_experiment(kind, domain)
+                exp = (load_experiment(experiment) if experiment is not None
+                       else defining_experiment(kind, domain))
+                if exp.learner != kind:
+                    raise DomainError(f"--train {experiment}: its learner is {exp.learner}, "
+                                      f"not {kind}; valid choices are an experiment whose "
+                                      f"learner is {kind}")
                 if tuple(exp.domain.tasks) != tuple(domain.tasks):
                     raise DomainError(f"agent {kind}: experiment {exp.name} trains it on "
                                       "another domain, whose tasks differ; pass a "
