@@ -90,3 +90,34 @@ def test_learned_agent_and_seed(tmp_path, domain):
     assert results[0].record["agent"] == "AL"
     n, _ = imageio_ffmpeg.count_frames_and_secs(str(path))
     assert n == 10 + 1 + 10
+
+
+def test_the_panel_lists_any_number_of_done_tasks(domain):
+    """Three couriers (the smallest blocks) with 12 tasks done each: the done list ends with
+    the latest task and counts the earlier ones, never drawing past its courier's block."""
+    import numpy as np
+    from hdca_mj import rollout
+    from hdca_mj.outputs import video
+    world_map = rollout.world_physics(None).world_map()
+    agents = [rollout.make_agent(domain, "ANR", world_map, courier=k) for k in range(3)]
+    names = list(domain.tasks) * 3
+    drawn = []
+    for a in agents:
+        a.completed = [(names[j], 5.0 * (j + 1)) for j in range(12)]
+    panel = video._Panel(640, 480, agents, domain)
+    frame = np.zeros((480, 640, 3), dtype=np.uint8)
+    original = panel.text.draw
+
+    def spy(img, x, y, text, *args, **kwargs):
+        drawn.append((y, text))
+        return original(img, x, y, text, *args, **kwargs)
+
+    panel.text.draw = spy
+    panel.draw(frame, 60.0, agents)
+    for k in range(3):
+        top, bottom = panel._block_y(k), panel._block_y(k) + panel.block_h
+        done = [t for y, t in drawn if top <= y < bottom
+                and (t.endswith(" earlier") or any(t.startswith(n + " ") for n in names))]
+        assert any(t.endswith("earlier") for t in done), done
+        assert any(t.startswith(names[11]) for t in done), done
+    assert all(y + panel.done_row_h <= 480 for y, _ in drawn)

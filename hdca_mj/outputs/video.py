@@ -279,11 +279,16 @@ class _Panel:
             T.draw(frame, self.col_x[0], yd, "done:" if items else "done: -", self.fs_small,
                    _GREY)
             yd += self.done_row_h
-            for j, item in enumerate(items):
+            # Any number of tasks fits: when the rows left hold fewer than the tasks done,
+            # the first entry counts the earlier ones and the latest are listed.
+            rows = max(0, (self._block_y(k) + self.block_h - yd) // self.done_row_h)
+            capacity = 2 * rows
+            if len(items) > capacity > 0:
+                hidden = len(items) - (capacity - 1)
+                items = [f"+{hidden} earlier"] + items[hidden:]
+            for j, item in enumerate(items[:capacity]):
                 c, r = j % 2, j // 2
                 y = yd + r * self.done_row_h
-                if y + self.done_row_h > self._block_y(k) + self.block_h:
-                    break
                 T.draw(frame, self.col_x[c], y, item, self.fs_small, col,
                        max_width=self.col_w)
 
