@@ -337,20 +337,61 @@ def make_agent(domain: Domain, kind_name: str, world_map: Mapping,
                      hebbian_c1=hebbian_c1)
 
 
+def start_xy(start: Any, world: Any = None) -> tuple[float, float]:
+    """A start's point (m): an intersection's centre in `world`, or the point itself."""
+    start = start_value(start)
+    if isinstance(start, str):
+        x, y = world_physics(world).world_map()["intersections"][start]
+        return float(x), float(y)
+    return float(start[0]), float(start[1])
+
+
+def noisy_env(start: Any, start_yaw: float, noise, seed: int, run: int | None = None,
+              time_limit: float = DEFAULT_TIME_LIMIT, control_timestep: float | None = None,
+              world: Any = None, events=None):
+    """One realization's environment of a run from `start` at `start_yaw` with `noise`
+    (`hdca_mj.noise.Noise`; `seed`: the heading seed, `run`: a training run's number): the
+    courier placed at the jittered start. Returns (env, sensor Generator, wheel Generator)."""
+    from hdca_mj import noise as noise_module
+    at, sensors, wheels = noise.generators(start_value(start), seed, run)
+    xy, yaw = noise_module.start_placement(start_xy(start, world), start_yaw, at,
+                                           noise.parameters)
+    env = make_env(xy, 1, time_limit, start_yaw=yaw, control_timestep=control_timestep,
+                   world=world, events=events)
+    return env, sensors, wheels
+
+
 def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | None = None,
                 time_limit: float = DEFAULT_TIME_LIMIT, hebbian_c1: float | None = None,
                 coefficients=None, env=None, world: Any = None,
-                events=None) -> tuple[RunResult, HDCAAgent]:
+                events=None, noise=None, start_yaw: float = 0.0, seed: int = 0,
+                run: int | None = None) -> tuple[RunResult, HDCAAgent]:
     """One agent's errand run from `start` in `world`. Returns the result and the agent
     (whose coefficients, after a run with `hebbian_c1`, carry what Hebbian learning
     changed). `events`: world events of the environment made here (with `env`: that
-    one's)."""
-    env = env or make_env(start, 1, time_limit,
-                          control_timestep=domain.param("cognition", "dt"), world=world,
+    one's).
+
+    `noise` (`hdca_mj.noise.Noise`; None: none, the deterministic run): one realization of
+    the run from `start` at `start_yaw`, its draws seeded by (realization, `seed`, start,
+    `run`); the environment is made here (with the jittered start), so not with `env`."""
+    dt = domain.param("cognition", "dt")
+    sensors = wheels = None
+    if noise is not None:
+        if env is not None:
+            raise ValueError("run_errands: a run with noise makes its own environment "
+                             "(its start is jittered): pass start_yaw, not env")
+        env, sensors, wheels = noisy_env(start, start_yaw, noise, seed, run, time_limit, dt,
+                                         world, events)
+    env = env or make_env(start, 1, time_limit, start_yaw=start_yaw,
+                          control_timestep=dt, world=world,
                           events=events)
     agent = make_agent(domain, kind_name, env.physics.world_map(), learned,
                        hebbian_c1=hebbian_c1, coefficients=coefficients)
-    outcome = rollout(env, [agent])
+    if noise is None:
+        outcome = rollout(env, [agent])
+    else:
+        from hdca_mj import noise as noise_module
+        outcome = rollout(env, [noise_module.wrap(agent, noise, sensors, wheels)])
     return RunResult(run_record(agent, start, outcome), agent.trace()), agent
 
 

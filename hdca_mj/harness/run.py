@@ -8,6 +8,7 @@ its pictures (trajectory map, learning curve, activation traces).
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -70,9 +71,12 @@ def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
 
 
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
-            out_dir: Path, paths: Mapping[str, dict] | None = None) -> dict:
+            out_dir: Path, paths: Mapping[str, dict] | None = None,
+            noise: Mapping | None = None) -> dict:
     from hdca_mj.outputs import report
     result = experiment_result(exp, learned, by_key)
+    if noise is not None:        # one realization (`Noise.to_dict()`)
+        result["noise"] = dict(noise)
     result["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     pictures = _pictures(exp, result, paths or {}, out_dir)
     write_json_atomic(out_dir / f"{exp.name}.json", result)
@@ -118,7 +122,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
                     resume: bool = False, progress: Callable[[str], None] = lambda s: None,
                     learned_paths: Mapping[str, str | Path] | None = None,
                     world: str | None = None, domain_path: str | None = None,
-                    engine: jobs.Engine | None = None) -> list[dict]:
+                    engine: jobs.Engine | None = None, noise=None) -> list[dict]:
     """Trains and tests every named experiment, sharing one pool of up to `workers`
     processes (capped at the number of runs and of CPUs), or the given `engine`
     (`hdca_mj.harness.jobs`; left open).
@@ -130,25 +134,76 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
     discarded and run again. Every experiment file (and every given coefficients file) is
     validated before the first run. Every file is written atomically by this process; a
     write that fails raises `OutputError` (naming the file) after stopping the workers.
+
+    `noise` (`hdca_mj.noise.Noise`; None: none, the deterministic setting): one realization
+    of every training and test run (`run_batches` runs several on one engine).
     """
-    out_dir = Path(out_dir)
-    exps = [case for n in names for case in with_cases(load_experiment(n, world, domain_path))]
-    learned_paths = dict(learned_paths or {})
-    given = {e.name: load_learned(learned_paths[e.name], e.domain)
-             for e in exps if e.name in learned_paths}
+    return run_batches([Batch(list(names), Path(out_dir), dict(learned_paths or {}), noise)],
+                       workers, resume, progress, world, domain_path, engine)[0]
+
+
+@dataclasses.dataclass
+class Batch:
+    """Experiments run together into one output folder, with one noise (or none)."""
+
+    names: list
+    out_dir: Path
+    learned_paths: dict = dataclasses.field(default_factory=dict)
+    noise: Any = None         # hdca_mj.noise.Noise, or None
+    label: str = ""           # prefixed to its progress lines (e.g. "r2")
+
+
+def run_batches(batches: list[Batch], workers: int = 1, resume: bool = False,
+                progress: Callable[[str], None] = lambda s: None, world: str | None = None,
+                domain_path: str | None = None,
+                engine: jobs.Engine | None = None) -> list[list[dict]]:
+    """`run_experiments` for several batches (e.g. the realizations of an experiment) on
+    one engine: every training and test run of every batch is a job of it, so batches run
+    in parallel; each batch's results (one list per batch) are what `run_experiments` would
+    give for it alone."""
+    plans = []
+    for b in batches:
+        exps = [case for n in b.names
+                for case in with_cases(load_experiment(n, world, domain_path))]
+        given = {e.name: load_learned(b.learned_paths[e.name], e.domain)
+                 for e in exps if e.name in b.learned_paths}
+        plans.append((b, exps, given))
     n_jobs = sum(len(e.agents) * (len(e.seeds) * len(e.test_starts)
                                   + len(e.extra_seeds) * len(e.extra_starts))
-                 for e in exps)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise OutputError(out_dir, e.strerror or str(e)) from None
-    _check_space(out_dir, n_jobs, resume)
+                 for _, exps, _ in plans for e in exps)
+    for b, exps, _ in plans:
+        try:
+            b.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(b.out_dir, e.strerror or str(e)) from None
+        _check_space(b.out_dir, sum(len(e.agents) * (len(e.seeds) * len(e.test_starts)
+                                                     + len(e.extra_seeds)
+                                                     * len(e.extra_starts)) for e in exps),
+                     resume)
     own = engine is None
     if own:
         engine = jobs.local_engine(jobs.worker_count(workers, n_jobs))
     runner = jobs.Dispatcher(engine)
     bar = Progress(0, progress, desc="test runs", lines=True)
+    finishers = []
+    with jobs.running(engine, own):
+        for b, exps, given in plans:
+            say = progress if not b.label else (lambda s, p=b.label: progress(f"{p}: {s}"))
+            finishers.append(_schedule(exps, given, b.out_dir, b.noise, runner, bar, resume,
+                                       say, world, domain_path))
+        try:
+            runner.drain()
+        finally:
+            bar.close()
+    return [finish() for finish in finishers]
+
+
+def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, noise,
+              runner: jobs.Dispatcher, bar: Progress, resume: bool,
+              progress: Callable[[str], None], world, domain_path) -> Callable[[], list]:
+    """Submits one batch's trainings (each then submits its test runs) to `runner`; returns
+    the function that, once the runner is drained, writes and gives the batch's results."""
+    noise_dict = None if noise is None else noise.to_dict()
     trainings: dict[str, Any] = {}
     records: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
     paths: dict[str, dict[str, dict]] = {e.name: {} for e in exps}
@@ -164,7 +219,7 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
         runs_dir = out_dir / f"{exp.name}.runs"
         runs_dir.mkdir(parents=True, exist_ok=True)
         todo, discarded = [], 0
-        for job in testing.run_jobs(exp, learned):
+        for job in testing.run_jobs(exp, learned, noise_dict):
             key = job.key
             path = runs_dir / f"{key}.json"
             rec = _reusable_run(path, job.config_hash) if resume and path.exists() else None
@@ -193,32 +248,32 @@ def run_experiments(names: list[str | Path], out_dir: str | Path, workers: int =
         for job in todo:
             runner.submit(testing.run_job, job, done)
 
-    with jobs.running(engine, own):
-        for exp in exps:
-            coeff_path = out_dir / f"{exp.name}.coefficients.json"
-            if exp.name in given:
-                trainings[exp.name] = given[exp.name]
-                start_tests(exp, given[exp.name])
+    for exp in exps:
+        coeff_path = out_dir / f"{exp.name}.coefficients.json"
+        if exp.name in given:
+            trainings[exp.name] = given[exp.name]
+            start_tests(exp, given[exp.name])
+            continue
+        if resume and coeff_path.exists():
+            saved = _read_json(coeff_path)
+            if isinstance(saved, dict) and saved.get("config_hash") == training_hash(exp,
+                                                                                     noise):
+                learned = load_learned(coeff_path, exp.domain)
+                progress(f"{exp.name}: training reused from {coeff_path}")
+                trainings[exp.name] = learned
+                start_tests(exp, learned)
                 continue
-            if resume and coeff_path.exists():
-                saved = _read_json(coeff_path)
-                if isinstance(saved, dict) and saved.get("config_hash") == training_hash(exp):
-                    learned = load_learned(coeff_path, exp.domain)
-                    progress(f"{exp.name}: training reused from {coeff_path}")
-                    trainings[exp.name] = learned
-                    start_tests(exp, learned)
-                    continue
-                progress(f"{exp.name}: training in {coeff_path} discarded (made with other "
-                         "settings or unreadable)")
-            progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
-            runner.submit(training.train_job, (str(exp.path), world, domain_path),
-                          lambda learned, exp=exp, p=coeff_path: trained(learned, exp, p))
-        try:
-            runner.drain()
-        finally:
-            bar.close()
-    return [_result(exp, trainings[exp.name], records[exp.name], out_dir, paths[exp.name])
-            for exp in exps]
+            progress(f"{exp.name}: training in {coeff_path} discarded (made with other "
+                     "settings or unreadable)")
+        progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
+        args = (str(exp.path), world, domain_path) + (() if noise is None else (noise_dict,))
+        runner.submit(training.train_job, args,
+                      lambda learned, exp=exp, p=coeff_path: trained(learned, exp, p))
+
+    def finish() -> list[dict]:
+        return [_result(exp, trainings[exp.name], records[exp.name], out_dir, paths[exp.name],
+                        noise_dict) for exp in exps]
+    return finish
 
 
 def _report_training(exp: Experiment, learned: Mapping, progress) -> None:

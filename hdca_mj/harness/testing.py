@@ -20,8 +20,10 @@ from hdca_mj.harness.training import learned_hash
 STATUSES = ("completed", "timeout", "failed")
 
 
-def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mapping) -> str:
-    """The hash of everything that determines one test run's record."""
+def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mapping,
+             noise: Mapping | None = None) -> str:
+    """The hash of everything that determines one test run's record (`noise`: a
+    realization's `Noise.to_dict()`; None, the deterministic run, hashes as before)."""
     uses = exp.domain.agent(agent).learning
     # World events: the declared ones and the world side's values (assets/events.toml).
     from hdca_mj.suite import events as world_events
@@ -29,7 +31,7 @@ def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mappin
               if exp.events else [])
     return digest("run", exp.domain.fingerprint, world_version(exp.world), code_version(), agent,
                   jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None,
-                  *events)
+                  *events, *([dict(noise)] if noise is not None else []))
 
 
 def start_yaw(seed: int) -> float:
@@ -54,6 +56,7 @@ class RunJob(NamedTuple):
     config_hash: str         # `run_hash`
     domain_path: str | None
     world: str | None
+    noise: dict | None = None    # a realization's `Noise.to_dict()`; None: no noise
 
 
 def run_job(job: RunJob) -> tuple[str, dict, dict]:
@@ -62,12 +65,20 @@ def run_job(job: RunJob) -> tuple[str, dict, dict]:
     The path (for the trajectory maps, `path_summary`) holds the whole activation trace
     too when `with_trace`."""
     (domain_overrides, agent, start, seed, learned, time_limit, events, with_trace, key,
-     config_hash, domain_path, world) = job
+     config_hash, domain_path, world, noise) = job
     domain = load_domain(domain_path, overrides=domain_overrides)
-    env = rollout.make_env(start, 1, time_limit, start_yaw(seed),
-                           domain.param("cognition", "dt"), world=world, events=events)
-    result, _ = rollout.run_errands(domain, agent, start, learned=learned,
-                                    time_limit=time_limit, env=env)
+    if noise is None:
+        env = rollout.make_env(start, 1, time_limit, start_yaw(seed),
+                               domain.param("cognition", "dt"), world=world, events=events)
+        result, _ = rollout.run_errands(domain, agent, start, learned=learned,
+                                        time_limit=time_limit, env=env)
+    else:
+        from hdca_mj.noise import Noise
+        result, _ = rollout.run_errands(domain, agent, start, learned=learned,
+                                        time_limit=time_limit, world=world, events=events,
+                                        noise=Noise.from_dict(noise),
+                                        start_yaw=start_yaw(seed), seed=seed)
+        result.record["noise"] = {"level": noise["level"], "realization": noise["realization"]}
     result.record["seed"] = seed
     result.record["config_hash"] = config_hash
     path = path_summary(result.record, result.trace)
@@ -104,14 +115,16 @@ def trace_start(exp: Experiment):
     return showcase if showcase in exp.test_starts else exp.test_starts[0]
 
 
-def run_jobs(exp: Experiment, learned: Mapping) -> list[RunJob]:
+def run_jobs(exp: Experiment, learned: Mapping, noise: Mapping | None = None) -> list[RunJob]:
     """The test runs of an experiment with its learned coefficients: every agent from every
-    (start, seed) pair, the test starts first, then the extra starts."""
+    (start, seed) pair, the test starts first, then the extra starts (`noise`: one
+    realization's `Noise.to_dict()`, None: none)."""
     first_seed = exp.seeds[0]
     pairs = ([(s, seed) for s in exp.test_starts for seed in exp.seeds]
              + [(s, seed) for s in exp.extra_starts for seed in exp.extra_seeds])
     events = [e.to_dict() for e in exp.events]
     return [RunJob(exp.domain_overrides, agent, start, seed, learned, exp.time_limit, events,
                    start == trace_start(exp) and seed == first_seed, run_key(agent, start, seed),
-                   run_hash(exp, agent, start, seed, learned), exp.domain_path, exp.world)
+                   run_hash(exp, agent, start, seed, learned, noise), exp.domain_path,
+                   exp.world, noise)
             for agent in exp.agents for start, seed in pairs]

@@ -20,12 +20,13 @@ from hdca_mj.outputs.report import section_label
 from hdca_mj.util.resources import data_dir
 
 
-def training_hash(exp: Experiment) -> str:
-    """The hash of everything that determines an experiment's learned coefficients."""
+def training_hash(exp: Experiment, noise=None) -> str:
+    """The hash of everything that determines an experiment's learned coefficients (`noise`:
+    a realization's `hdca_mj.noise.Noise`; None, no noise, hashes as before)."""
     return digest("training", exp.domain.fingerprint, world_version(exp.world), code_version(),
                   exp.method, exp.learner, jsonable(exp.train_start),
                   [jsonable(p) for p in exp.route or []], exp.max_training_runs,
-                  exp.time_limit)
+                  exp.time_limit, *([noise.to_dict()] if noise is not None else []))
 
 
 def learned_hash(learned: Mapping) -> str:
@@ -33,8 +34,13 @@ def learned_hash(learned: Mapping) -> str:
     return digest({k: learned[k] for k in ("learning", "sigma", "belief", "belief_bar")})
 
 
-def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> dict:
-    """Runs the experiment's training; returns the learned-coefficients dict (with log)."""
+def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None,
+          noise=None) -> dict:
+    """Runs the experiment's training; returns the learned-coefficients dict (with log).
+
+    `noise` (`hdca_mj.noise.Noise`; None: none): one realization of the training, training
+    run i (from 1) drawing its noise from (realization, heading seed 0, training start, i);
+    the Hebbian route drive is run 1."""
     domain = exp.domain
     c1 = domain.param("learning", "c1")
     gamma = domain.param("learning", "gamma")
@@ -42,11 +48,20 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
     log: dict[str, Any] = {"method": exp.method, "start": jsonable(exp.train_start),
                            "runs": []}
     if exp.method == "hebbian":
-        env = rollout.make_env(exp.train_start, 1, exp.time_limit,
-                               control_timestep=domain.param("cognition", "dt"), world=exp.world)
+        dt = domain.param("cognition", "dt")
+        if noise is None:
+            env = rollout.make_env(exp.train_start, 1, exp.time_limit, control_timestep=dt,
+                                   world=exp.world)
+        else:
+            env, sensors, wheels = rollout.noisy_env(exp.train_start, 0.0, noise, 0, 1,
+                                                     exp.time_limit, dt, exp.world)
         trainer = HebbianRouteTrainer(domain, env.physics.world_map(), _route_points(exp, env),
                                       c1)
-        outcome = rollout.rollout(env, [trainer])
+        if noise is None:
+            outcome = rollout.rollout(env, [trainer])
+        else:
+            from hdca_mj import noise as noise_module
+            outcome = rollout.rollout(env, [noise_module.wrap(trainer, noise, sensors, wheels)])
         if outcome["timeout"]:
             raise RuntimeError(f"{exp.name}: the Hebbian training route did not end within "
                                f"{exp.time_limit} s")
@@ -55,7 +70,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["coactive_steps"] = trainer.coactive_steps
         log["stopped"] = "end of route"
         progress(f"hebbian route: {trainer.time:.1f} s, {trainer.coactive_steps} co-active steps")
-        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp))
+        return learned_dict(domain, coefficients, ["hebbian"], log, training_hash(exp, noise))
 
     hbi = exp.method == "hbi"
     rules = domain.agent(exp.learner).learning
@@ -65,7 +80,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         result, agent = rollout.run_errands(
             domain, exp.learner, exp.train_start, time_limit=exp.time_limit,
             hebbian_c1=c1 if hebbian else None, coefficients=coefficients.copy(),
-            world=exp.world)
+            world=exp.world, **({} if noise is None else {"noise": noise, "run": i + 1}))
         rec = result.record
         t = rec["completion_time_s"]
         if hebbian:
@@ -92,7 +107,7 @@ def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None) -> 
         log["stopped"] = f"max_runs ({exp.max_training_runs}) reached"
     log["n_runs"] = len(log["runs"])
     learning = [r for r in ("hebbian", "bi") if r in rules]
-    return learned_dict(domain, coefficients, learning, log, training_hash(exp))
+    return learned_dict(domain, coefficients, learning, log, training_hash(exp, noise))
 
 
 def _route_points(exp: Experiment, env) -> list:
@@ -101,10 +116,13 @@ def _route_points(exp: Experiment, env) -> list:
 
 
 def train_job(args) -> dict:
-    """A training in a worker process or inline: (experiment file, world, domain path) in,
-    the learned-coefficients dict out."""
-    path, world, domain_path = args if isinstance(args, tuple) else (args, None, None)
-    return train(load_experiment(path, world, domain_path))
+    """A training in a worker process or inline: (experiment file, world, domain path[,
+    noise: a realization's `Noise.to_dict()`]) in, the learned-coefficients dict out."""
+    args = args if isinstance(args, tuple) else (args, None, None)
+    path, world, domain_path = args[:3]
+    from hdca_mj.noise import Noise
+    noise = Noise.from_dict(args[3]) if len(args) > 3 else None
+    return train(load_experiment(path, world, domain_path), noise=noise)
 
 
 # ------------------------------------------------------------ learned agents on demand
