@@ -181,8 +181,54 @@ def _outcome(results: list[dict], what: str) -> int:
     return 1
 
 
+def _realization_options(sp) -> None:
+    sp.add_argument("--realizations", type=_positive_int, default=None, metavar="N",
+                    help="N realizations under seeded noise (training and tests repeated "
+                         "in each), in OUT/realizations/rK/, and the robust summary "
+                         "OUT/robust.json, OUT/robust.md; default: the one deterministic run")
+    sp.add_argument("--noise", choices=("numerical", "default"), default=None,
+                    help="the noise of the realizations (assets/noise.toml): numerical, a "
+                         "start jitter of about 1 mm (the default), or default, the default "
+                         "noise levels of sensors, pose, wheels and start")
+
+
+def _realizations(args, names: list[str], what: str) -> int | None:
+    """With --realizations: runs them, prints the robust claims and returns the exit code
+    (1 if a thresholded claim does not hold robustly); None without it."""
+    if args.realizations is None:
+        if args.noise is not None:
+            raise UsageError("--noise: only with --realizations N")
+        return None
+    from hdca_mj.harness import robust as robust_module
+    out = Path(args.out)
+    level = args.noise or "numerical"
+    robust, _ = robust_module.run_realizations(
+        names, out, args.realizations, level, workers=args.workers, resume=args.resume,
+        progress=_print, world=args.world, domain_path=args.domain)
+    failed = []
+    for e in robust["experiments"]:
+        for c in e["claims"]:
+            if not c["thresholded"]:
+                continue
+            mark = "holds robustly" if c["robust"] else "NOT ROBUST"
+            _print(f"  [{mark}] {e['experiment']} {c['id']}: holds in {c['holds_in']}/"
+                   f"{c['of']} (95% CI {c['ci95'][0]:.2f}-{c['ci95'][1]:.2f})")
+            if not c["robust"]:
+                failed.append(f"{e['experiment']}:{c['id']}")
+    _print(f"wrote {out / 'robust.json'}, {out / 'robust.md'} ({args.realizations} "
+           f"realizations, noise {level}, in {out / 'realizations'})")
+    if failed:
+        print(f"hdca {what}: failed: {len(failed)} claim(s) do not hold robustly "
+              f"({', '.join(failed)})", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_experiment(args) -> int:
     from hdca_mj.harness import experiments
+    code = _realizations(args, [args.name], "experiment")
+    if code is not None:
+        return code
     out = Path(args.out)
     # One result, or one per case of an experiment with cases (NAME.CASE).
     results = experiments.run_experiments([args.name], out, workers=args.workers,
@@ -212,6 +258,10 @@ def cmd_reproduce(args) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
     world = _world(args) if args.world is not None else None
+    if args.realizations is not None or args.noise is not None:
+        # no video, no report.md: OUT's own are kept
+        args.world = world
+        return _realizations(args, ["hebbian", "bi", "hbi", "geography"], "reproduce")
     if args.video_start is None:
         from hdca_mj.suite.world import load_world
         args.video_start = load_world(world).showcase_start
@@ -595,6 +645,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=_positive_int, default=2,
                     help="worker processes for the test runs")
     sp.add_argument("--resume", action="store_true", help="skip runs already written")
+    _realization_options(sp)
     world_options(sp)
     sp.set_defaults(func=cmd_experiment)
 
@@ -605,6 +656,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-video", action="store_true", help="skip the three-agent video")
     sp.add_argument("--video-start", default=None,
                     help="start of the three-agent video (default: the world's showcase_start)")
+    _realization_options(sp)
     world_options(sp)
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
