@@ -13,7 +13,8 @@ import importlib
 
 _LAZY = {"train": "training", "defining_experiment": "training",
          "learned_per_agent": "training", "load_experiment": "spec",
-         "run_experiment": "run", "run_experiments": "run"}
+         "run_experiment": "run", "run_experiments": "run",
+         "run_realizations": "robust"}
 
 __all__ = sorted(_LAZY)
 
