@@ -140,3 +140,16 @@ def test_cli_noise_needs_realizations(tiny, tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "--noise: only with --realizations N" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_cli_realizations_write_the_robust_summary(tiny, tmp_path, capsys):
+    out = tmp_path / "o"
+    code = cli.main(["experiment", str(tiny), "--out", str(out), "--realizations", "1",
+                     "--noise", "numerical", "--workers", "1"])
+    captured = capsys.readouterr()
+    # One realization: no lower bound reaches 0.5, so the thresholded claim is not robust.
+    assert code == 1 and "do not hold robustly (tiny:done)" in captured.err
+    assert "[NOT ROBUST] tiny done: holds in 1/1" in captured.out
+    summary = json.loads((out / "robust.json").read_text())
+    assert summary["noise"]["level"] == "numerical" and summary["folders"] == ["realizations/r1"]
+    assert (out / "realizations" / "r1" / "tiny.json").is_file()
