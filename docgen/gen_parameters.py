@@ -90,6 +90,15 @@ def page(root: Path = ROOT) -> str:
             "The world side of world events (`hdca_mj/suite/events.py`, the experiment "
             "`experiments/interruptions.toml`; not in the paper, none in its three "
             f"experiments): {len(rows)} parameters.", "",
+            report.parameters_markdown(rows)]
+    from hdca_mj import noise
+    rows = noise.documented_parameters()
+    out += ["## Noise (`assets/noise.toml`) {#noise}", "",
+            "The noise of a realization (`hdca_mj/noise.py`; not in the paper): standard "
+            "deviations of the target proximity sensors, the perceived pose, the wheel "
+            "commands and the start. `[noise]` is what holds by default: all 0, off; "
+            "`--realizations N --noise numerical|default` runs the other two levels "
+            f"(`hdca_mj/harness/robust.py`): {len(rows)} entries.", "",
             report.parameters_markdown(rows),
             "## Worlds (`assets/*.world.toml`) {#worlds}", "",
             "A world manifest is geometry and the errand catalogue in SI units, not "

@@ -53,6 +53,15 @@ def test_parameters_page_has_the_world_events_and_the_worlds(parameters_page):
     assert "`mail_room` | `mail_letter`" in parameters_page
 
 
+def test_parameters_page_has_the_noise_levels(parameters_page):
+    from hdca_mj import noise
+    rows = noise.documented_parameters()
+    assert {r.name for r in rows} >= {"noise.proximity_sd", "default.wheel_sd",
+                                      "numerical.start_xy_sd"}
+    for r in rows:
+        assert f"| `{r.name}` | {r.value:g} | {r.unit} | {r.why} |" in parameters_page
+
+
 def test_parameters_page_is_what_hdca_params_prints(parameters_page, capsys):
     from hdca_mj.cli import main
     assert main(["params"]) in (0, None)
