@@ -153,3 +153,10 @@ def test_cli_realizations_write_the_robust_summary(tiny, tmp_path, capsys):
     summary = json.loads((out / "robust.json").read_text())
     assert summary["noise"]["level"] == "numerical" and summary["folders"] == ["realizations/r1"]
     assert (out / "realizations" / "r1" / "tiny.json").is_file()
+
+
+def test_cli_reproduce_noise_needs_realizations(tmp_path, capsys):
+    code = cli.main(["reproduce", "--out", str(tmp_path / "o"), "--noise", "numerical"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--noise: only with --realizations N" in err
+    assert not (tmp_path / "o").exists()
