@@ -122,6 +122,16 @@ class Noise:
         return {"level": self.level, "realization": self.realization,
                 "parameters": self.parameters}
 
+    def fingerprint(self) -> str:
+        """The hash of what determines a realization's noise: `to_dict()` and the source of
+        this module (how the draws are made and applied; run hashes include it when noise
+        is on, so `--resume` never reuses a run of other noise code)."""
+        import hashlib
+        from pathlib import Path
+        h = hashlib.sha256(Path(__file__).read_bytes())
+        h.update(repr(sorted(self.to_dict().items())).encode())
+        return h.hexdigest()[:16]
+
     @classmethod
     def from_dict(cls, d: Mapping | None) -> "Noise | None":
         return None if d is None else cls(d["level"], int(d["realization"]))

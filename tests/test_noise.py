@@ -160,3 +160,14 @@ def test_cli_reproduce_noise_needs_realizations(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "--noise: only with --realizations N" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_noise_hashes_cover_the_noise_code(tiny, monkeypatch):
+    exp = load_experiment(tiny)
+    learned = {"learning": [], "sigma": [], "belief": [], "belief_bar": [], "training": {}}
+    n = noise.Noise("default", 1)
+    before = testing.run_hash(exp, "ABI", "I12", 1, learned, n.to_dict())
+    monkeypatch.setattr(noise.Noise, "fingerprint", lambda self: "other code")
+    assert testing.run_hash(exp, "ABI", "I12", 1, learned, n.to_dict()) != before
+    assert testing.run_hash(exp, "ABI", "I12", 1, learned) == \
+        testing.run_hash(exp, "ABI", "I12", 1, learned, None)

@@ -31,7 +31,13 @@ def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mappin
               if exp.events else [])
     return digest("run", exp.domain.fingerprint, world_version(exp.world), code_version(), agent,
                   jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None,
-                  *events, *([dict(noise)] if noise is not None else []))
+                  *events, *([dict(noise), _noise_fingerprint(noise)] if noise is not None
+                             else []))
+
+
+def _noise_fingerprint(noise: Mapping) -> str:
+    from hdca_mj.noise import Noise
+    return Noise.from_dict(noise).fingerprint()
 
 
 def start_yaw(seed: int) -> float:

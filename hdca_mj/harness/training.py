@@ -26,7 +26,8 @@ def training_hash(exp: Experiment, noise=None) -> str:
     return digest("training", exp.domain.fingerprint, world_version(exp.world), code_version(),
                   exp.method, exp.learner, jsonable(exp.train_start),
                   [jsonable(p) for p in exp.route or []], exp.max_training_runs,
-                  exp.time_limit, *([noise.to_dict()] if noise is not None else []))
+                  exp.time_limit,
+                  *([noise.to_dict(), noise.fingerprint()] if noise is not None else []))
 
 
 def learned_hash(learned: Mapping) -> str:
