@@ -90,6 +90,7 @@ nav:
   - Measured:
       - measured/index.md
       - Section 5 results: results/index.md
+      - Over realizations (noise): results/robust.md
       - What carries each result: results/ablations.md
       - Geography: results/geography.md
       - Interruptions: results/interruptions.md
