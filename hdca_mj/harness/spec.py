@@ -20,7 +20,7 @@ from hdca_mj import rollout
 from hdca_mj.agent.domain import Domain, DomainError, load_domain, read_toml
 from hdca_mj.harness.claims import ClaimSpec
 from hdca_mj.util.resources import data_dir
-from hdca_mj.util.schema import Strict, parse
+from hdca_mj.util.schema import FiniteFloat, Strict, parse
 from hdca_mj.util.toml import deep_merge
 
 METHODS = ("hebbian", "bi", "hbi")
@@ -103,7 +103,7 @@ class _TestingTable(Strict):
     seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0], min_length=1)
     # The seeds of the extra starts (default: `seeds`).
     extra_seeds: list[Annotated[int, Field(ge=0)]] | None = Field(None, min_length=1)
-    time_limit: float = Field(rollout.DEFAULT_TIME_LIMIT, gt=0, allow_inf_nan=False)
+    time_limit: FiniteFloat = Field(rollout.DEFAULT_TIME_LIMIT, gt=0)
 
 
 class _CaseTable(Strict):

@@ -15,7 +15,6 @@ it (the old domain name "office" is a deprecated alias).
 """
 from __future__ import annotations
 
-import math
 
 from dm_control.rl import control
 from dm_control.utils import containers
@@ -23,9 +22,10 @@ from dm_control.utils import containers
 from hdca_mj.suite import events as world_events
 from hdca_mj.suite import world as world_module
 from hdca_mj.suite.physics import MAX_ROBOTS, Physics
-from hdca_mj.suite.task import (Errands, check_n_robots, check_positive, check_start, is_real,
+from hdca_mj.suite.task import (Errands, check_n_robots, check_positive, check_start,
                                 parse_events)
 from hdca_mj.suite.world import load_world
+from hdca_mj.util.schema import is_finite_real
 
 SUITE = containers.TaggedTasks()
 
@@ -59,7 +59,7 @@ def get_model_and_assets(n_robots=MAX_ROBOTS, world=None, events=()):
 def _check_control_timestep(value, physics_timestep):
     message = (f"control_timestep {value!r}: valid range is a whole multiple of the physics "
                f"timestep {physics_timestep:g} s (> 0)")
-    if not is_real(value) or not math.isfinite(value) or value <= 0:
+    if not is_finite_real(value) or value <= 0:
         raise ValueError(message)
     n = value / physics_timestep
     if n < 0.5 or abs(n - round(n)) > 1e-6:

@@ -42,18 +42,18 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import numbers
 import xml.etree.ElementTree as ET
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Annotated, Any, ClassVar, Literal, Mapping, NamedTuple, Sequence, Union
+
+from pydantic import Field, ValidationError, field_validator
 
 from hdca_mj.util.geometry import segment_clear
 from hdca_mj.util.resources import data_dir
+from hdca_mj.util.schema import (FiniteFloat, Strict, WholeNumber, describe, field_path,
+                                 problem, rule)
 
 EVENT_TYPES = ("hallway_blocked", "target_closed", "target_stock")
 REFUSAL_REASONS = ("closed", "empty")          # codes 1, 2 of the `refused` observation
-_KEYS = {"hallway_blocked": ("type", "hallway", "from", "until"),
-         "target_closed": ("type", "target", "until"),
-         "target_stock": ("type", "target", "items")}
 PARK = (-50.0, -50.0)    # m: where a blocker waits outside the office (beyond every wall)
 
 
@@ -124,85 +124,90 @@ def documented_parameters() -> list[DocumentedParameter]:
             for s, table in raw.items() for k, v in table.items()]
 
 
-def _real(value) -> bool:
-    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
-            and math.isfinite(value))
+# ------------------------------------------------------------------------------ the schema
+def _time(low: str, test) -> Any:
+    return rule(test, lambda v: f"{v!r}: valid range is a time {low} s")
 
 
-def parse(events: Sequence[Any] | None, intersections: Mapping[str, Sequence[float]],
-          pitch: float | None, hallway_width: float, targets: Sequence[str],
-          source: str = "events", hallways=None) -> tuple:
-    """The validated events (a tuple of HallwayBlocked, TargetClosed, TargetStock), from a
-    list of tables (or of events already parsed). A bad entry is a one-line ValueError naming
-    `source`, the field and the valid choices. `hallways`: the world's hallway segments (sets
-    of two intersection names); without them, neighbours are `pitch` apart in x or y."""
-    if events is None:
-        return ()
-    if isinstance(events, (str, bytes, Mapping)) or not isinstance(events, Sequence):
-        raise ValueError(f"{source}: {events!r}: a list of event tables "
-                         f"(type {', '.join(EVENT_TYPES)})")
-    out = []
-    p = parameters()["blocker"]
-    for i, e in enumerate(events):
-        field = f"{source}[{i}]"
-        if isinstance(e, (HallwayBlocked, TargetClosed, TargetStock)):
-            e = e.to_dict()
-        if not isinstance(e, Mapping):
-            raise ValueError(f"{field}: {e!r}: a table with a type "
-                             f"({', '.join(EVENT_TYPES)})")
-        kind = e.get("type")
-        if kind not in EVENT_TYPES:
-            raise ValueError(f"{field}.type: {kind!r}: valid choices are "
-                             f"{', '.join(EVENT_TYPES)}")
-        unknown = [k for k in e if k not in _KEYS[kind]]
-        if unknown:
-            raise ValueError(f"{field}.{unknown[0]}: unknown field of a {kind} event; valid "
-                             f"choices are {', '.join(_KEYS[kind])}")
-        if kind == "hallway_blocked":
-            hall = e.get("hallway")
-            names = ", ".join(intersections)
-            if (not isinstance(hall, (list, tuple)) or len(hall) != 2
-                    or not all(isinstance(h, str) and h in intersections for h in hall)):
-                raise ValueError(f"{field}.hallway: {hall!r}: two neighbouring intersections "
-                                 f"(valid names: {names})")
-            (xa, ya), (xb, yb) = intersections[hall[0]], intersections[hall[1]]
-            dx, dy = abs(xa - xb), abs(ya - yb)
-            if hallways is not None:
-                if frozenset(hall) not in hallways:
-                    raise ValueError(f"{field}.hallway: {list(hall)!r}: not neighbours (not "
-                                     "a hallway segment of the world: its manifest's "
-                                     "[hallways])")
-            elif not (math.isclose(max(dx, dy), pitch) and math.isclose(min(dx, dy), 0.0,
-                                                                        abs_tol=1e-9)):
-                raise ValueError(f"{field}.hallway: {list(hall)!r}: not neighbours (a hallway "
-                                 f"block joins two intersections {pitch:g} m apart in x or y)")
-            start = e.get("from", 0.0)
-            end = e.get("until", math.inf)
-            if not _real(start) or start < 0:
-                raise ValueError(f"{field}.from: {start!r}: valid range is a time >= 0 s")
-            if end != math.inf and (not _real(end) or end <= start):
-                raise ValueError(f"{field}.until: {end!r}: valid range is a time > from "
-                                 f"({start:g} s), or none (the whole episode)")
-            depth, width = p["depth"] / 2, hallway_width / 2
-            half = (depth, width) if dx > dy else (width, depth)
-            out.append(HallwayBlocked((hall[0], hall[1]), float(start), float(end),
-                                      ((xa + xb) / 2, (ya + yb) / 2), half))
-            continue
-        target = e.get("target")
-        if target not in targets:
-            raise ValueError(f"{field}.target: {target!r}: valid choices are "
-                             f"{', '.join(targets)}")
-        if kind == "target_closed":
-            until = e.get("until")
-            if not _real(until) or until <= 0:
-                raise ValueError(f"{field}.until: {until!r}: valid range is a time > 0 s")
-            out.append(TargetClosed(target, float(until)))
-        else:
-            items = e.get("items")
-            if not isinstance(items, numbers.Integral) or isinstance(items, bool) or items < 0:
-                raise ValueError(f"{field}.items: {items!r}: valid range is a whole number "
-                                 ">= 0")
-            out.append(TargetStock(target, int(items)))
+class _HallwayBlockedEvent(Strict):
+    what: ClassVar[str] = "a hallway_blocked event"
+    type: Literal["hallway_blocked"]
+    hallway: Annotated[list[str], Field(min_length=2, max_length=2)]
+    start: Annotated[FiniteFloat, _time(">= 0", lambda v: v >= 0)] = Field(0.0, alias="from")
+    end: FiniteFloat | None = Field(None, alias="until")      # None: the whole episode
+
+    @field_validator("end", mode="before")
+    @classmethod
+    def _whole_episode(cls, v):
+        return None if isinstance(v, float) and v == math.inf else v
+
+    @field_validator("end")
+    @classmethod
+    def _after_start(cls, v, info):
+        start = info.data.get("start")
+        if v is not None and start is not None and v <= start:
+            raise problem(f"{v!r}: valid range is a time > from ({start:g} s), or none (the "
+                          "whole episode)")
+        return v
+
+
+class _TargetClosedEvent(Strict):
+    what: ClassVar[str] = "a target_closed event"
+    type: Literal["target_closed"]
+    target: str
+    until: Annotated[FiniteFloat, _time("> 0", lambda v: v > 0)]
+
+
+class _TargetStockEvent(Strict):
+    what: ClassVar[str] = "a target_stock event"
+    type: Literal["target_stock"]
+    target: str
+    items: Annotated[WholeNumber, rule(lambda v: v >= 0,
+                                       lambda v: f"{v!r}: valid range is a whole number >= 0")]
+
+
+_Event = Annotated[Union[_HallwayBlockedEvent, _TargetClosedEvent, _TargetStockEvent],
+                   Field(discriminator="type")]
+
+
+class _Events(Strict):
+    events: list[_Event]
+
+
+# ------------------------------------------------------------------- the meaning checks
+def _hallway(e: _HallwayBlockedEvent, field: str, intersections, pitch, hallways,
+             hallway_width: float) -> HallwayBlocked:
+    """The block of `e` on the world: two neighbouring intersections of it."""
+    hall = e.hallway
+    if not all(h in intersections for h in hall):
+        raise ValueError(f"{field}.hallway: {hall!r}: two neighbouring intersections "
+                         f"(valid names: {', '.join(intersections)})")
+    (xa, ya), (xb, yb) = intersections[hall[0]], intersections[hall[1]]
+    dx, dy = abs(xa - xb), abs(ya - yb)
+    if hallways is not None:
+        if frozenset(hall) not in hallways:
+            raise ValueError(f"{field}.hallway: {list(hall)!r}: not neighbours (not a hallway "
+                             "segment of the world: its manifest's [hallways])")
+    elif not (math.isclose(max(dx, dy), pitch) and math.isclose(min(dx, dy), 0.0,
+                                                                abs_tol=1e-9)):
+        raise ValueError(f"{field}.hallway: {list(hall)!r}: not neighbours (a hallway block "
+                         f"joins two intersections {pitch:g} m apart in x or y)")
+    depth, width = parameters()["blocker"]["depth"] / 2, hallway_width / 2
+    half = (depth, width) if dx > dy else (width, depth)
+    end = math.inf if e.end is None else e.end
+    return HallwayBlocked((hall[0], hall[1]), e.start, end, ((xa + xb) / 2, (ya + yb) / 2),
+                          half)
+
+
+def _target(e, field: str, targets: Sequence[str]):
+    if e.target not in targets:
+        raise ValueError(f"{field}.target: {e.target!r}: valid choices are {', '.join(targets)}")
+    if isinstance(e, _TargetClosedEvent):
+        return TargetClosed(e.target, e.until)
+    return TargetStock(e.target, e.items)
+
+
+def _one_per_target(out: Sequence, source: str) -> None:
     seen: dict = {}
     for i, e in enumerate(out):
         key = (type(e).__name__, getattr(e, "target", None))
@@ -210,6 +215,40 @@ def parse(events: Sequence[Any] | None, intersections: Mapping[str, Sequence[flo
             raise ValueError(f"{source}[{i}]: a second {e.to_dict()['type']} event at "
                              f"{e.target} (also {source}[{seen[key]}]): one per target")
         seen[key] = i
+
+
+def parse(events: Sequence[Any] | None, intersections: Mapping[str, Sequence[float]],
+          pitch: float | None, hallway_width: float, targets: Sequence[str],
+          source: str = "events", hallways=None) -> tuple:
+    """The validated events (a tuple of HallwayBlocked, TargetClosed, TargetStock), from a
+    list of tables (or of events already parsed): the schema, then the checks against the
+    world. A bad entry is a one-line ValueError naming `source`, the field and the valid
+    choices. `hallways`: the world's hallway segments (sets of two intersection names);
+    without them, neighbours are `pitch` apart in x or y."""
+    if events is None:
+        return ()
+    if isinstance(events, (str, bytes, Mapping)) or not isinstance(events, Sequence):
+        raise ValueError(f"{source}: {events!r}: a list of event tables "
+                         f"(type {', '.join(EVENT_TYPES)})")
+    tables = [e.to_dict() if isinstance(e, (HallwayBlocked, TargetClosed, TargetStock)) else e
+              for e in events]
+    for i, e in enumerate(tables):
+        if not isinstance(e, Mapping):
+            raise ValueError(f"{source}[{i}]: {e!r}: a table with a type "
+                             f"({', '.join(EVENT_TYPES)})")
+    try:
+        schema = _Events.model_validate({"events": [dict(e) for e in tables]})
+    except ValidationError as err:
+        parts, text = describe(err, _Events)
+        raise ValueError(f"{source}{field_path(parts[1:])}: {text}") from None
+    out = []
+    for i, e in enumerate(schema.events):
+        field = f"{source}[{i}]"
+        if isinstance(e, _HallwayBlockedEvent):
+            out.append(_hallway(e, field, intersections, pitch, hallways, hallway_width))
+        else:
+            out.append(_target(e, field, targets))
+    _one_per_target(out, source)
     return tuple(out)
 
 

@@ -20,6 +20,7 @@ from hdca_mj.suite import kernels
 from hdca_mj.suite import sensing
 from hdca_mj.suite.physics import MAX_ROBOTS, quat_yaw
 from hdca_mj.suite.world import load_world
+from hdca_mj.util.schema import is_finite_real
 
 _K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
 # The courier centre within this distance of a target site can be serviced there (> the 1.0 m
@@ -42,10 +43,6 @@ def parse_events(events, source="events", world=None):
 
 # ---------------------------------------------------------------------------------------------
 # Validation: every bad value is a ValueError with a one-line message naming the valid range.
-def is_real(x):
-    return isinstance(x, numbers.Real) and not isinstance(x, bool)
-
-
 def check_n_robots(n_robots):
     if (not isinstance(n_robots, numbers.Integral) or isinstance(n_robots, bool)
             or not 1 <= n_robots <= MAX_ROBOTS):
@@ -54,7 +51,7 @@ def check_n_robots(n_robots):
 
 
 def check_positive(name, value):
-    if not is_real(value) or not math.isfinite(value) or value <= 0:
+    if not is_finite_real(value) or value <= 0:
         raise ValueError(f"{name} {value!r}: valid range is a finite number > 0")
     return float(value)
 
@@ -75,7 +72,7 @@ def check_start(start, physics):
         point = tuple(start)
     except TypeError:
         raise ValueError(message) from None
-    if len(point) != 2 or not all(is_real(v) and math.isfinite(v) for v in point):
+    if len(point) != 2 or not all(is_finite_real(v) for v in point):
         raise ValueError(message)
     x, y = float(point[0]), float(point[1])
     (xlo, ylo), (xhi, yhi) = w.interior
@@ -246,7 +243,7 @@ class Errands(base.Task):
                              f"but {physics.n_blockers()} blocker bodies in the model "
                              "(build it with get_model_and_assets(n_robots, world, events))")
         self._start = check_start(start, physics)         # None: drawn every episode
-        if start_yaw is not None and (not is_real(start_yaw) or not math.isfinite(start_yaw)):
+        if start_yaw is not None and not is_finite_real(start_yaw):
             raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad, "
                              "or None (random)")
         self._start_yaw = None if start_yaw is None else float(start_yaw)

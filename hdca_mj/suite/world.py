@@ -25,16 +25,15 @@ import dataclasses
 import functools
 import hashlib
 import json
-import math
 import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, model_validator
 
 from hdca_mj.util.resources import data_dir
-from hdca_mj.util.schema import Strict, parse
+from hdca_mj.util.schema import FiniteFloat, Strict, parse
 
 DEFAULT_WORLD = "office"
 MAX_ROBOTS = 3
@@ -43,7 +42,7 @@ _STATIC_PREFIXES = ("block_", "wall_", "obstacle_")
 _PIP_SPACING = 0.16            # m, between the identity pips on a courier's mast
 _COURIER_SPACING = 0.5         # m, couriers' model positions (moved at every episode start)
 
-Point = Annotated[list[Annotated[float, Field(allow_inf_nan=False)]],
+Point = Annotated[list[FiniteFloat],
                   Field(min_length=2, max_length=2)]
 
 
@@ -57,9 +56,9 @@ class _WorldTable(Strict, strict=False):
     mjcf: str
     description: str = ""
     interior: Annotated[list[Point], Field(min_length=2, max_length=2)]
-    hallway_width: float = Field(gt=0, allow_inf_nan=False)
-    block_length: float | None = Field(None, gt=0, allow_inf_nan=False)
-    pitch: float | None = Field(None, gt=0, allow_inf_nan=False)
+    hallway_width: FiniteFloat = Field(gt=0)
+    block_length: FiniteFloat | None = Field(None, gt=0)
+    pitch: FiniteFloat | None = Field(None, gt=0)
     default_start: str
     showcase_start: str | None = None
 
@@ -79,8 +78,8 @@ class _Target(Strict, strict=False):
 
 class _Errand(Strict, strict=False):
     item: str
-    set: float | None = Field(None, allow_inf_nan=False)
-    add: float | None = Field(None, allow_inf_nan=False)
+    set: FiniteFloat | None = None
+    add: FiniteFloat | None = None
 
     @model_validator(mode="after")
     def _one_effect(self):
@@ -94,16 +93,8 @@ class _Manifest(Strict, strict=False):
     intersections: dict[str, Point] = Field(min_length=1)
     hallways: _Hallways
     targets: dict[str, _Target] = Field(min_length=1)
-    carrying: dict[str, float] = Field(min_length=1)
+    carrying: dict[str, FiniteFloat] = Field(min_length=1)
     errands: dict[str, _Errand] = Field(min_length=1)
-
-    @field_validator("carrying")
-    @classmethod
-    def _finite(cls, v):
-        for k, x in v.items():
-            if not math.isfinite(x):
-                raise ValueError(f"{k}: must be finite")
-        return v
 
 
 # ------------------------------------------------------------------------------ the world
