@@ -44,9 +44,12 @@ with; the others are read by the agent (`HDCAAgent`) and deliberation.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import ValidationError
+
+from hdca_mj.util.schema import FiniteFloat, Strict, describe, field_path, rule
 
 TIE_BREAKS = ("initial_priorities", "task_order")
 SWITCHES = ("persistence_factor", "commitment", "ground_intention", "desire_drive",
@@ -74,29 +77,34 @@ class Mechanisms:
                 if getattr(self, f.name) != getattr(default, f.name)]
 
 
+class Switches(Strict):
+    """The schema of a `[mechanisms]` table: the switches it sets (the others are left to
+    the table below it: the domain's defaults, then `Mechanisms()`)."""
+
+    persistence_factor: bool | None = None
+    commitment: bool | None = None
+    ground_intention: bool | None = None
+    desire_drive: bool | None = None
+    intention_desire: bool | None = None
+    graded_ground: bool | None = None
+    tie_break: Literal["initial_priorities", "task_order"] | None = None
+    tie_margin: Annotated[FiniteFloat, rule(lambda v: v >= 0, lambda v: f"{v!r}: a number "
+                                            ">= 0 (activation)")] | None = None
+
+    def over(self, base: Mechanisms = Mechanisms()) -> Mechanisms:
+        """`base` with the switches this table sets."""
+        return dataclasses.replace(base, **{k: getattr(self, k) for k in self.model_fields_set})
+
+
 def parse(raw: Any, field: str, base: Mechanisms = Mechanisms()) -> Mechanisms:
     """A `[mechanisms]` table (or an agent kind's `mechanisms`) over `base`. Raises
     ValueError('FIELD.KEY: problem') naming the field and the valid choices."""
-    if not isinstance(raw, Mapping):
-        raise ValueError(f"{field}: must be a table of {', '.join(KEYS)}")
-    values = dataclasses.asdict(base)
-    for key, value in raw.items():
-        sub = f"{field}.{key}"
-        if key not in KEYS:
-            raise ValueError(f"{sub}: unknown field; valid choices are {', '.join(KEYS)}")
-        if key in SWITCHES:
-            if not isinstance(value, bool):
-                raise ValueError(f"{sub}: must be true or false")
-        elif key == "tie_break":
-            if value not in TIE_BREAKS:
-                raise ValueError(f"{sub}: {value!r}; valid choices are {', '.join(TIE_BREAKS)}")
-        else:  # tie_margin
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not np.isfinite(value) or value < 0):
-                raise ValueError(f"{sub}: {value!r}: a number >= 0 (activation)")
-            value = float(value)
-        values[key] = value
-    return Mechanisms(**values)
+    try:
+        switches = Switches.model_validate(raw)
+    except ValidationError as e:
+        parts, text = describe(e, Switches)
+        raise ValueError(f"{'.'.join([field, field_path(parts)]).rstrip('.')}: {text}") from None
+    return switches.over(base)
 
 
 def apply(coefficients, mechanisms: Mechanisms):
