@@ -4,24 +4,29 @@ A domain file (TOML, see `tasks/office_errands.toml` for the documented format) 
 into a `Domain`: names, and NumPy arrays laid out for the vectorised cognitive step. Loading
 validates everything and fails with a `DomainError` whose one-line message names the field.
 
-Size: over 500 lines because the domain file's meaning checks (signs the paper fixes,
-links against tasks and desires, redundancy sets, agent kinds, mechanisms) are validated by
-hand here, each with its one-line message; moving them to pydantic models with a
-meaning-check pass (as the world, experiment and sweep files are) is the open part of
-issue 21's one way to validate.
+Validation is in two passes, as for world, experiment and sweep files: the file's schema
+(`_DomainFile`, pydantic: unknown keys, types, {value, unit, why} parameters and their
+ranges, the agent kinds' rules, the mechanism switches of hdca_mj.agent.mechanisms), then
+`_build`, the meaning checks over the validated model (tasks against desires, redundancy
+set membership, rows and links against tasks and desires, the signs the paper fixes, the
+stability of the Euler step), each a small function.
+
+Size: over 500 lines because the schema and the meaning checks of the whole file (its
+coefficient classes, links and agent kinds) live here, beside the `Domain` they build.
 """
 from __future__ import annotations
 
 import dataclasses
 import tomllib
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Literal, Mapping, Union
 
 import numpy as np
+from pydantic import Discriminator, Field, Tag, create_model, model_validator
 
-from hdca_mj.agent.mechanisms import Mechanisms
-from hdca_mj.agent import mechanisms as _mechanisms
+from hdca_mj.agent.mechanisms import Mechanisms, Switches
 from hdca_mj.util.resources import data_dir
+from hdca_mj.util.schema import FiniteFloat, Strict, parse, problem, rule
 
 ACTIVATION_BOUND = 10.0
 LEARNING_KINDS = ("hebbian", "bi")
@@ -48,25 +53,6 @@ _SIGN_TEXT = {
     "nonpos": "must be <= 0 (a leak keeps the linear system bounded)",
     "trigger": "must be 0 or 1 (a perceptual trigger)",
 }
-_SECTIONS = {
-    "cognition": ("dt", "epsilon", "activation_bound", "radius_of_perception", "ground_boost",
-                  "ground_decay_time"),
-    "deliberation": ("tie_margin", "top_level", "level_step", "precluded_level",
-                     "distance_weight"),
-    "navigation": ("speed", "heading_gain", "attractor_strength", "repeller_range",
-                   "repeller_window", "repeller_window_margin", "repeller_weight",
-                   "max_turn_rate", "heading_substeps", "waypoint_radius", "replan_period",
-                   "replan_hysteresis", "service_request_radius", "stop_distance",
-                   "braking_time", "reverse_speed"),
-    "learning": ("c1", "gamma"),
-    "perception": ("recheck_range",),
-}
-# Optional sections: absent, the mechanisms that need them cannot be switched on.
-_OPTIONAL_SECTIONS = {
-    "graded_ground": ("length_scale", "settle_time", "learning_scale"),
-}
-_TOP_LEVEL = ("domain", "tasks", "desires", "redundancy", "initial", "coefficients", "links",
-              "agents", "mechanisms", "world_beliefs", *_SECTIONS, *_OPTIONAL_SECTIONS)
 # Eq. 1's links, `[links."ROW"] SOURCE = {value, unit, why}`: which element kinds may feed
 # which derivative (intention <- desire, belief, intention, ground concept; desire <- belief,
 # intention; the paper's section 2.2). Beliefs change only by mode-transition resets and
@@ -292,209 +278,313 @@ def _fail(field: str, problem: str) -> DomainError:
     return DomainError(f"{field}: {problem}")
 
 
-def _table(raw: Mapping, key: str, field: str) -> Mapping:
-    value = raw.get(key)
-    if not isinstance(value, Mapping):
-        raise _fail(field, "missing table")
-    return value
+# ------------------------------------------------------------------------------ the schema
+class _Param(Strict):
+    """A reconstructed parameter: its value, unit and the reason for the choice."""
+
+    value: FiniteFloat
+    unit: str
+    why: str
 
 
-def _number(value: Any, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _fail(field, f"must be a number, got {value!r}")
-    if not np.isfinite(value):
-        raise _fail(field, "must be finite")
-    return float(value)
+def _param(test, text: str) -> Any:
+    """A parameter whose value passes `test`; else `text`, formatted with the value."""
+    return Annotated[_Param, rule(lambda p: test(p.value), lambda p: text.format(p.value))]
 
 
-def _parameter(raw: Any, field: str, name: str) -> Parameter:
-    if not isinstance(raw, Mapping) or set(raw) != {"value", "unit", "why"}:
-        raise _fail(field, "must be a table {value, unit, why}")
-    return Parameter(name, _number(raw["value"], field + ".value"), str(raw["unit"]),
-                     str(raw["why"]))
+_Positive = _param(lambda v: v > 0, "{:g}: must be > 0")
+_NonNegative = _param(lambda v: v >= 0, "{:g}: must be >= 0")
+_Activation = _param(lambda v: -ACTIVATION_BOUND <= v <= ACTIVATION_BOUND,
+                     "activation {} outside [-10, 10]")
 
 
-def _check_keys(table: Mapping, valid: tuple[str, ...] | list[str], field: str) -> None:
-    for key in table:
-        if key not in valid:
-            raise _fail(f"{field}.{key}" if field else key,
-                        f"unknown field; valid choices are {', '.join(valid)}")
+def _tag(table: str, other: str):
+    return Discriminator(lambda v: table if isinstance(v, Mapping) else other)
 
 
-def _activation(value: Any, field: str) -> float:
-    x = _number(value, field)
-    if not -ACTIVATION_BOUND <= x <= ACTIVATION_BOUND:
-        raise _fail(field, f"activation {x} outside [-10, 10]")
-    return x
+def _group(n: str, test) -> Any:
+    """A redundancy set: `n` different task names."""
+    return Annotated[list[str], rule(lambda g: test(len(g)) and len(set(g)) == len(g),
+                                     lambda g: f"{g!r}: {n} different task names are needed")]
 
 
-def _build(raw: Mapping, path: Path) -> Domain:
-    _check_keys(raw, _TOP_LEVEL, "")
-    meta = _table(raw, "domain", "domain")
-    _check_keys(meta, ("name", "description"), "domain")
-    tasks_raw = _table(raw, "tasks", "tasks")
-    if not tasks_raw:
-        raise _fail("tasks", "at least one task is needed")
-    desires_raw = _table(raw, "desires", "desires")
-    _check_keys(desires_raw, ("names",), "desires")
-    desires = desires_raw.get("names", ())
-    if not isinstance(desires, list) or not desires or not all(isinstance(d, str)
-                                                               for d in desires):
-        raise _fail("desires.names", "a list of desire names is needed")
-    if len(set(desires)) != len(desires):
-        raise _fail("desires.names", f"{desires!r}: each desire name once")
-    desires = tuple(desires)
-    tasks = tuple(tasks_raw)
-    targets, task_desire = [], []
-    for name, spec in tasks_raw.items():
-        field = f"tasks.{name}"
-        if not isinstance(spec, Mapping):
-            raise _fail(field, "must be a table {target, desire}")
-        _check_keys(spec, ("target", "desire", "abbreviation"), field)
-        if not isinstance(spec.get("abbreviation", name), str) or not spec.get("abbreviation",
-                                                                                name):
-            raise _fail(field + ".abbreviation", "a short name (a non-empty string) is needed")
-        if not isinstance(spec.get("target"), str):
-            raise _fail(field + ".target", "a target name is needed")
-        if spec.get("desire") not in desires:
-            raise _fail(field + ".desire", f"unknown desire {spec.get('desire')!r}; valid "
-                        f"choices are {', '.join(desires)}")
-        targets.append(spec["target"])
-        task_desire.append(desires.index(spec["desire"]))
-    if len(set(targets)) != len(targets):
-        raise _fail("tasks", "each task needs its own target (one ground concept per target)")
+class _Meta(Strict):
+    name: str | None = None
+    description: str = ""
 
-    n_t, n_d = len(tasks), len(desires)
-    redundancy = np.zeros((n_t, n_t))
-    redundancy_raw = raw.get("redundancy", {})
-    if not isinstance(redundancy_raw, Mapping):
-        raise _fail("redundancy", "must be a table {sets} (or {pairs})")
-    _check_keys(redundancy_raw, ("pairs", "sets"), "redundancy")
+
+class _Task(Strict):
+    target: str
+    desire: str
+    abbreviation: Annotated[str, rule(bool, "a short name (a non-empty string) is "
+                                            "needed")] | None = None
+
+
+class _Desires(Strict):
+    names: Annotated[list[str], Field(min_length=1),
+                     rule(lambda n: len(set(n)) == len(n), "{!r}: each desire name once".format)]
+
+
+class _NamedSet(Strict):
+    name: Annotated[str, rule(bool, "{!r}: a set name is needed".format)]
+    tasks: _group("two or more", lambda n: n >= 2)
+
+
+class _Redundancy(Strict):
     # `sets`: lists of two or more tasks that all result in the same (r = 1 between every
     # two members), or tables {name, tasks} that also name the set (records and summaries
     # speak of a set by its name; default: its tasks' abbreviations joined by "/");
     # `pairs`: sets of two (the older form). A task is in one set at most.
-    abbreviations = {name: spec.get("abbreviation", name) for name, spec in tasks_raw.items()}
-    redundancy_sets: list[tuple[int, ...]] = []
-    set_names: list[str] = []
-    for key in ("pairs", "sets"):
-        groups = redundancy_raw.get(key, [])
-        if not isinstance(groups, list):
-            raise _fail(f"redundancy.{key}", f"{groups!r}: a list of lists of task names")
-        for i, group in enumerate(groups):
-            field = f"redundancy.{key}[{i}]"
-            set_name = None
-            if isinstance(group, Mapping):
-                _check_keys(group, ("name", "tasks"), field)
-                set_name = group.get("name")
-                if not isinstance(set_name, str) or not set_name:
-                    raise _fail(field + ".name", f"{set_name!r}: a set name is needed")
-                if set_name in set_names:
-                    raise _fail(field + ".name", f"{set_name!r}: each set name once")
-                group = group.get("tasks")
-            if (not isinstance(group, list) or len(group) < 2
-                    or (key == "pairs" and len(group) != 2) or len(set(group)) != len(group)):
-                raise _fail(field, f"{group!r}: {'two' if key == 'pairs' else 'two or more'} "
-                            "different task names are needed")
-            for t in group:
-                if t not in tasks:
-                    raise _fail(field, f"unknown task {t!r}; valid choices are "
-                                f"{', '.join(tasks)}")
-            members = tuple(tasks.index(t) for t in group)
-            for other in redundancy_sets:
-                shared = set(members) & set(other)
-                if shared:
-                    raise _fail(field, f"task {tasks[min(shared)]} is in two redundancy sets "
-                                "(merge them into one)")
-            redundancy_sets.append(members)
-            set_names.append(set_name or "/".join(abbreviations[t] for t in group))
-            for a in members:
-                for b in members:
-                    if a != b:
-                        redundancy[a, b] = 1.0
+    pairs: list[_group("two", lambda n: n == 2)] = []
+    sets: list[Annotated[Union[Annotated[_group("two or more", lambda n: n >= 2), Tag("list")],
+                               Annotated[_NamedSet, Tag("table")]],
+                         _tag("table", "list")]] = []
 
-    initial = _table(raw, "initial", "initial")
-    _check_keys(initial, ("intentions", "desires"), "initial")
+
+class _Initial(Strict):
+    intentions: dict[str, _Activation]
+    desires: dict[str, _Activation]
+
+
+_Row = Annotated[Union[Annotated[FiniteFloat, Tag("number")],           # the whole row
+                       Annotated[dict[str, FiniteFloat], Tag("table")]],  # column: value
+                 _tag("table", "number")]
+
+
+class _Coefficient(Strict):
+    value: FiniteFloat
+    unit: str
+    why: str
+    rows: dict[str, _Row] = {}
+
+
+_Coefficients = create_model("_Coefficients", __base__=Strict,
+                             **{name: (_Coefficient, ...) for name in _COEFFICIENTS})
+
+
+class _Cognition(Strict):
+    dt: _Positive
+    epsilon: _Positive
+    activation_bound: Annotated[_Param, rule(lambda p: p.value == ACTIVATION_BOUND,
+                                             "must be 10 (the paper's range [-10, 10])")]
+    radius_of_perception: _Positive
+    ground_boost: _NonNegative
+    ground_decay_time: _Positive
+
+
+class _Deliberation(Strict):
+    tie_margin: _NonNegative
+    top_level: _Activation
+    level_step: _NonNegative
+    precluded_level: _Activation
+    distance_weight: _NonNegative
+
+
+class _Navigation(Strict):
+    speed: _Positive
+    heading_gain: _Positive
+    attractor_strength: _NonNegative
+    repeller_range: _Positive
+    repeller_window: _NonNegative
+    repeller_window_margin: _Positive
+    repeller_weight: _NonNegative
+    max_turn_rate: _Positive
+    heading_substeps: _param(lambda v: v == int(v) and 1 <= v <= 1000,
+                             "{:g}: a whole number 1..1000")
+    waypoint_radius: _Positive
+    replan_period: _Positive
+    replan_hysteresis: _NonNegative
+    service_request_radius: _Positive
+    stop_distance: _Positive
+    braking_time: _Positive
+    reverse_speed: _Positive
+
+
+class _Learning(Strict):
+    c1: _param(lambda v: v > 0, "must be > 0 (eq. 4 scaling constant)")
+    gamma: _param(lambda v: v > 1, "{} must be > 1 (eq. 6 strengthens links)")
+
+
+class _Perception(Strict):
+    recheck_range: _Param
+
+
+class _GradedGround(Strict):
+    length_scale: _Positive
+    settle_time: _Positive
+    learning_scale: _Positive
+
+
+class _AgentKind(Strict):
+    deliberation: bool
+    distance_bias: bool
+    minimal_effort: bool
+    learning: list[Literal[LEARNING_KINDS]] = []
+    mechanisms: Switches = Switches()
+
+    @model_validator(mode="after")
+    def _rules_need_deliberation(self):
+        if (self.distance_bias or self.minimal_effort) and not self.deliberation:
+            raise problem("distance_bias and minimal_effort are deliberative rules: they "
+                          "need deliberation = true")
+        return self
+
+
+class _WorldBelief(Strict):
+    description: str = ""
+    refusal: Literal[REFUSAL_REASONS]
+    deliberation: Literal[WORLD_BELIEF_DELIBERATION]
+    intention: _param(lambda v: v <= 0, "{:g}: must be <= 0 (a task believed impossible "
+                      "for now is not driven up by it)")
+    hold: _param(lambda v: v > 0, "{:g}: must be > 0 s") | None = None
+
+
+_SECTIONS = ("cognition", "deliberation", "navigation", "learning", "perception")
+
+
+class _DomainFile(Strict):
+    domain: _Meta
+    tasks: dict[str, _Task] = Field(min_length=1)
+    desires: _Desires
+    redundancy: _Redundancy = _Redundancy()
+    initial: _Initial
+    coefficients: _Coefficients
+    links: dict[str, dict[str, _Param]] = {}
+    agents: dict[str, _AgentKind] = Field(min_length=1)
+    mechanisms: Switches = Switches()
+    world_beliefs: dict[str, _WorldBelief] = {}
+    cognition: _Cognition
+    deliberation: _Deliberation
+    navigation: _Navigation
+    learning: _Learning
+    perception: _Perception
+    # Optional: absent, the mechanism that needs it cannot be switched on.
+    graded_ground: _GradedGround | None = None
+
+
+def _parameter(p: _Param, name: str) -> Parameter:
+    return Parameter(name, p.value, p.unit, p.why)
+
+
+# ------------------------------------------------------------------- the meaning checks
+def _build(raw: Mapping, path: Path) -> Domain:
+    """The domain of a file's dict: its schema, then the checks of its meaning."""
+    m = parse(_DomainFile, raw, "", DomainError)
+    tasks, desires = tuple(m.tasks), tuple(m.desires.names)
+    targets, task_desire = _task_links(m.tasks, desires)
+    abbreviations = {name: t.abbreviation or name for name, t in m.tasks.items()}
+    redundancy_sets, set_names = _redundancy_sets(m.redundancy, tasks, abbreviations)
+    redundancy = np.zeros((len(tasks), len(tasks)))
+    for members in redundancy_sets:
+        for a in members:
+            redundancy[a, [b for b in members if b != a]] = 1.0
     parameters: dict[str, dict[str, Parameter]] = {"initial": {}}
+    i0 = _initial(m.initial.intentions, tasks, "intentions", parameters["initial"])
+    d0 = _initial(m.initial.desires, desires, "desires", parameters["initial"])
+    parameters["coefficients"] = {}
+    coefficients = _coefficients(m.coefficients, tasks, desires, task_desire, redundancy,
+                                 parameters["coefficients"])
+    parameters["links"] = _links(m.links, coefficients, tasks, desires, tuple(targets),
+                                 task_desire, redundancy)
+    for section in (*_SECTIONS, "graded_ground"):
+        if getattr(m, section) is not None:
+            parameters[section] = {n: _parameter(p, f"{section}.{n}")
+                                   for n, p in getattr(m, section)}
+    from hdca_mj.agent import stability
+    problem_ = stability.check(coefficients, parameters["cognition"]["dt"].value, tasks,
+                               desires)
+    if problem_:
+        raise DomainError(problem_)
+    agents = _agents(m, "graded_ground" in parameters)
+    world_beliefs = _world_beliefs(m.world_beliefs, parameters)
+    return Domain(name=m.domain.name if m.domain.name is not None else path.stem, path=path,
+                  tasks=tasks, targets=tuple(targets), desires=desires,
+                  task_desire=tuple(task_desire), redundancy_sets=tuple(redundancy_sets),
+                  redundancy_set_names=tuple(set_names), abbreviations=abbreviations,
+                  initial_intentions=i0, initial_desires=d0, coefficients=coefficients,
+                  parameters=parameters, agents=agents, world_beliefs=world_beliefs)
 
-    def initial_vector(kind: str, names: tuple[str, ...]) -> np.ndarray:
-        table = _table(initial, kind, f"initial.{kind}")
-        _check_keys(table, names, f"initial.{kind}")
-        out = np.zeros(len(names))
-        for i, n in enumerate(names):
-            if n not in table:
-                raise _fail(f"initial.{kind}.{n}", "missing initial activation")
-            p = _parameter(table[n], f"initial.{kind}.{n}", f"initial.{kind}.{n}")
-            out[i] = _activation(p.value, f"initial.{kind}.{n}")
-            parameters["initial"][p.name] = p
-        return out
 
-    i0 = initial_vector("intentions", tasks)
-    d0 = initial_vector("desires", desires)
+def _task_links(tasks: Mapping[str, _Task], desires: tuple) -> tuple[list, list]:
+    """Each task's target (one per task) and the index of its desire."""
+    for name, t in tasks.items():
+        if t.desire not in desires:
+            raise _fail(f"tasks.{name}.desire", f"unknown desire {t.desire!r}; valid choices "
+                        f"are {', '.join(desires)}")
+    targets = [t.target for t in tasks.values()]
+    if len(set(targets)) != len(targets):
+        raise _fail("tasks", "each task needs its own target (one ground concept per target)")
+    return targets, [desires.index(t.desire) for t in tasks.values()]
 
-    kinds = {"task": tasks, "desire": desires}
+
+def _redundancy_sets(r: _Redundancy, tasks: tuple, abbreviations: dict) -> tuple[list, list]:
+    """The redundancy sets as tuples of task indices, and their names: every member a task,
+    a task in one set at most, each name once."""
+    groups = [(f"redundancy.pairs[{i}]", None, g) for i, g in enumerate(r.pairs)]
+    groups += [(f"redundancy.sets[{i}]", *((g.name, g.tasks) if isinstance(g, _NamedSet)
+                                           else (None, g))) for i, g in enumerate(r.sets)]
+    sets: list[tuple[int, ...]] = []
+    names: list[str] = []
+    for field, name, group in groups:
+        if name is not None and name in names:
+            raise _fail(field + ".name", f"{name!r}: each set name once")
+        for t in group:
+            if t not in tasks:
+                raise _fail(field, f"unknown task {t!r}; valid choices are {', '.join(tasks)}")
+        members = tuple(tasks.index(t) for t in group)
+        for other in sets:
+            shared = set(members) & set(other)
+            if shared:
+                raise _fail(field, f"task {tasks[min(shared)]} is in two redundancy sets "
+                            "(merge them into one)")
+        sets.append(members)
+        names.append(name or "/".join(abbreviations[t] for t in group))
+    return sets, names
+
+
+def _initial(table: Mapping[str, _Param], names: tuple, kind: str, out: dict) -> np.ndarray:
+    """Initial activations, one per name (and into `out` as parameters)."""
+    field = f"initial.{kind}"
+    for key in table:
+        if key not in names:
+            raise _fail(f"{field}.{key}", f"unknown field; valid choices are {', '.join(names)}")
+    vector = np.zeros(len(names))
+    for i, n in enumerate(names):
+        if n not in table:
+            raise _fail(f"{field}.{n}", "missing initial activation")
+        vector[i] = table[n].value
+        out[f"{field}.{n}"] = _parameter(table[n], f"{field}.{n}")
+    return vector
+
+
+def _coefficients(m, tasks: tuple, desires: tuple, task_desire: list, redundancy: np.ndarray,
+                  out: dict) -> Coefficients:
+    """The coefficient classes as arrays in their connection structure (and into `out` as
+    parameters); signs checked."""
+    n_t, n_d = len(tasks), len(desires)
     own_desire = np.zeros((n_t, n_d))
     own_desire[np.arange(n_t), task_desire] = 1.0
     # Which entries of each class exist (its connection structure); an entry outside it,
     # written in `rows`, is an error naming the `[links]` form that expresses it.
     structure = {
-        "intention_intention": 1.0 - np.eye(n_t),
-        "desire_intention": own_desire, "desire_trigger": own_desire,
-        "belief_intention_redundant": redundancy, "belief_bar_intention_redundant": redundancy,
-        "belief_bar_desire": own_desire.T,
+        "intention_intention": (1.0 - np.eye(n_t), ("I", "I")),
+        "desire_intention": (own_desire, ("I", "D")), "desire_trigger": (own_desire, ("I", "D")),
+        "belief_intention_redundant": (redundancy, ("I", "B")),
+        "belief_bar_intention_redundant": (redundancy, ("I", "Bbar")),
+        "belief_bar_desire": (own_desire.T, ("D", "Bbar")),
     }
-    link_form = {"intention_intention": ("I", "I"), "desire_intention": ("I", "D"),
-                 "desire_trigger": ("I", "D"), "belief_intention_redundant": ("I", "B"),
-                 "belief_bar_intention_redundant": ("I", "Bbar"),
-                 "belief_bar_desire": ("D", "Bbar")}
-    coeffs_raw = _table(raw, "coefficients", "coefficients")
-    _check_keys(coeffs_raw, tuple(_COEFFICIENTS), "coefficients")
-    parameters["coefficients"] = {}
+    kinds = {"task": tasks, "desire": desires}
     arrays = {}
     for cname, (row_kind, col_kind, sign) in _COEFFICIENTS.items():
-        field = f"coefficients.{cname}"
-        spec = coeffs_raw.get(cname)
-        if not isinstance(spec, Mapping):
-            raise _fail(field, "missing table {value, unit, why[, rows]}")
-        _check_keys(spec, ("value", "unit", "why", "rows"), field)
-        p = _parameter({k: spec.get(k) for k in ("value", "unit", "why")}, field, cname)
-        parameters["coefficients"][cname] = p
-        rows = kinds[row_kind]
-        cols = kinds[col_kind] if col_kind else None
-        arr = np.full((len(rows), len(cols)) if cols else (len(rows),), p.value)
-        rows_raw = spec.get("rows", {})
-        if not isinstance(rows_raw, Mapping):
-            raise _fail(f"{field}.rows", f"{rows_raw!r}: a table of {row_kind} names "
-                        f"({', '.join(rows)})")
-        for rname, rspec in rows_raw.items():
-            rfield = f"{field}.rows.{rname}"
-            if rname not in rows:
-                raise _fail(rfield, f"unknown {row_kind}; valid choices are {', '.join(rows)}")
-            r = rows.index(rname)
-            if not isinstance(rspec, Mapping):  # one number: the whole row
-                arr[r] = _number(rspec, rfield)
-                continue
-            if cols is None:
-                raise _fail(rfield, "must be a number")
-            for cname2, v in rspec.items():
-                if cname2 not in cols:
-                    raise _fail(f"{rfield}.{cname2}",
-                                f"unknown {col_kind}; valid choices are {', '.join(cols)}")
-                c = cols.index(cname2)
-                mask = structure.get(cname)
-                if mask is not None and not mask[r, c]:
-                    row_kind_, col_kind_ = link_form[cname]
-                    raise _fail(f"{rfield}.{cname2}", f"not a link of {cname} (it would be "
-                                f"dropped); write it as [links.\"{row_kind_}.{rname}\"] "
-                                f"\"{col_kind_}.{cname2}\" = {{value, unit, why}}")
-                arr[r, c] = _number(v, f"{rfield}.{cname2}")
-        _check_sign(arr if cname not in structure else arr[structure[cname] > 0], sign, field)
+        spec = getattr(m, cname)
+        out[cname] = _parameter(spec, cname)
+        mask, form = structure.get(cname, (None, None))
+        arr = _coefficient_array(spec, f"coefficients.{cname}", cname, (row_kind, kinds[row_kind]),
+                                 (col_kind, kinds.get(col_kind)), mask, form)
+        _check_sign(arr if mask is None else arr[mask > 0], sign, f"coefficients.{cname}")
         arrays[cname] = arr
-
-    # Connection structure: which entries of each class exist at all.
     not_self = 1.0 - np.eye(n_t)
-    serves = own_desire.T  # (D, T): task t serves desire d
-    coefficients = Coefficients(
+    return Coefficients(
         intention_self=arrays["intention_self"],
         commitment=arrays["intention_commitment"],
         sigma=arrays["intention_intention"] * not_self,
@@ -507,147 +597,69 @@ def _build(raw: Mapping, path: Path) -> Domain:
         redundancy=redundancy,
         ground=arrays["ground_intention"],
         desire_self=arrays["desire_self"],
-        belief_bar_desire=arrays["belief_bar_desire"] * serves,
+        belief_bar_desire=arrays["belief_bar_desire"] * own_desire.T,   # (D, T): t serves d
     )
-    parameters["links"] = _links(raw.get("links", {}), coefficients, tasks, desires,
-                                 tuple(targets), task_desire, redundancy)
 
-    for section, names in _SECTIONS.items():
-        table = _table(raw, section, section)
-        _check_keys(table, names, section)
-        parameters[section] = {}
-        for n in names:
-            if n not in table:
-                raise _fail(f"{section}.{n}", "missing parameter")
-            parameters[section][n] = _parameter(table[n], f"{section}.{n}", f"{section}.{n}")
-    for section, names in _OPTIONAL_SECTIONS.items():
-        if section not in raw:
+
+def _coefficient_array(spec: _Coefficient, field: str, cname: str, row: tuple, col: tuple,
+                       mask, form) -> np.ndarray:
+    """One class's array: its value everywhere, then its `rows` (a number: the whole row;
+    a table: column by column, inside the class's structure `mask`)."""
+    (row_kind, rows), (col_kind, cols) = row, col
+    arr = np.full((len(rows), len(cols)) if cols else (len(rows),), spec.value)
+    for rname, rspec in spec.rows.items():
+        rfield = f"{field}.rows.{rname}"
+        if rname not in rows:
+            raise _fail(rfield, f"unknown {row_kind}; valid choices are {', '.join(rows)}")
+        r = rows.index(rname)
+        if not isinstance(rspec, Mapping):
+            arr[r] = rspec
             continue
-        table = _table(raw, section, section)
-        _check_keys(table, names, section)
-        parameters[section] = {}
-        for n in names:
-            if n not in table:
-                raise _fail(f"{section}.{n}", "missing parameter")
-            parameters[section][n] = _parameter(table[n], f"{section}.{n}", f"{section}.{n}")
-            if parameters[section][n].value <= 0:
-                raise _fail(f"{section}.{n}", f"{parameters[section][n].value:g}: must be > 0")
-    if parameters["learning"]["gamma"].value <= 1.0:
-        raise _fail("learning.gamma", f"{parameters['learning']['gamma'].value} must be > 1 "
-                    "(eq. 6 strengthens links)")
-    if parameters["learning"]["c1"].value <= 0.0:
-        raise _fail("learning.c1", "must be > 0 (eq. 4 scaling constant)")
-    if parameters["cognition"]["activation_bound"].value != ACTIVATION_BOUND:
-        raise _fail("cognition.activation_bound", "must be 10 (the paper's range [-10, 10])")
-    for section, names in (("cognition", ("dt", "epsilon", "radius_of_perception",
-                                          "ground_decay_time")),
-                           ("navigation", ("speed", "heading_gain", "max_turn_rate",
-                                           "waypoint_radius", "service_request_radius",
-                                           "repeller_range", "repeller_window_margin",
-                                           "replan_period", "stop_distance", "braking_time",
-                                           "reverse_speed"))):
-        for n in names:
-            if parameters[section][n].value <= 0:
-                raise _fail(f"{section}.{n}", f"{parameters[section][n].value:g}: must be > 0")
-    for section, n in (("deliberation", "tie_margin"), ("deliberation", "level_step"),
-                       ("deliberation", "distance_weight"), ("cognition", "ground_boost"),
-                       ("navigation", "attractor_strength"), ("navigation", "repeller_window"),
-                       ("navigation", "repeller_weight"), ("navigation", "replan_hysteresis")):
-        if parameters[section][n].value < 0:
-            raise _fail(f"{section}.{n}", f"{parameters[section][n].value:g}: must be >= 0")
-    for n in ("top_level", "precluded_level"):
-        _activation(parameters["deliberation"][n].value, f"deliberation.{n}")
-    substeps = parameters["navigation"]["heading_substeps"].value
-    if substeps != int(substeps) or not 1 <= substeps <= 1000:
-        raise _fail("navigation.heading_substeps", f"{substeps:g}: a whole number 1..1000")
-    from hdca_mj.agent import stability
-    problem = stability.check(coefficients, parameters["cognition"]["dt"].value, tasks,
-                              desires)
-    if problem:
-        raise DomainError(problem)
+        if cols is None:
+            raise _fail(rfield, "must be a number")
+        for cname2, v in rspec.items():
+            if cname2 not in cols:
+                raise _fail(f"{rfield}.{cname2}",
+                            f"unknown {col_kind}; valid choices are {', '.join(cols)}")
+            c = cols.index(cname2)
+            if mask is not None and not mask[r, c]:
+                raise _fail(f"{rfield}.{cname2}", f"not a link of {cname} (it would be "
+                            f"dropped); write it as [links.\"{form[0]}.{rname}\"] "
+                            f"\"{form[1]}.{cname2}\" = {{value, unit, why}}")
+            arr[r, c] = v
+    return arr
 
-    try:
-        default_mechanisms = _mechanisms.parse(raw.get("mechanisms", {}), "mechanisms")
-    except ValueError as e:
-        raise DomainError(str(e)) from None
+
+def _agents(m: _DomainFile, graded_parameters: bool) -> dict[str, AgentKind]:
+    """The agent kinds, each kind's mechanisms over the file's `[mechanisms]`."""
+    default = m.mechanisms.over()
     agents = {}
-    for aname, spec in _table(raw, "agents", "agents").items():
-        field = f"agents.{aname}"
-        keys = ("deliberation", "distance_bias", "minimal_effort", "learning", "mechanisms")
-        if not isinstance(spec, Mapping):
-            raise _fail(field, "must be a table")
-        _check_keys(spec, keys, field)
-        for k in keys[:3]:
-            if not isinstance(spec.get(k), bool):
-                raise _fail(f"{field}.{k}", "must be true or false")
-        learning = spec.get("learning", [])
-        if not isinstance(learning, list) or any(x not in LEARNING_KINDS for x in learning):
-            raise _fail(f"{field}.learning",
-                        f"{learning!r}: a list of {', '.join(LEARNING_KINDS)}")
-        if (spec["distance_bias"] or spec["minimal_effort"]) and not spec["deliberation"]:
-            raise _fail(field, "distance_bias and minimal_effort are deliberative rules: "
-                        "they need deliberation = true")
-        try:
-            mech = _mechanisms.parse(spec.get("mechanisms", {}), f"{field}.mechanisms",
-                                     default_mechanisms)
-        except ValueError as e:
-            raise DomainError(str(e)) from None
-        if mech.graded_ground and "graded_ground" not in parameters:
-            raise _fail(f"{field}.mechanisms.graded_ground", "needs the domain's "
+    for name, spec in m.agents.items():
+        mech = spec.mechanisms.over(default)
+        if mech.graded_ground and not graded_parameters:
+            raise _fail(f"agents.{name}.mechanisms.graded_ground", "needs the domain's "
                         "[graded_ground] parameters (length_scale, settle_time, "
                         "learning_scale)")
-        agents[aname] = AgentKind(aname, spec["deliberation"], spec["distance_bias"],
-                                  spec["minimal_effort"], tuple(learning), mech)
-    if not agents:
-        raise _fail("agents", "at least one agent kind is needed")
-
-    world_beliefs = _world_beliefs(raw.get("world_beliefs", {}), parameters)
-    return Domain(name=str(meta.get("name", path.stem)), path=path, tasks=tasks,
-                  targets=tuple(targets), desires=desires, task_desire=tuple(task_desire),
-                  redundancy_sets=tuple(redundancy_sets),
-                  redundancy_set_names=tuple(set_names), abbreviations=abbreviations,
-                  initial_intentions=i0, initial_desires=d0, coefficients=coefficients,
-                  parameters=parameters, agents=agents, world_beliefs=world_beliefs)
+        agents[name] = AgentKind(name, spec.deliberation, spec.distance_bias,
+                                 spec.minimal_effort, tuple(spec.learning), mech)
+    return agents
 
 
-def _world_beliefs(raw: Any, parameters: dict) -> dict[str, WorldBelief]:
-    """`[world_beliefs.NAME]` tables: {description, refusal, deliberation, intention,
-    hold (optional)}; their {value, unit, why} entries join `parameters["world_beliefs"]`."""
-    if not isinstance(raw, Mapping):
-        raise _fail("world_beliefs", "must be a table of belief tables")
+def _world_beliefs(beliefs: Mapping[str, _WorldBelief], parameters: dict
+                   ) -> dict[str, WorldBelief]:
+    """`[world_beliefs.NAME]` tables, one per refusal; their {value, unit, why} entries
+    join `parameters["world_beliefs"]`."""
     out: dict[str, WorldBelief] = {}
     params = parameters.setdefault("world_beliefs", {})
-    for name, spec in raw.items():
+    for name, spec in beliefs.items():
         field = f"world_beliefs.{name}"
-        if not isinstance(spec, Mapping):
-            raise _fail(field, "must be a table {description, refusal, deliberation, "
-                        "intention, hold}")
-        _check_keys(spec, ("description", "refusal", "deliberation", "intention", "hold"),
-                    field)
-        if spec.get("refusal") not in REFUSAL_REASONS:
-            raise _fail(f"{field}.refusal", f"{spec.get('refusal')!r}: valid choices are "
-                        f"{', '.join(REFUSAL_REASONS)}")
-        if spec.get("deliberation") not in WORLD_BELIEF_DELIBERATION:
-            raise _fail(f"{field}.deliberation", f"{spec.get('deliberation')!r}: valid "
-                        f"choices are {', '.join(WORLD_BELIEF_DELIBERATION)}")
-        if any(b.refusal == spec["refusal"] for b in out.values()):
-            raise _fail(f"{field}.refusal", f"{spec['refusal']!r}: one belief per refusal")
-        if "intention" not in spec:
-            raise _fail(f"{field}.intention", "missing parameter")
-        intention = _parameter(spec["intention"], f"{field}.intention", f"{field}.intention")
-        if intention.value > 0:
-            raise _fail(f"{field}.intention", f"{intention.value:g}: must be <= 0 (a task "
-                        "believed impossible for now is not driven up by it)")
-        params[f"{name}.intention"] = intention
-        hold = None
-        if "hold" in spec:
-            p = _parameter(spec["hold"], f"{field}.hold", f"{field}.hold")
-            if p.value <= 0:
-                raise _fail(f"{field}.hold", f"{p.value:g}: must be > 0 s")
-            params[f"{name}.hold"] = p
-            hold = p.value
-        out[name] = WorldBelief(name, spec["refusal"], spec["deliberation"], intention.value,
-                                hold)
+        if any(b.refusal == spec.refusal for b in out.values()):
+            raise _fail(f"{field}.refusal", f"{spec.refusal!r}: one belief per refusal")
+        params[f"{name}.intention"] = _parameter(spec.intention, f"{field}.intention")
+        if spec.hold is not None:
+            params[f"{name}.hold"] = _parameter(spec.hold, f"{field}.hold")
+        out[name] = WorldBelief(name, spec.refusal, spec.deliberation, spec.intention.value,
+                                None if spec.hold is None else spec.hold.value)
     return out
 
 
@@ -668,7 +680,7 @@ _LINK_SIGN_TEXT = {
 }
 
 
-def _links(raw: Any, k: Coefficients, tasks: tuple, desires: tuple, targets: tuple,
+def _links(raw: Mapping[str, Mapping[str, _Param]], k: Coefficients, tasks: tuple, desires: tuple, targets: tuple,
            task_desire: list, redundancy: np.ndarray) -> dict[str, Parameter]:
     """Eq. 1's links of `[links]`, written into `k` in place; returns them as parameters.
 
@@ -680,8 +692,6 @@ def _links(raw: Any, k: Coefficients, tasks: tuple, desires: tuple, targets: tup
     paper's signs (section 2.2) are checked where it states them: an intention inhibits every
     other (< 0), a task's "done" belief inhibits its intention (< 0), a task's own desire
     excites it (>= 0)."""
-    if not isinstance(raw, Mapping):
-        raise _fail("links", 'must be a table of rows [links."I.Task"] / [links."D.desire"]')
     names = {"I": tasks, "B": tasks, "Bbar": tasks, "D": desires, "G": targets}
     rows_valid = [f"I.{t}" for t in tasks] + [f"D.{d}" for d in desires]
     out: dict[str, Parameter] = {}
@@ -705,49 +715,47 @@ def _links(raw: Any, k: Coefficients, tasks: tuple, desires: tuple, targets: tup
                         "by resets, ground concepts by perception); valid rows are "
                         f"{', '.join(rows_valid)}")
         kind_r, a = split(row, ("I", "D"), rfield)
-        if not isinstance(sources, Mapping):
-            raise _fail(rfield, "must be a table SOURCE = {value, unit, why}")
         for source, spec in sources.items():
             field = f'{rfield}."{source}"'
             kind_s, b = split(source, _LINK_SOURCES[kind_r], field)
-            p = _parameter(spec, field, f"links.{row}.{source}")
-            v = p.value
-            sign = None
-            if kind_r == "I":
-                if kind_s == "I":
-                    if a == b:
-                        raise _fail(field, "an intention's own term is its self term "
-                                    "(coefficients.intention_self, intention_commitment)")
-                    sign = ("neg", "every intention inhibits every other")
-                    k.sigma[a, b] = v
-                elif kind_s == "D":
-                    if task_desire[a] == b:
-                        sign = ("nonneg", "a desire excites its own tasks' intentions")
-                    k.desire[a, b] = v
-                    k.trigger[a, b] = 1.0
-                elif kind_s == "B":
-                    if a == b:
-                        sign = ("neg", "a task's done belief inhibits its intention")
-                    elif redundancy[a, b]:
-                        sign = ("neg", "eq. 5: a done redundant task inhibits the others")
-                    k.belief[a, b] = v
-                elif kind_s == "Bbar":
-                    k.belief_bar[a, b] = v
-                else:  # G
-                    if a == b:
-                        k.ground[a] = v
-                    else:
-                        k.ground_cross[a, b] = v
-            else:
-                if kind_s == "I":
-                    k.intention_desire[a, b] = v
-                elif kind_s == "B":
-                    k.belief_desire[a, b] = v
-                else:
-                    k.belief_bar_desire[a, b] = v
-            if sign is not None:
-                bad = v >= 0 if sign[0] == "neg" else v < 0
-                if bad:
-                    raise _fail(field, f"{v:g} " + _LINK_SIGN_TEXT[sign[0]].format(sign[1]))
+            if kind_r == "I" and kind_s == "I" and a == b:
+                raise _fail(field, "an intention's own term is its self term "
+                            "(coefficients.intention_self, intention_commitment)")
+            v = spec.value
+            sign = _write_link(k, kind_r, kind_s, a, b, v, task_desire, redundancy)
+            if sign is not None and (v >= 0 if sign[0] == "neg" else v < 0):
+                raise _fail(field, f"{v:g} " + _LINK_SIGN_TEXT[sign[0]].format(sign[1]))
+            p = _parameter(spec, f"links.{row}.{source}")
             out[p.name] = p
     return out
+
+
+def _write_link(k: Coefficients, kind_r: str, kind_s: str, a: int, b: int, v: float,
+                task_desire: list, redundancy: np.ndarray) -> tuple[str, str] | None:
+    """Writes the link SOURCE (kind_s, b) -> ROW (kind_r, a) into `k`; returns the sign the
+    paper fixes for it (rule, reason), None where it fixes none."""
+    if kind_r == "D":
+        {"I": k.intention_desire, "B": k.belief_desire,
+         "Bbar": k.belief_bar_desire}[kind_s][a, b] = v
+        return None
+    if kind_s == "I":
+        k.sigma[a, b] = v
+        return "neg", "every intention inhibits every other"
+    if kind_s == "D":
+        k.desire[a, b] = v
+        k.trigger[a, b] = 1.0
+        return ("nonneg", "a desire excites its own tasks' intentions") \
+            if task_desire[a] == b else None
+    if kind_s == "B":
+        k.belief[a, b] = v
+        if a == b:
+            return "neg", "a task's done belief inhibits its intention"
+        return ("neg", "eq. 5: a done redundant task inhibits the others") \
+            if redundancy[a, b] else None
+    if kind_s == "Bbar":
+        k.belief_bar[a, b] = v
+    elif a == b:                      # G: the task's own target
+        k.ground[a] = v
+    else:
+        k.ground_cross[a, b] = v
+    return None

@@ -161,6 +161,11 @@ def describe(error: ValidationError, model: type[BaseModel]) -> tuple[list, str]
                 for t in typing.get_args(_strip(m)[0].model_fields[key].annotation)]
         given = e["input"].get(key) if isinstance(e["input"], dict) else None
         return [*parts, key], f"{given!r}: valid choices are {', '.join(tags)}"
+    if kind in ("model_type", "model_attributes_type"):
+        _, inner = _walk(model, tuple(e["loc"]))
+        if isinstance(inner, type) and issubclass(inner, BaseModel):
+            keys = ", ".join(f.alias or n for n, f in inner.model_fields.items())
+            return parts, f"{e['input']!r}: must be a table {{{keys}}}"
     if kind == "literal_error":
         return parts, f"{e['input']!r}: valid choices are {_choices(e['ctx']['expected'])}"
     return parts, f"{e.get('input')!r}: {e['msg']}"
