@@ -224,7 +224,7 @@ def test_the_hash_covers_the_experiment_file(files, tmp_path):
      "'learning.gamma' = { values = [1.2], relative = { from = 1, to = 2, steps = 2 } }\n",
      ["exactly one of values, relative"]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n'learning.gamma' = { values = ['a'] }\n",
-     ['parameters."learning.gamma".values.0']),
+     ['parameters."learning.gamma".values[0]']),
     ("[sweep]\nexperiments = ['bi']\n", ["parameters: missing"]),
     ("[sweep]\nexperiments = ['bi'\n", ["not valid TOML"]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n"

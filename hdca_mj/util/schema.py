@@ -43,6 +43,12 @@ def _finite(x: Any) -> float:
     return float(x)
 
 
+def _number(x: Any) -> int | float:
+    if not is_finite_real(x):
+        raise PydanticCustomError("finite_number", "must be a finite number")
+    return x
+
+
 def _whole(x: Any) -> int:
     if not isinstance(x, numbers.Integral) or isinstance(x, bool):
         raise PydanticCustomError("whole_number", "must be a whole number")
@@ -51,6 +57,7 @@ def _whole(x: Any) -> int:
 
 FiniteFloat = Annotated[float, BeforeValidator(_finite)]
 WholeNumber = Annotated[int, BeforeValidator(_whole)]
+FiniteNumber = Annotated[int | float, BeforeValidator(_number)]   # an int stays an int
 
 
 def rule(test: Callable[[Any], bool], text: str | Callable[[Any], str]) -> AfterValidator:

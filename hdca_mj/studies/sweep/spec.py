@@ -36,7 +36,9 @@ class SweepError(DomainError):
 
 # ------------------------------------------------------------------------- sweep files
 def _load_models():
-    from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt
+    from pydantic import BaseModel, ConfigDict, Field
+
+    from hdca_mj.util.schema import FiniteNumber
 
     class Relative(BaseModel):
         """A range of factors of the parameter's value: `steps` values from `from` to `to`."""
@@ -47,7 +49,7 @@ def _load_models():
 
     class Parameter(BaseModel):
         model_config = ConfigDict(extra="forbid")
-        values: list[StrictInt | StrictFloat] | None = Field(default=None, min_length=1)
+        values: list[FiniteNumber] | None = Field(default=None, min_length=1)
         relative: Relative | None = None
 
     class Sweep(BaseModel):
@@ -61,28 +63,6 @@ def _load_models():
         parameters: dict[str, Parameter] = Field(min_length=1)
 
     return SweepFile
-
-
-def _valid_keys(model, loc: tuple) -> list[str]:
-    """The field names valid at `loc` (the location of an unknown key) of a pydantic model."""
-    import types
-    import typing
-    from pydantic import BaseModel
-    tp: Any = model
-    for part in loc[:-1]:
-        if isinstance(tp, type) and issubclass(tp, BaseModel):
-            field = tp.model_fields.get(part) or next(
-                (f for f in tp.model_fields.values() if f.alias == part), None)
-            if field is None:
-                return []
-            tp = field.annotation
-        elif typing.get_origin(tp) is dict:
-            tp = typing.get_args(tp)[1]
-        while typing.get_origin(tp) in (typing.Union, types.UnionType):  # X | None
-            tp = next(a for a in typing.get_args(tp) if a is not type(None))
-    if isinstance(tp, type) and issubclass(tp, BaseModel):
-        return [f.alias or n for n, f in tp.model_fields.items()]
-    return []
 
 
 @dataclasses.dataclass
@@ -144,18 +124,8 @@ def load_sweep(name_or_path: str | Path) -> SweepSpec:
     try:
         spec = model.model_validate(raw)
     except ValidationError as e:
-        err = e.errors()[0]
-        loc = tuple(p for p in err["loc"] if p not in ("int", "float"))  # union members
-        if err["type"].startswith(("int_", "float_")):
-            err = {**err, "msg": "must be a number"}
-        field = ".".join(f'"{p}"' if isinstance(p, str) and "." in p else str(p) for p in loc)
-        if err["type"] == "extra_forbidden":
-            valid = _valid_keys(model, loc)
-            raise SweepError(f"{path}: {field}: unknown field; valid choices are "
-                             f"{', '.join(valid)}") from None
-        if err["type"] == "missing":
-            raise SweepError(f"{path}: {field}: missing") from None
-        raise SweepError(f"{path}: {field}: {err['msg']} (got {err.get('input')!r})") from None
+        from hdca_mj.util.schema import one_line
+        raise SweepError(one_line(e, model, str(path))) from None
     exp_paths = []
     for i, name in enumerate(spec.sweep.experiments):
         p = Path(name)
