@@ -30,6 +30,7 @@ import numpy as np
 
 import hdca_mj  # noqa: F401  (MUJOCO_GL default before mujoco is imported)
 from hdca_mj.util.atomic import OutputError, atomic_path
+from hdca_mj.util.schema import is_finite_real
 
 COURIER_RGB = ((217, 26, 26), (26, 64, 230), (26, 179, 38))   # courier0 red, 1 blue, 2 green
 _BG = (246, 246, 244)
@@ -65,8 +66,7 @@ def check_options(fps: Any, width: Any, height: Any) -> None:
 
 
 def _check_fps(fps: Any) -> float:
-    if (not isinstance(fps, (int, float, np.integer, np.floating)) or isinstance(fps, bool)
-            or not np.isfinite(fps) or not 1 <= fps <= 120):
+    if not is_finite_real(fps) or not 1 <= fps <= 120:
         raise ValueError(f"video fps {fps!r}: valid range is 1..120 frames per second")
     return float(fps)
 
