@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from hdca_mj import cli
-from hdca_mj.harness import claims
+from hdca_mj.harness import claims, experiments
 from hdca_mj.studies import sensitivity
 from hdca_mj.studies import sweep
 from hdca_mj.agent.domain import load_domain
@@ -217,7 +217,8 @@ def test_the_hash_covers_the_experiment_file(files, tmp_path):
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n'learning.gamm' = { values = [1.2] }\n",
      ['"learning.gamm"', "unknown parameter; valid choices are", "learning.gamma"]),
     ("[sweep]\nexperiments = ['nope']\n[parameters]\n'learning.gamma' = { values = [1.2] }\n",
-     ["sweep.experiments[0]", "'nope'", "valid choices are bi, clinic_bi, geography, hbi, hebbian"]),
+     ["sweep.experiments[0]", "'nope'",
+      "valid choices are " + ", ".join(experiments.available_experiments())]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n'learning.gamma' = { values = [1.2, 0.9] }\n",
      ["learning.gamma", "0.9 must be > 1"]),
     ("[sweep]\nexperiments = ['bi']\n[parameters]\n"
