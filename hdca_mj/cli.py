@@ -9,7 +9,7 @@ Exit codes: 0 when everything asked for holds; 1 when a run failed or timed out 
 thresholded claim does not hold (outputs written, the last line on stderr says what);
 2 bad input; 130/143 signals.
 
-Size: about 750 lines, over the package's 500, because it is the whole command line in
+Size: about 900 lines, over the package's 500, because it is the whole command line in
 one place (the parser, one small `cmd_*` per command, the exit-code and signal handling):
 each command's work lives in the harness, the studies and the outputs, and splitting the
 glue would scatter the one surface a user reads.
