@@ -245,22 +245,18 @@ def load_domain(path: str | Path | None = None, overrides: Mapping | None = None
 
 
 def _merge(base: Mapping, over: Mapping, field: str) -> dict:
-    out = dict(base)
-    for key, value in over.items():
-        sub = f"{field}.{key}" if field else key
-        if key not in base:
-            if _optional(field, key):     # a table a file may leave out: taken whole
-                out[key] = value
-                continue
-            raise _fail(sub, f"unknown field; valid choices are {', '.join(base)}")
-        old = base[key]
-        if isinstance(old, Mapping) and isinstance(value, Mapping):
-            out[key] = _merge(old, value, sub)
-        elif isinstance(old, Mapping) and set(old) == {"value", "unit", "why"}:
-            out[key] = {**old, "value": value}
-        else:
-            out[key] = value
-    return out
+    """Overrides laid over the domain file: the package's one merge (`util.toml.deep_merge`)
+    with the domain's two rules: a key the file lacks is an error unless `_optional`, and a
+    bare value over a {value, unit, why} parameter replaces only its value."""
+    from hdca_mj.util.toml import deep_merge, keep_parameter_table
+
+    def on_new(where, key, value, table):
+        if _optional(where, key):     # a table a file may leave out: taken whole
+            return value
+        raise _fail(f"{where}.{key}" if where else key,
+                    f"unknown field; valid choices are {', '.join(table)}")
+
+    return deep_merge(base, over, on_new=on_new, on_leaf=keep_parameter_table, field=field)
 
 
 def _optional(field: str, key: str) -> bool:
