@@ -96,6 +96,7 @@ def _learned(args, domain):
 def _learned_per_agent(args, domain, kinds):
     """Per agent its learned coefficients: --coefficients, or trained first (one line).
     Coefficients given for kinds none of which learns would be ignored: a usage error."""
+    learned = _learned(args, domain)        # the file validated first
     if getattr(args, "coefficients", None) and not any(domain.agent(k).learning for k in kinds):
         learners = ", ".join(n for n, a in domain.agents.items() if a.learning)
         raise UsageError(f"--coefficients {args.coefficients}: {', '.join(kinds)} "
@@ -103,8 +104,7 @@ def _learned_per_agent(args, domain, kinds):
                          f"coefficients would be ignored; valid choices are a kind that "
                          f"learns ({learners})")
     from hdca_mj.harness.training import learned_per_agent
-    return learned_per_agent(domain, kinds, _learned(args, domain), _print,
-                             getattr(args, "train", None))
+    return learned_per_agent(domain, kinds, learned, _print, getattr(args, "train", None))
 
 
 def cmd_run(args) -> int:

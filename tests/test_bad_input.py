@@ -30,6 +30,15 @@ from hdca_mj.agent.domain import default_domain_path
 
 DOMAIN = default_domain_path().read_text()
 
+
+def _valid_coefficients() -> str:
+    """A well-formed coefficients file (the domain's own coefficients as BI's)."""
+    import json
+    from hdca_mj.agent.domain import load_domain
+    from hdca_mj.agent.learning import learned_dict
+    d = load_domain()
+    return json.dumps(learned_dict(d, d.coefficients, ["bi"], {"runs": []}))
+
 TINY = """
 [experiment]
 section = "5.2"
@@ -116,7 +125,7 @@ CASES = [
          words=("e.toml", "testing.starts", "[12.0, 12.0] appears twice", "as 'I12'")),
     Case("coefficients for a kind that does not learn", ["run", "--agent", "ANR", "--out", "o",
                                                         "--coefficients", "c.json"],
-         {"c.json": "{}"}, words=("--coefficients", "ANR does not learn", "AL")),
+         {"c.json": _valid_coefficients()}, words=("--coefficients", "ANR does not learn", "AL")),
     Case("MUJOCO_GL that does not exist", ["run", "--agent", "AR", "--out", "o"],
          mode="process_bogus_gl", words=("MUJOCO_GL=bogus", "valid choices are egl")),
     Case("--train with an experiment of another learner", ["run", "--agent", "AL", "--out", "o",
