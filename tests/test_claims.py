@@ -170,3 +170,13 @@ def test_the_old_predicate_name_loads_with_one_line_of_warning(tmp_path):
     c = check({"id": "x", "claim": "", "agent": "AL", "predicate": "redundant_count",
                "value": 1, "min": 0.5}, result(runs))
     assert (c["count"], c["of"], c["holds"]) == (1, 2, True)
+
+
+def test_a_mean_ratio_over_a_run_that_did_not_complete_is_none_and_fails():
+    runs = [run("AL", "I00", [ML, RC, AO, GC], 60.0), run("AL", "I01", [ML], None, status="timeout"),
+            run("AR", "I00", [ML, RC, AO, GC], 55.0), run("AR", "I01", [ML, RC, AO, GC], 56.0)]
+    c = check({"id": "r", "claim": "", "agent": "AL", "predicate": "mean_ratio", "other": "AR",
+               "min": 1.0, "max": 1.1}, result(runs))
+    assert c["value"] is None and c["holds"] is False
+    import json
+    json.dumps(c, allow_nan=False)             # strict JSON, as every output is written

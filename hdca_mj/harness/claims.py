@@ -232,6 +232,10 @@ def evaluate(c: ClaimSpec, result: Mapping, tolerance: float) -> dict:
         ours = f"{a:.2f}/{b:.2f} = {ratio:.3f}"
         if len(ta) > 1 and len(tb) > 1 and np.isfinite(a + b):   # the spread of the times
             ours += f" (sd {ta.std(ddof=1):.2f}/{tb.std(ddof=1):.2f} s)"
+        if not np.isfinite(ratio):     # a run that did not complete counts as infinitely slow
+            # JSON has no infinity: the value is None and the claim, if thresholded, fails.
+            return out | {"ours": ours + " (a run did not complete)", "value": None,
+                          "holds": None if _within(c, 1.0) is None else False}
         return out | {"ours": ours, "value": round(ratio, 6), "holds": _within(c, ratio)}
     k, n = _count(c, runs, tolerance)
     ours = f"{k}/{n}"
