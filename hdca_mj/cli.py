@@ -120,6 +120,8 @@ def cmd_run(args) -> int:
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
                          "existing folder")
+    from hdca_mj.util.atomic import check_writable
+    check_writable(out, folder=True)          # before the run, not after it
     video_path = _suffix(args.video, ".mp4", "--video") if args.video else None
     if video_path:
         from hdca_mj.outputs import video
@@ -177,6 +179,8 @@ def cmd_train(args) -> None:
     out = _suffix(args.out, ".json", "--out")
     if out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a folder; valid choices are a .json file")
+    from hdca_mj.util.atomic import check_writable
+    check_writable(out)                       # before the training, not after it
     exp = experiments.load_experiment(args.name, args.world, args.domain)
     from hdca_mj.harness import provenance
     learned = experiments.train(exp, _print)
@@ -455,6 +459,8 @@ def cmd_stress(args) -> int:
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out!r}: is a file; valid choices are a new or an "
                          "existing folder")
+    from hdca_mj.util.atomic import check_writable
+    check_writable(out, folder=True)          # before the cases, not after them
     world = _world(args)
     cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents, world)
     from hdca_mj.util.progress import Progress

@@ -28,6 +28,23 @@ class OutputError(OSError):
         return self.args[0]
 
 
+def check_writable(path: str | Path, folder: bool = False) -> None:
+    """Before any work: can `path` (a file, or a folder with `folder`) be written? Its
+    nearest existing ancestor must be a folder this process may write into. Creates nothing
+    (a command that stops on bad input leaves no folder behind); OutputError otherwise."""
+    path = Path(path)
+    probe = path if folder else path.parent
+    probe = probe if str(probe) else Path(".")
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise OutputError(path, f"{probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputError(path, f"permission denied (the folder {probe} is not writable)")
+
+
 def _reason(e: BaseException) -> str:
     if isinstance(e, OSError):
         return e.strerror or str(e)
