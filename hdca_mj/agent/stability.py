@@ -36,6 +36,16 @@ import numpy as np
 from hdca_mj.agent.domain import Coefficients
 
 
+def _shown(x: float, bound: float = 1.0) -> str:
+    """`x` with as many digits as it takes not to read as `bound` (3 at least): a factor of
+    1.0000004 is shown as such, never as a "1" that must be <= 1."""
+    for digits in range(3, 18):
+        text = f"{x:.{digits}g}"
+        if float(text) != bound or x == bound:
+            return text
+    return repr(x)
+
+
 def _bad(lam: complex, dt: float) -> bool:
     if lam.real > 0:
         return False
@@ -80,7 +90,7 @@ def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
                         f"intention_commitment): in mode {mode} the linear part has the "
                         f"eigenvalue {complex(lam):.3g} /s, for which forward Euler at "
                         f"cognition.dt = {dt:g} s multiplies by |1 + dt*lambda| = "
-                        f"{abs(1 + dt * lam):.3g} (must be <= 1, real part >= 0)")
+                        f"{_shown(abs(1 + dt * lam))} (must be <= 1, real part >= 0)")
     return None
 
 
