@@ -197,7 +197,7 @@ CASES = [
     Case("testing.starts empty", EXP_E, exp(('starts = ["I12"]', "starts = []")),
          words=("testing.starts", "at least one start")),
     Case("agents empty", EXP_E, exp(('agents = ["ABI", "ANBI"]', "agents = []")),
-         words=("experiment.agents", "at least 1")),
+         words=("experiment.agents", "at least one entry is needed")),
     Case("duplicate starts", EXP_E, exp(('starts = ["I12"]', 'starts = ["I12", "I12"]')),
          words=("testing.starts", "twice")),
     Case("duplicate seeds", EXP_E, exp(("seeds = [0]", "seeds = [0, 0]")),

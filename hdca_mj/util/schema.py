@@ -175,6 +175,13 @@ def describe(error: ValidationError, model: type[BaseModel]) -> tuple[list, str]
             return parts, f"{e['input']!r}: must be a table {{{keys}}}"
     if kind == "literal_error":
         return parts, f"{e['input']!r}: valid choices are {_choices(e['ctx']['expected'])}"
+    if kind == "too_short":
+        n = e.get("ctx", {}).get("min_length", 1)
+        return parts, (f"{e.get('input')!r}: at least {'one entry' if n == 1 else f'{n} entries'}"
+                       " is needed")
+    if kind == "too_long":
+        n = e.get("ctx", {}).get("max_length")
+        return parts, f"{e.get('input')!r}: at most {n} entries"
     return parts, f"{e.get('input')!r}: {e['msg']}"
 
 
