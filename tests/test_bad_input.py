@@ -96,7 +96,7 @@ def exp(*pairs, base=TINY) -> dict:
 
 RUN_D = ["run", "--agent", "AR", "--start", "I12", "--domain", "d.toml", "--out", "o",
          "--time-limit", "2"]
-EXP_E = ["experiment", "e.toml", "--out", "o"]
+EXP_E = ["experiment", "e.toml", "--out", "o", "--workers", "1"]   # no pool to start
 SPEED = 'speed = { value = 1.0,'
 
 

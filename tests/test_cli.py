@@ -338,7 +338,7 @@ def test_experiment_with_a_tiny_file(tmp_path, capsys):
     path = tmp_path / "tiny_bi.toml"
     path.write_text(text)
     out = tmp_path / "out"
-    code, stdout, err = run_cli(["experiment", path, "--out", out], capsys)
+    code, stdout, err = run_cli(["experiment", path, "--out", out, "--workers", "1"], capsys)
     result = json.loads((out / "tiny_bi.json").read_text())
     failed = ([r for r in result["runs"] if r["status"] != "completed"]
               or [c for c in result["claims"] if c["holds"] is False])

@@ -368,14 +368,13 @@ def test_the_sensitivity_command_on_a_small_subset(files, tmp_path, capsys):
     path.write_text(text)
     out = tmp_path / "atlas"
     code = cli.main(["sensitivity", "--experiments", str(path), "--params",
-                     "initial.intentions.GetPensFromSC", "--seeds", "0", "--serial",
-                     "--out", str(out)])
+                     "coefficients.desire_trigger", "--seeds", "0", "--serial",
+                     "--out", str(out)])                 # a 0/1 switch: one change, flipped
     captured = capsys.readouterr()
     assert code == 0, captured.err
     doc = json.loads((out / "atlas.json").read_text())
     assert [(r["parameter"], r["change"]) for r in doc["rows"]] == [
-        (None, "baseline"), ("initial.intentions.GetPensFromSC", "x0.8"),
-        ("initial.intentions.GetPensFromSC", "x1.25")]
+        (None, "baseline"), ("coefficients.desire_trigger", "flipped")]
     assert all("x-extra" not in key for r in doc["rows"] for key in r["cells"])
     assert (out / "atlas.md").is_file() and (out / "atlas.png").is_file()
     code = cli.main(["sensitivity", "--experiments", str(path), "--params", "nope",
