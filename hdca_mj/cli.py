@@ -149,6 +149,14 @@ def cmd_run(args) -> int:
                                             time_limit=args.time_limit, env=env)
         result.record["seed"] = args.seed
         from hdca_mj.harness import provenance
+        from hdca_mj.harness.fingerprint import code_version, digest, world_version
+        from hdca_mj.harness.training import learned_hash
+        from hdca_mj.harness.spec import jsonable
+        # What determines the record, as an experiment's run records have it (config_hash).
+        result.record["config_hash"] = digest(
+            "run", domain.fingerprint, world_version(world), code_version(), args.agent,
+            jsonable(rollout.start_value(args.start)), args.seed, args.time_limit,
+            learned_hash(learned) if learned is not None else None)
         inputs = {"domain": domain.path, "world": provenance.world_file(world)}
         if args.coefficients:
             inputs["coefficients"] = args.coefficients

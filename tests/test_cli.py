@@ -428,3 +428,14 @@ def test_load_runs_gives_a_tidy_table_of_an_output_folder(tmp_path, capsys):
     assert rows[0]["schema"] == "hdca-run/1" and rows[0]["world"] == "office"
     assert rows[0]["domain"] == "office_errands" and rows[0]["start"] == "I12"
     assert rows[0]["status"] == "timeout" and rows[0]["redundant_count"] == 0
+
+
+def test_a_run_record_has_its_config_hash(tmp_path, capsys):
+    """`hdca run`'s record carries a config_hash, as an experiment's run records do: the same
+    inputs give the same hash, another heading seed another."""
+    hashes = []
+    for i, seed in enumerate((0, 0, 1)):
+        run_cli(["run", "--agent", "AR", "--start", "I12", "--seed", str(seed),
+                 "--time-limit", "1", "--out", tmp_path / f"h{i}"], capsys)
+        hashes.append(json.loads((tmp_path / f"h{i}" / "run.json").read_text())["config_hash"])
+    assert hashes[0] == hashes[1] != hashes[2] and len(hashes[0]) == 16   # as run records
