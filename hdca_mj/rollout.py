@@ -329,8 +329,10 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
     done_errands = bool(np.all(outcome["errands_done"][k] > 0.5))
     contact_steps = int(outcome["wall_contacts"][k])
     failure = outcome.get("failure")
+    done = outcome["errands_done"][k]
     status, reason = run_status(agent.finished, done_errands, contact_steps,
-                                bool(outcome["pinned"][k]), failure)
+                                bool(outcome["pinned"][k]), failure,
+                                (int(np.sum(done > 0.5)), int(np.size(done))))
     start = start_value(start)
     clearance = float(outcome["min_clearance_m"][k])
     record = {
@@ -370,17 +372,20 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
 
 
 def run_status(finished: bool, errands_done: bool, contact_steps: int, pinned: bool,
-               failure: str | None = None) -> tuple[str, str | None]:
+               failure: str | None = None,
+               progress: tuple[int, int] | None = None) -> tuple[str, str | None]:
     """(status, reason): `completed` (every errand done, the agent finished, no contact),
     `failed` (stopped by `failure`, pinned against the office, any contact, or finished with
-    errands left), or `timeout` (still going at the time limit)."""
+    errands left), or `timeout` (still going at the time limit; `progress`, (errands done,
+    errands), says how far it got)."""
     if failure:
         return "failed", failure
     if pinned:
         return "failed", (f"pinned: in contact with the office for {PINNED_CONTACT_TICKS} "
                           "control ticks in a row")
     if not finished:
-        return "timeout", "not finished at the time limit"
+        how_far = f" ({progress[0]} of {progress[1]} errands done)" if progress else ""
+        return "timeout", f"not finished at the time limit{how_far}"
     if contact_steps:
         return "failed", f"touched the office on {contact_steps} control ticks"
     if not errands_done:
