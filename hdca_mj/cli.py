@@ -508,8 +508,8 @@ def cmd_view(args) -> None:
     agents = _couriers(args, domain)
     world = _world(args)
     args.start = _start(args, "showcase_start")
+    view.check_display()                             # before MuJoCo reaches for the display
     make_env(args.start, len(agents), world=world)   # a bad start fails before any training
-    view.check_display()
     learned = _learned_per_agent(args, domain, agents)
     view.launch(domain, agents, args.start, learned, time_limit=args.time_limit,
                 start_yaw=start_yaw(args.seed), width=args.width, height=args.height,
@@ -878,6 +878,10 @@ def main(argv: list[str] | None = None) -> int:
     from hdca_mj.agent.domain import DomainError
     from hdca_mj.util.atomic import OutputError
     argv = _join_point_values(list(sys.argv[1:] if argv is None else argv))
+    # GLFW's own warning when no window system answers (MuJoCo's GLFW backend meets it on
+    # import): `hdca view` says so in one line instead (adapters.view.check_display).
+    import warnings
+    warnings.filterwarnings("ignore", message=r"\(\d+\) b'(X11|Wayland)")
     gl = os.environ.get("MUJOCO_GL", "")
     if gl.lower() not in _MUJOCO_GL:
         print(f"hdca: error: MUJOCO_GL={gl}: valid choices are egl, osmesa, glfw (or unset)",

@@ -83,3 +83,16 @@ def test_gl_default_only_without_a_display():
     assert run(dict(base, DISPLAY=":0")) == "None"
     assert run(dict(base, MUJOCO_GL="osmesa")) == "osmesa"
     assert run(dict(base, DISPLAY=":0", MUJOCO_GL="egl")) == "egl"
+
+
+def test_view_with_a_display_nobody_answers_is_a_one_line_error(tmp_path):
+    """DISPLAY names an X server that is not there: one line, exit 2, before any training."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM",
+                                                              "WAYLAND_DISPLAY")}
+    env["DISPLAY"] = ":87"
+    proc = subprocess.run([hdca_script(), "view", "--agents", "AR,ANR,AL", "--start", "I12"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot open the display ':87'" in lines[0], proc.stderr
+    assert "training" not in proc.stdout

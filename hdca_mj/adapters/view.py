@@ -29,6 +29,28 @@ def check_display() -> None:
     if platform in ("egl", "osmesa"):
         raise ValueError(f"PYOPENGL_PLATFORM={platform}: the viewer's window needs PyOpenGL's "
                          "default platform; unset PYOPENGL_PLATFORM")
+    _check_window_system()
+
+
+def _check_window_system() -> None:
+    """GLFW must reach the display (an X server at DISPLAY, or Wayland): checked before any
+    training, so that a display nobody answers is one line, not a traceback after it."""
+    try:
+        import glfw
+    except ImportError:              # dm_control's viewer brings it; without it, it says so
+        return
+    reporting = getattr(glfw, "ERROR_REPORTING", None)
+    glfw.ERROR_REPORTING = "ignore"  # the failure is reported below, in one line
+    try:
+        ok = glfw.init()
+    finally:
+        glfw.ERROR_REPORTING = reporting
+    if not ok:
+        where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        raise ValueError(f"cannot open the display {where!r} (no window system answers): "
+                         "start one, run under xvfb-run, or headless use hdca video")
+    # Left initialised: MuJoCo's GLFW backend may have initialised it already, and the
+    # viewer uses it next (terminating it here would pull it from under them).
 
 
 def launch(domain, kinds: Sequence[str], start, learned: Sequence[Mapping | None] | None = None,
