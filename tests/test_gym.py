@@ -181,6 +181,9 @@ def test_registered_ids_and_bad_id():
     assert old.unwrapped.metadata["render_fps"] == 10
     with pytest.raises(ValueError, match="courier-errands"):
         hdca_mj.gym.make("office-chores")
+    with pytest.raises(ValueError, match=r"render_mode 'human3d': valid choices are None, "
+                       r"'human', 'rgb_array'"):
+        hdca_mj.gym.make("office-errands", render_mode="human3d")
 
 
 @pytest.mark.slow

@@ -242,6 +242,10 @@ def make(env_id: str = "courier-errands", render_mode: str | None = None,
     if env_id not in ENV_IDS:
         raise ValueError(f"env_id {env_id!r}: valid choices are {', '.join(ENV_IDS)}")
     env_class = _env_class()
+    modes = env_class.metadata.get("render_modes", [])
+    if render_mode is not None and render_mode not in modes:
+        raise ValueError(f"render_mode {render_mode!r}: valid choices are None, "
+                         f"{', '.join(map(repr, modes))}")
     domain, task = ENV_IDS[env_id]
     if time_limit is not None:
         task_kwargs["time_limit"] = time_limit
