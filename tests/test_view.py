@@ -87,6 +87,7 @@ def test_gl_default_only_without_a_display():
 
 def test_view_with_a_display_nobody_answers_is_a_one_line_error(tmp_path):
     """DISPLAY names an X server that is not there: one line, exit 2, before any training."""
+    pytest.importorskip("glfw", reason="GLFW (dm_control's viewer library) is not installed")
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM",
                                                               "WAYLAND_DISPLAY")}
     env["DISPLAY"] = ":87"
