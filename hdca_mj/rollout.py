@@ -34,6 +34,13 @@ class RunResult:
     trace: dict
 
 
+def start_yaw(seed: int) -> float:
+    """The starting heading of a seed: 0 for seed 0, else a heading drawn from the seed."""
+    if seed == 0:
+        return 0.0
+    return float(np.random.default_rng(seed).uniform(-np.pi, np.pi))
+
+
 def start_value(start: Any) -> Any:
     """A start as given on the command line or in a file: a name, or an (x, y) pair."""
     if isinstance(start, str) and "," in start:

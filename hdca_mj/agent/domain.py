@@ -239,7 +239,7 @@ def load_domain(path: str | Path | None = None, overrides: Mapping | None = None
         domain = _build(raw, path)
     except DomainError as e:
         raise DomainError(f"{path}{' + ' + overrides_source if overrides else ''}: {e}") from None
-    from hdca_mj.harness.fingerprint import digest
+    from hdca_mj.util.hashing import digest
     domain.fingerprint = digest(raw)
     return domain
 

@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hdca_mj.agent.domain import Coefficients
+# `Coefficients` (hdca_mj.agent.domain) in the annotations is not imported: the domain
+# imports this module to check what it loads, and this module needs only the arrays.
 
 
 def _shown(x: float, bound: float = 1.0) -> str:

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import json
 from pathlib import Path
-from typing import Any
 
 import hdca_mj
+from hdca_mj.util.hashing import digest  # noqa: F401  (the hashes are made of it)
 from hdca_mj.util.resources import data_dir
 
 _PACKAGE = Path(hdca_mj.__file__).resolve().parent
@@ -23,20 +22,6 @@ _PACKAGE = Path(hdca_mj.__file__).resolve().parent
 _RUN_SOURCES = ("agent", "suite", "rollout.py", "harness/spec.py", "harness/training.py",
                 "harness/testing.py", "util/atomic.py", "util/geometry.py", "util/pyfloat.py",
                 "util/toml.py")
-
-
-def digest(*parts: Any) -> str:
-    """A 16-hex-digit SHA-256 of `parts` as canonical JSON (tuples as lists)."""
-    text = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=_default)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _default(x: Any) -> Any:
-    if hasattr(x, "tolist"):
-        return x.tolist()
-    if isinstance(x, Path):
-        return str(x)
-    raise TypeError(f"cannot fingerprint {type(x).__name__}")
 
 
 @functools.lru_cache(maxsize=None)

@@ -12,6 +12,7 @@ from typing import Any, Mapping, NamedTuple
 import numpy as np
 
 from hdca_mj import rollout
+from hdca_mj.rollout import start_yaw  # noqa: F401  (a run's heading from its seed; public here)
 from hdca_mj.agent.domain import load_domain
 from hdca_mj.harness.fingerprint import code_version, digest, world_version
 from hdca_mj.harness.spec import Experiment, jsonable, run_key
@@ -40,11 +41,6 @@ def _noise_fingerprint(noise: Mapping) -> str:
     return Noise.from_dict(noise).fingerprint()
 
 
-def start_yaw(seed: int) -> float:
-    """The starting heading of a seed: 0 for seed 0, else a heading drawn from the seed."""
-    if seed == 0:
-        return 0.0
-    return float(np.random.default_rng(seed).uniform(-np.pi, np.pi))
 
 
 class RunJob(NamedTuple):

@@ -550,7 +550,7 @@ def record_with_stats(domain, agent_kinds, start, path, learned, time_limit, fps
     import mediapy
 
     from hdca_mj import rollout
-    from hdca_mj.harness.testing import start_yaw
+    from hdca_mj.rollout import start_yaw
 
     width, height = _check_size(width, height)
     fps = _check_fps(fps)
