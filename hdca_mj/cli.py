@@ -174,9 +174,8 @@ def cmd_run(args) -> int:
            + (f"; {r['reason']}" if r.get("reason") else ""))
     _print("wrote " + ", ".join(map(str, paths)))
     if r["status"] != "completed":
-        print(f"hdca run: failed: the run did not complete ({r['status']}"
-              + (f": {r['reason']}" if r.get("reason") else "") + ")", file=sys.stderr)
-        return 1
+        return _failed("run", f"the run did not complete ({r['status']}"
+                       + (f": {r['reason']}" if r.get("reason") else "") + ")")
     return 0
 
 
@@ -202,6 +201,13 @@ def cmd_train(args) -> None:
     _print(f"wrote {', '.join(map(str, written))}")
 
 
+def _failed(command: str, what: str) -> int:
+    """Exit code 1 with the one last line on stderr that says what failed (the outputs are
+    written)."""
+    print(f"hdca {command}: failed: {what}", file=sys.stderr)
+    return 1
+
+
 def _outcome(results: list[dict], what: str) -> int:
     """The exit code of commands that run experiments: 1 (and one last line saying what
     failed) if a test run did not complete or a thresholded claim does not hold, else 0."""
@@ -217,8 +223,7 @@ def _outcome(results: list[dict], what: str) -> int:
         parts.append(f"{len(failed_runs)} run(s) did not complete ({', '.join(statuses)})")
     if failed_claims:
         parts.append(f"{len(failed_claims)} claim(s) do not hold ({', '.join(failed_claims)})")
-    print(f"hdca {what}: failed: {'; '.join(parts)}", file=sys.stderr)
-    return 1
+    return _failed(what, "; ".join(parts))
 
 
 def _realization_options(sp) -> None:
@@ -258,9 +263,8 @@ def _realizations(args, names: list[str], what: str) -> int | None:
     _print(f"wrote {out / 'robust.json'}, {out / 'robust.md'} ({args.realizations} "
            f"realizations, noise {level}, in {out / 'realizations'})")
     if failed:
-        print(f"hdca {what}: failed: {len(failed)} claim(s) do not hold robustly "
-              f"({', '.join(failed)})", file=sys.stderr)
-        return 1
+        return _failed(what, f"{len(failed)} claim(s) do not hold robustly "
+                             f"({', '.join(failed)})")
     return 0
 
 
@@ -446,9 +450,8 @@ def cmd_video(args) -> int:
     _print(f"wrote {args.out}")
     failed = [r.record["agent"] for r in results if r.record["status"] != "completed"]
     if failed:
-        print(f"hdca video: failed: {len(failed)} courier run(s) did not complete "
-              f"({', '.join(failed)})", file=sys.stderr)
-        return 1
+        return _failed("video", f"{len(failed)} courier run(s) did not complete "
+                                f"({', '.join(failed)})")
     return 0
 
 
@@ -494,9 +497,8 @@ def cmd_stress(args) -> int:
     bad = sum(1 for r in results
               if r["status"] not in ("completed", "arrived") or r["contact_steps"])
     if bad:
-        print(f"hdca stress: failed: {bad} of {len(results)} case(s) did not complete or "
-              "touched a wall", file=sys.stderr)
-        return 1
+        return _failed("stress", f"{bad} of {len(results)} case(s) did not complete or "
+                                 "touched a wall")
     return 0
 
 

@@ -48,6 +48,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from hdca_mj.agent import kernels
+from hdca_mj.util.geometry import RADIUS_GROWTH, grown_search, tiles
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +157,6 @@ def _norm2(dx: float, dy: float) -> float:
     return math.sqrt(dx * dx + dy * dy)
 
 
-_EDGE_TILE = 12        # cells per side of the tiles `_edge_cells` is built in
 _EDGE_RHO = 3.0        # m, a tile's first search radius for blocks (grown x1.25 as needed)
 
 
@@ -198,7 +198,7 @@ def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.n
     than its largest corner distance (distance to a segment is convex); a block whose
     least exceeds the smallest largest is never nearest there.
 
-    Built per tile of _EDGE_TILE x _EDGE_TILE squares against the blocks whose bounding box
+    Built per tile (util.geometry.tiles) against the blocks whose bounding box
     comes within rho + h of the tile (no other block can be kept, nor be the nearest, in a
     square whose smallest largest distance is within rho; rho grows until every square's
     is): the same lists as `_edge_cells_reference`, at a cost that grows with the floor,
@@ -210,30 +210,18 @@ def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.n
     h = _EDGE_CELL / 2 * math.sqrt(2.0)
     cells = [[None] * int(count[1]) for _ in range(int(count[0]))]
     start = _EDGE_RHO
-    for i0 in range(0, count[0], _EDGE_TILE):
-        for j0 in range(0, count[1], _EDGE_TILE):
-            i1, j1 = min(i0 + _EDGE_TILE, count[0]), min(j0 + _EDGE_TILE, count[1])
-            tile = corner[i0:i1, j0:j1]
-            g = np.maximum(0.0, np.maximum(seg_lo - (tile[-1, -1] + _EDGE_CELL),
-                                           tile[0, 0] - seg_hi))
-            gap = np.hypot(g[:, 0], g[:, 1])
-            rho = start
-            while True:
-                sub = np.flatnonzero(gap <= rho + h + 1e-6)
-                if len(sub) == len(ab):
-                    keep, reach = _edge_keep(tile, a_end, ab, len2), None
-                    break
-                if len(sub):
-                    keep, reach = _edge_keep(tile, a_end[sub], ab[sub], len2[sub], True)
-                    if reach.max() <= rho:
-                        break
-                rho *= 1.25
-            start = max(_EDGE_RHO, rho / 1.25)
-            if reach is None:
-                sub = np.arange(len(ab))
-            for a in range(i1 - i0):
-                for b in range(j1 - j0):
-                    cells[i0 + a][j0 + b] = tuple(rows[e] for e in sub[keep[a, b]].tolist())
+    for i0, i1, j0, j1 in tiles(int(count[0]), int(count[1])):
+        tile = corner[i0:i1, j0:j1]
+        g = np.maximum(0.0, np.maximum(seg_lo - (tile[-1, -1] + _EDGE_CELL),
+                                       tile[0, 0] - seg_hi))
+        gap = np.hypot(g[:, 0], g[:, 1])
+        sub, keep, rho = grown_search(
+            gap, start, h + 1e-6, 1, lambda: _edge_keep(tile, a_end, ab, len2),
+            lambda s: _edge_keep(tile, a_end[s], ab[s], len2[s], True))
+        start = max(_EDGE_RHO, rho / RADIUS_GROWTH)
+        for a in range(i1 - i0):
+            for b in range(j1 - j0):
+                cells[i0 + a][j0 + b] = tuple(rows[e] for e in sub[keep[a, b]].tolist())
     return {"_cell_grid": (float(lo[0]), float(lo[1]), int(count[0]), int(count[1])),
             "_edge_cells": tuple(tuple(column) for column in cells)}
 

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from hdca_mj.suite import kernels
+from hdca_mj.util.geometry import RADIUS_GROWTH, grown_search, tiles
 
 # free_distance: how far the courier's footprint can drive straight ahead / back before it
 # touches a static box, up to this range (m; beyond it the value is the range). A courier's
@@ -25,15 +26,7 @@ CELL = 0.5             # cell size (m) of the nearest-box candidate lists
 CELL_INV = 1.0 / CELL
 _CELL_TABLES: dict = {}  # (boxes, what) -> per-cell box lists; see Boxes.shared_cells
 
-TILE = 12              # cells per side of the tiles the per-cell tables are built in
-_TILE_RHO = 4.0        # m, the first search radius of a tile's boxes (grown x1.5 as needed)
-
-
-def _tiles(nx, ny, size=TILE):
-    """(i0, i1, j0, j1) of the tiles of size x size cells covering nx x ny cells."""
-    for i0 in range(0, nx, size):
-        for j0 in range(0, ny, size):
-            yield i0, min(i0 + size, nx), j0, min(j0 + size, ny)
+_TILE_RHO = 4.0        # m, the first search radius of a tile's boxes (util.geometry grows it)
 
 
 def _rect_gap(r_lo, r_hi, lo, hi):
@@ -211,7 +204,7 @@ class Boxes:
         of C has K boxes within R, so a box with lo(b) > R is farther than K others from every
         point of C: dropping it changes nothing, ties included. Boxes keep their order.
 
-        Built per tile of TILE x TILE cells against the boxes near the tile only (a box
+        Built per tile (util.geometry.tiles) against the boxes near the tile only (a box
         whose gap to the tile exceeds rho cannot be kept, nor among the K nearest, in a cell
         whose R is within rho; rho grows until every cell's R is): the same lists as
         `candidate_cells_reference` (every cell against every box), at a cost that grows
@@ -222,23 +215,14 @@ class Boxes:
         lo, hi = self.lo, self.hi
         out = [[None] * self.cell_count[1] for _ in range(self.cell_count[0])]
         start = _TILE_RHO
-        for i0, i1, j0, j1 in _tiles(*self.cell_count):
+        for i0, i1, j0, j1 in tiles(*self.cell_count):
             t_lo, t_hi = c_lo[i0:i1, j0:j1], c_hi[i0:i1, j0:j1]
             gap = _rect_gap(t_lo[0, 0], t_hi[-1, -1], lo, hi)
-            rho = start                     # the previous tile's radius: neighbours alike
-            while True:
-                sub = np.flatnonzero(gap <= rho + 1e-6)
-                if len(sub) == len(lo):
-                    keep, reach = _nearest_keep(t_lo, t_hi, lo, hi, k), None
-                    break
-                if len(sub) >= k:
-                    keep, reach = _nearest_keep(t_lo, t_hi, lo[sub], hi[sub], k, True)
-                    if reach.max() <= rho:
-                        break
-                rho *= 1.25
-            start = max(_TILE_RHO, rho / 1.25)
-            if reach is None:
-                sub = np.arange(len(lo))
+            # From the previous tile's radius: neighbours are alike.
+            sub, keep, rho = grown_search(
+                gap, start, 1e-6, k, lambda: _nearest_keep(t_lo, t_hi, lo, hi, k),
+                lambda s: _nearest_keep(t_lo, t_hi, lo[s], hi[s], k, True))
+            start = max(_TILE_RHO, rho / RADIUS_GROWTH)
             for a in range(i1 - i0):
                 for b in range(j1 - j0):
                     out[i0 + a][j0 + b] = [self.tuples[m] for m in sub[keep[a, b]].tolist()]
@@ -272,7 +256,7 @@ class Boxes:
         lo, hi = self.lo, self.hi
         out = [[None] * self.cell_count[1] for _ in range(self.cell_count[0])]
         r2 = reach ** 2
-        for i0, i1, j0, j1 in _tiles(*self.cell_count):
+        for i0, i1, j0, j1 in tiles(*self.cell_count):
             t_lo = c_lo[i0:i1, j0:j1]
             gap = _rect_gap(t_lo[0, 0], t_lo[-1, -1] + CELL, lo, hi)
             sub = np.flatnonzero(gap <= reach + 1e-6)
