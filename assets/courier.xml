@@ -6,8 +6,9 @@
 <mujoco model="courier">
   <default>
     <default class="courier">
-      <!-- couriers touch the office (contype 1 geoms) but never each other -->
-      <geom contype="2" conaffinity="1"/>
+      <!-- couriers touch the office (contype 1 geoms) and each other (contype 2 against
+           conaffinity 2); a courier's own bodies are excluded pairwise below -->
+      <geom contype="2" conaffinity="3"/>
       <default class="chassis">
         <geom type="cylinder" size="0.18 0.02" mass="3.0"/>
       </default>
@@ -73,6 +74,7 @@
   <contact>
     <exclude name="COURIER_chassis_left_wheel" body1="COURIER" body2="COURIER_left_wheel"/>
     <exclude name="COURIER_chassis_right_wheel" body1="COURIER" body2="COURIER_right_wheel"/>
+    <exclude name="COURIER_wheels" body1="COURIER_left_wheel" body2="COURIER_right_wheel"/>
   </contact>
 
   <actuator>

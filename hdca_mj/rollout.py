@@ -19,6 +19,7 @@ from hdca_mj import suite
 from hdca_mj.agent import HDCAAgent
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.learning import coefficients_for, per_set_counts, redundant_count
+from hdca_mj.suite.task import per_courier
 
 # The run record's format: its name and version (docs: the run record's fields).
 RECORD_SCHEMA = "hdca-run/1"
@@ -79,8 +80,11 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
     if control_timestep is None:
         control_timestep = (domain.param("cognition", "dt") if domain is not None
                             else suite.courier.DEFAULT_CONTROL_TIMESTEP)
+    per = per_courier(start, n_robots)
     env = suite.load("courier", "errands",
-                      task_kwargs={"start": start_value(start), "n_robots": n_robots,
+                      task_kwargs={"start": (start_value(start) if per is None
+                                             else [start_value(v) for v in per]),
+                                   "n_robots": n_robots,
                                    "time_limit": time_limit, "start_yaw": start_yaw,
                                    "control_timestep": control_timestep,
                                    "terminate_when_done": False, "world": world,
@@ -266,6 +270,11 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     contacts = [0] * n
     in_contact = [0] * n                       # ticks in a row
     intervals: list[list[list[float]]] = [[] for _ in ks]
+    together = n > 1          # several couriers: their contacts with each other, counted apart
+    between = [0] * n
+    between_in_contact = [0] * n
+    between_intervals: list[list[list[float]]] = [[] for _ in ks]
+    min_gap = [math.inf] * n   # least distance between this courier's footprint and another's
     action = np.zeros(3 * n)
     failure = None
     if on_step:
@@ -307,18 +316,56 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
                     in_contact[k] += 1
                 else:
                     in_contact[k] = 0
+        if together:
+            _couriers_touching(physics, timestep, footprint, check_below, min_gap, between,
+                               between_in_contact, between_intervals)
         if on_step:
             on_step(env, timestep, agents)
-        if timestep.last() or max(in_contact) >= PINNED_CONTACT_TICKS:
+        if timestep.last() or max(in_contact) >= PINNED_CONTACT_TICKS or (
+                together and max(between_in_contact) >= PINNED_CONTACT_TICKS):
             break
     pinned = np.array(in_contact) >= PINNED_CONTACT_TICKS
+    if together:
+        pinned |= np.array(between_in_contact) >= PINNED_CONTACT_TICKS
     return {"timeout": failure is None and not all(a.finished for a in agents)
             and not pinned.any(),
             "pinned": pinned,
             "min_clearance_m": np.array(min_clearance), "wall_contacts": np.array(contacts),
             "contact_intervals": intervals,
             "errands_done": timestep.observation["errands_done"].copy(), "failure": failure,
-            "world": env.physics.world.name}
+            "world": env.physics.world.name,
+            **({} if not together else {
+                "courier_contacts": np.array(between), "min_courier_gap_m": np.array(min_gap),
+                "courier_contact_intervals": between_intervals})}
+
+
+def _couriers_touching(physics, timestep, footprint, check_below, min_gap, between,
+                       in_contact, intervals) -> None:
+    """One tick of the couriers' contacts with each other (in place): the least gap between
+    footprints, and the contacts, looked up only when two footprints are within
+    `check_below` of each other."""
+    poses = timestep.observation["pose"].tolist()
+    near = False
+    for k, (x, y, _) in enumerate(poses):
+        for j, (xj, yj, _) in enumerate(poses):
+            if j != k:
+                gap = math.hypot(xj - x, yj - y) - 2.0 * footprint
+                if gap < min_gap[k]:
+                    min_gap[k] = gap
+                near = near or gap < check_below
+    if not (near or any(in_contact)):
+        return
+    touching = physics.courier_contacts().tolist()
+    now = float(timestep.observation["time"][0])
+    for k in range(len(poses)):
+        if touching[k]:
+            if in_contact[k] == 0:
+                intervals[k].append([now, now])
+            intervals[k][-1][1] = now
+            between[k] += 1
+            in_contact[k] += 1
+        else:
+            in_contact[k] = 0
 
 
 def redundancy_text(record: Mapping) -> str:
@@ -370,6 +417,22 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "contact_intervals_s": [[round(a, 6), round(b, 6)]
                                 for a, b in outcome["contact_intervals"][k]],
     }
+    if "courier_contacts" in outcome:          # several couriers shared the world
+        gap = float(outcome["min_courier_gap_m"][k])
+        rules = getattr(agent, "traffic", None)
+        dt = agent.dt
+        record.update({
+            "courier_contact_steps": int(outcome["courier_contacts"][k]),
+            "courier_contact_intervals_s": [[round(a, 6), round(b, 6)] for a, b in
+                                            outcome["courier_contact_intervals"][k]],
+            "min_courier_gap_m": round(gap, 4) if math.isfinite(gap) else None,
+            "waited_s": 0.0 if rules is None else round(rules.waited_ticks * dt, 6),
+            "yielded_s": 0.0 if rules is None else round(rules.yield_ticks * dt, 6),
+            "detours": 0 if rules is None else rules.detours})
+        if record["status"] == "completed" and record["courier_contact_steps"]:
+            record["status"] = "failed"
+            record["reason"] = (f"touched another courier on "
+                                f"{record['courier_contact_steps']} control ticks")
     if getattr(agent, "perception", None) is not None:       # a world with events
         record["perceived"] = agent.perception.record()
         record["interruptions"] = sum(t.cause not in ("start", "completed", "dropped",
@@ -474,12 +537,15 @@ def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | N
 
 def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
                  learned: Mapping | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
-                 on_step: Callable | None = None, start_yaw: float = 0.0,
+                 on_step: Callable | None = None, start_yaw: Any = 0.0,
                  world: Any = None, events=None) -> list[RunResult]:
-    """Several agents as couriers of one scene from the same start (they do not interact).
+    """Several agents as couriers of one scene: they see, avoid and wait for each other
+    (`hdca_mj.agent.traffic`, `hdca_mj.suite.traffic`).
 
-    `learned`: one learned-coefficients dict for every agent, or a list of them (or None),
-    one per agent."""
+    `start`: one start for all (the couriers are placed apart near it: the task's
+    `start_points`, in each record's `placed_at`) or a list of one per courier; `start_yaw`
+    one heading or a list of one per courier. `learned`: one learned-coefficients dict for
+    every agent, or a list of them (or None), one per agent."""
     env = make_env(start, len(kind_names), time_limit, start_yaw=start_yaw,
                    control_timestep=domain.param("cognition", "dt"), world=world,
                    events=events)
@@ -489,5 +555,11 @@ def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
     agents = [make_agent(domain, name, world_map, per_agent[k], courier=k)
               for k, name in enumerate(kind_names)]
     outcome = rollout(env, agents, on_step)
-    return [RunResult(run_record(a, start, outcome, k), a.trace())
-            for k, a in enumerate(agents)]
+    per = per_courier(start, len(agents))
+    results = []
+    for k, a in enumerate(agents):
+        record = run_record(a, start if per is None else per[k], outcome, k)
+        if len(agents) > 1:
+            record["placed_at"] = [round(float(v), 6) for v in env.task.start_points[k]]
+        results.append(RunResult(record, a.trace()))
+    return results

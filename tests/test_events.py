@@ -52,7 +52,8 @@ def test_a_closed_target_refuses_until_its_time_and_a_stock_runs_out():
     events = [{"type": "target_closed", "target": "payroll", "until": 1.0},
               {"type": "target_stock", "target": "mail_room", "items": 1}]
     env = suite.load("courier", "errands", task_kwargs={
-        "start": (3.0, 12.0), "start_yaw": 0.0, "events": events, "n_robots": 2})
+        "start": [(3.0, 12.0), (2.5, 12.0)], "start_yaw": 0.0, "events": events,
+        "n_robots": 2})
     ts = env.reset()
     ts = env.step([0, 0, 1, 0, 0, 1])                     # both ask at payroll: closed
     np.testing.assert_array_equal(ts.observation["refused"][:, 1], [1.0, 1.0])
@@ -62,7 +63,7 @@ def test_a_closed_target_refuses_until_its_time_and_a_stock_runs_out():
     ts = env.step([0, 0, 1, 0, 0, 0])                     # after 1 s courier 0 is served
     assert ts.observation["serviced"][0, 1] == 1.0 and not ts.observation["refused"].any()
     env.physics.place_courier(0, 18.0, 3.0, 0.0)
-    env.physics.place_courier(1, 18.0, 3.0, 0.0)
+    env.physics.place_courier(1, 18.0, 3.5, 0.0)            # apart: couriers touch
     ts = env.step([0, 0, 1, 0, 0, 0])                     # the mail room's one item
     assert ts.observation["serviced"][0, 0] == 1.0
     ts = env.step([0, 0, 0, 0, 0, 1])                     # none left for courier 1: empty

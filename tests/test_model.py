@@ -240,7 +240,7 @@ def test_accessors():
 def test_wall_contacts_counts_pushing_into_a_block():
     physics = make_physics(2)
     physics.place_courier(0, 3.0, 12.0, np.pi / 2)      # faces north, block_00 1.0 ahead
-    physics.place_courier(1, 3.0, 12.0, -np.pi / 2)     # faces south, block_10 1.0 ahead
+    physics.place_courier(1, 9.0, 12.0, -np.pi / 2)     # faces south, block_11 1.0 ahead
     m, d = physics.model.ptr, physics.data.ptr
     d.ctrl[:] = 10.0
     mj.mj_step(m, d, 400)
@@ -303,3 +303,16 @@ def test_obstacle_offsets_match_brute_force_everywhere(k):
         c, s = np.cos(yaw), np.sin(yaw)
         np.testing.assert_allclose(got, off[order] @ np.array([[c, -s], [s, c]]), atol=1e-9,
                                    err_msg=str((x, y, yaw)))
+
+
+def test_couriers_touch_each_other_and_count_apart_from_walls():
+    physics = make_physics(2)
+    physics.place_courier(0, 11.0, 12.0, 0.0)           # nose to nose, 1 m apart
+    physics.place_courier(1, 12.0, 12.0, np.pi)
+    m, d = physics.model.ptr, physics.data.ptr
+    d.ctrl[:] = 10.0
+    mj.mj_step(m, d, 300)
+    assert np.all(physics.courier_contacts() >= 1), physics.courier_contacts()
+    assert physics.wall_contacts().tolist() == [0, 0]
+    x0, x1 = physics.courier_poses()[:, 0]
+    assert x1 - x0 > 0.3, "they stop against each other, not through"

@@ -83,6 +83,7 @@ def test_all_errands_reward_and_termination():
         rewards.append(ts.reward)
     assert rewards == [0.125, 0.25, 0.375, 0.5]       # courier 1 has done nothing
     assert ts.mid()
+    env.physics.place_courier(0, 6.0, 6.0, 0.0)        # away: the targets serve one at a time
     for target in ["mail_room", "payroll", "supply_cabinet"]:
         ts = serve(env, 1, target)
     assert ts.mid() and ts.reward == pytest.approx(0.875)
@@ -143,3 +144,39 @@ def test_service_where_the_agent_asks(target):
         env.physics.place_courier(0, *point, 0.0)
         obs = env.step(np.array([0.0, 0.0, 1.0])).observation
         np.testing.assert_array_equal(obs["serviced"][0], expected)
+
+
+def test_a_target_serves_one_courier_at_a_time():
+    env = make_env(n=2, start=["I00", "I33"])
+    ts = serve(env, 0, "payroll")
+    assert ts.observation["serviced"][0, 1] == 1.0
+    # Courier 0 is still within the service radius: it holds the payroll target.
+    np.testing.assert_array_equal(ts.observation["target_busy"], [[0, 0, 0, 0, 0],
+                                                                  [0, 1, 0, 0, 0]])
+    x, y = APPROACH_POINTS["payroll"]
+    env.physics.place_courier(1, x + 0.5, y, 0.0)     # beside it, 1.1 m from the site
+    action = np.zeros(6)
+    action[5] = 1.0
+    ts = env.step(action)
+    assert ts.observation["serviced"][1, 1] == 0.0, "refused while courier 0 holds it"
+    env.physics.place_courier(0, 6.0, 6.0, 0.0)       # courier 0 leaves: the target is free
+    ts = env.step(action)
+    assert ts.observation["serviced"][1, 1] == 1.0
+    # now courier 1 holds it (courier 0 sees it busy, courier 1 does not)
+    np.testing.assert_array_equal(ts.observation["target_busy"], [[0, 1, 0, 0, 0],
+                                                                  [0, 0, 0, 0, 0]])
+
+
+def test_one_courier_at_a_time_is_switchable(monkeypatch):
+    from hdca_mj.suite import traffic
+    real = traffic.parameter
+    monkeypatch.setattr(traffic, "parameter", lambda section, name: 0.0 if (
+        section, name) == ("service", "one_at_a_time") else real(section, name))
+    env = make_env(n=2, start=["I00", "I33"])
+    serve(env, 0, "payroll")
+    x, y = APPROACH_POINTS["payroll"]
+    env.physics.place_courier(1, x + 0.5, y, 0.0)
+    action = np.zeros(6)
+    action[5] = 1.0
+    ts = env.step(action)
+    assert ts.observation["serviced"][:, 1].tolist() == [1.0, 1.0]

@@ -93,18 +93,30 @@ def test_observation_layout(domain, task):
     env = suite.load(domain, task, task_kwargs={"n_robots": n, "start": "I00", "start_yaw": 0.0})
     shapes = {k: v.shape for k, v in env.observation_spec().items()}
     assert list(shapes) == ["pose", "wheel_speed", "target_offset", "obstacle_offset",
-                            "free_distance", "serviced", "errands_done", "carrying", "time"]
+                            "free_distance", "serviced", "errands_done", "carrying",
+                            "courier_seen", "courier_offset", "courier_heading",
+                            "courier_velocity", "target_busy", "time"]
     assert shapes == {"pose": (n, 3), "wheel_speed": (n, 2), "target_offset": (n, 5, 2),
                       "obstacle_offset": (n, 6, 2), "free_distance": (n, 2),
                       "serviced": (n, 5), "errands_done": (n, 4), "carrying": (n, 4),
-                      "time": (1,)}
+                      "courier_seen": (n, n - 1), "courier_offset": (n, n - 1, 2),
+                      "courier_heading": (n, n - 1), "courier_velocity": (n, n - 1, 2),
+                      "target_busy": (n, 5), "time": (1,)}
+    one = suite.load(domain, task, task_kwargs={"start": "I00", "start_yaw": 0.0})
+    assert list(one.observation_spec()) == ["pose", "wheel_speed", "target_offset",
+                                            "obstacle_offset", "free_distance", "serviced",
+                                            "errands_done", "carrying", "time"]
     obs = env.reset().observation
-    np.testing.assert_allclose(obs["pose"], [[0.0, 18.0, 0.0]] * n, atol=1e-9)
+    # one start for three couriers: placed apart near it (I00 is the north-west corner:
+    # east and south are hallway)
+    np.testing.assert_allclose(obs["pose"], [[0.0, 18.0, 0.0], [0.8, 18.0, 0.0],
+                                             [0.0, 17.2, 0.0]], atol=1e-9)
     np.testing.assert_array_equal(obs["carrying"], [[1, 0, 0, 0]] * n)
     for _ in range(20):
         obs = env.step(np.tile([10.0, 10.0, 0.0], n)).observation
-    assert np.all(obs["pose"][:, 0] > 0.3)          # all three drove east, side by side
-    np.testing.assert_allclose(obs["pose"], obs["pose"][[0, 0, 0]], atol=1e-9)
+    # couriers 0 and 1, one behind the other along the hallway, drove east alike
+    np.testing.assert_allclose(obs["pose"][1] - obs["pose"][0], [0.8, 0.0, 0.0], atol=1e-6)
+    assert obs["pose"][0, 0] > 0.3
     assert obs["time"][0] == 20 * env.control_timestep()
 
 
@@ -223,7 +235,9 @@ def test_good_values():
         "service_radius": 0.5, "time_limit": 10})
     assert env.control_timestep() == pytest.approx(0.02)
     obs = env.reset().observation
-    np.testing.assert_allclose(obs["pose"], [[12.0, 7.0, -1.0]] * 2, atol=1e-9)
+    # Two couriers at one start are placed apart along the hallway (0.8 m; east is a block)
+    np.testing.assert_allclose(obs["pose"], [[12.0, 7.0, -1.0], [12.0, 7.8, -1.0]], atol=1e-9)
+    assert env.task.start_points == [(12.0, 7.0), (12.0, 7.8)]
 
 
 # The courier's footprint (radius 0.21 m, wheels included) fits 1 cm off each face.
@@ -253,7 +267,8 @@ def _brute_obstacle_offsets(world_map, x, y, yaw, k=6):
 def test_observation_matches_the_physics_now(n_robots):
     """Every step's observation is the state after that step (not stale), entry by entry."""
     env = suite.load("courier", "errands", task_kwargs={      # 0.6 m from the payroll site
-        "n_robots": n_robots, "start": (3.0, 11.6), "start_yaw": 0.4})
+        "n_robots": n_robots, "start": [(3.0, 11.6), (2.6, 11.8), (3.4, 11.8)][:n_robots]
+        if n_robots > 1 else (3.0, 11.6), "start_yaw": 0.4})
     physics, task = env.physics, env.task
     world_map = physics.world_map()
     policy = uniform_random_policy(env.action_spec(), 3)
@@ -286,7 +301,9 @@ def test_observation_matches_the_physics_now(n_robots):
         np.testing.assert_array_equal(
             time_step.observation["wheel_speed"].ravel(),
             physics.data.qvel[physics._wheel_dof_idx.ravel()])  # pylint: disable=protected-access
-    assert np.all(time_step.observation["serviced"][:, 1] == 1.0)    # payroll, at step 1
+    # payroll, at step 1: the first courier to ask holds it (one at a time); the others
+    # are served at step 20 only if the holder has left its service radius by then
+    assert time_step.observation["serviced"][0, 1] == 1.0
 
 
 def test_unknown_domain_and_task():
@@ -353,6 +370,9 @@ def test_observations_dont_contain_constant_elements(domain, task):
         constant = np.all(np.array(arrays) == arrays[0], axis=0)
         if name in ERRAND_STATE:
             assert np.all(constant), name     # no random action asks for service at a target?
+        elif name in ("courier_seen", "target_busy"):
+            # constant here as the errand state is: in range all along, no target held
+            assert np.all(constant), name
         else:
             assert not np.any(constant), name
 
@@ -502,3 +522,39 @@ def test_huge_finite_actions_are_clipped_and_infinite_ones_refused():
     for bad in ([np.inf, 0.0, 0.0], [0.0, -np.inf, 0.0], [0.0, 0.0, np.nan]):
         with pytest.raises(ValueError, match="finite"):
             env.step(np.array(bad))
+
+
+def test_what_couriers_sense_of_each_other_is_the_geometry():
+    env = suite.load("courier", "errands", task_kwargs={
+        "n_robots": 3, "start": [(12.0, 12.0), (13.0, 12.2), (12.0, 15.5)],
+        "start_yaw": [0.0, 3.0, -1.5]})
+    obs = env.reset().observation
+    poses = env.physics.courier_poses()
+    for k in range(3):
+        others = [j for j in range(3) if j != k]
+        x, y, yaw = poses[k]
+        c, s = np.cos(yaw), np.sin(yaw)
+        for i, j in enumerate(others):
+            d = poses[j, :2] - poses[k, :2]
+            local = [c * d[0] + s * d[1], -s * d[0] + c * d[1]]
+            seen = float(np.hypot(*d) <= 4.0)
+            assert obs["courier_seen"][k, i] == seen
+            np.testing.assert_allclose(obs["courier_offset"][k, i],
+                                       np.multiply(local, seen), atol=1e-12)
+            rel = (poses[j, 2] - yaw + np.pi) % (2 * np.pi) - np.pi
+            np.testing.assert_allclose(obs["courier_heading"][k, i], rel * seen, atol=1e-12)
+    # 0 -> 1: 1.0 m ahead, 0.2 m left: the footprints (0.21 m each) touch after
+    # 1.0 - sqrt(0.42^2 - 0.2^2) m; the way back is free.
+    r = env.physics.footprint_radius
+    np.testing.assert_allclose(obs["free_distance"][0], [1.0 - np.sqrt((2 * r) ** 2 - 0.04),
+                                                         1.0], atol=1e-9)
+    assert obs["courier_seen"][0, 1] == 1.0 and obs["courier_seen"][2, 0] == 1.0
+    ts = env.step(np.tile([10.0, 10.0, 0.0], 3))
+    for _ in range(5):
+        ts = env.step(np.tile([10.0, 10.0, 0.0], 3))
+    v = env.physics.courier_velocities()
+    x, y, yaw = env.physics.courier_poses()[0]
+    c, s = np.cos(yaw), np.sin(yaw)
+    np.testing.assert_allclose(ts.observation["courier_velocity"][0, 0],
+                               [c * v[1][0] + s * v[1][1], -s * v[1][0] + c * v[1][1]],
+                               atol=1e-12)

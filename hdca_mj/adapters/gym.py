@@ -79,8 +79,9 @@ def observation_bounds(env) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     within +-D, D the diagonal of the box holding the interior, every static box and every
     target site (a courier is inside the interior); free_distance [0, 1 m]; serviced,
     errands_done, blocked_seen [0, 1]; refused [0, 2]; carrying: the least and greatest count
-    the world's errand effects can reach (each target serves a courier at most once); time
-    [0, time limit].
+    the world's errand effects can reach (each target serves a courier at most once); with
+    several couriers courier_seen and target_busy [0, 1], courier_offset within +-the sensing
+    range, courier_heading [-pi, pi], courier_velocity unbounded; time [0, time limit].
     """
     physics, task = env.physics, env.task
     world = physics.world
@@ -115,6 +116,8 @@ def observation_bounds(env) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     steps = float(env._step_limit)  # pylint: disable=protected-access
     time_limit = (inf if math.isinf(steps)
                   else round(math.ceil(steps - 1e-6) * float(env.control_timestep()), 9))
+    from hdca_mj.suite import traffic
+    sensing_range = traffic.parameter("sensing", "courier_range")
     per_row = {
         "pose": ([xlo, ylo, -math.pi], [xhi, yhi, math.pi]),
         "wheel_speed": (-inf, inf),
@@ -127,6 +130,12 @@ def observation_bounds(env) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         "refused": (0.0, 2.0),
         "blocked_seen": (0.0, 1.0),
         "blocked_offset": (-d, d),
+        # several couriers (hdca_mj.suite.traffic): the others within the sensing range
+        "courier_seen": (0.0, 1.0),
+        "courier_offset": (-sensing_range, sensing_range),
+        "courier_heading": (-math.pi, math.pi),
+        "courier_velocity": (-inf, inf),
+        "target_busy": (0.0, 1.0),
         "time": (0.0, time_limit),
     }
     out = {}

@@ -17,12 +17,13 @@ its courier's row of `pose`, `target_offset`, `obstacle_offset`, `serviced` and 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Mapping
 
 import numpy as np
 
 from hdca_mj.agent import (automaton, cognition, deliberation, kernels, learning, mechanisms,
-                           navigation, perception)
+                           navigation, perception, traffic)
 from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode_name
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
@@ -123,6 +124,7 @@ class HDCAAgent:
         self._waypoint_radius = domain.param("navigation", "waypoint_radius")
         self._service_radius = domain.param("navigation", "service_request_radius")
         self._distances = np.zeros(len(domain.targets))     # `perceive`'s, every tick
+        self._footprint = float(world_map["footprint_radius"])
         self.reset()
 
     # ------------------------------------------------------------------ state and record
@@ -141,8 +143,12 @@ class HDCAAgent:
         self.time = 0.0
         self.finish_time: float | None = None
         self.navigator.reset()
+        # Several couriers (`hdca_mj.agent.traffic`): made on the first observation with
+        # other couriers; None alone.
+        self.traffic: traffic.Traffic | None = None
         self._interrupted: str | None = None
         self._position = [0.0, 0.0]
+        self._home: tuple[float, float] | None = None   # the first observed position
         self._trace_t: list[float] = []
         self._trace_x: list[float] = []          # every tick's state vector, one after another
         self._trace_mode: list[int] = []
@@ -223,6 +229,14 @@ class HDCAAgent:
                     self._select(cause)
 
         self._record()
+        if self._home is None:
+            self._home = tuple(self._position)
+        if self.finished and "courier_seen" in observation and self._traffic().p.park:
+            # Several couriers: a finished one goes back to where it started, out of the
+            # others' way (`[traffic] park_when_finished`); it stops there.
+            if math.dist(self._position, self._home) > self._waypoint_radius:
+                return self.drive_to(observation, np.array(self._home), service=False)
+            return np.zeros(3)
         if self.finished or self.mode is None:
             return np.zeros(3)
         return self.drive_to(observation, self.approach_xy[self.mode],
@@ -293,10 +307,26 @@ class HDCAAgent:
         """Action (left, right, service) that drives this courier along the planned route to
         `goal` (m, world)."""
         k = self.courier
-        left, right = self.navigator.wheels(observation["pose"][k],
-                                            observation["obstacle_offset"][k],
-                                            observation["free_distance"][k], goal)
+        if "courier_seen" in observation:           # other couriers share the world
+            left, right = self._traffic().drive(self.navigator, observation, goal, self.time,
+                                                self._target_row())
+        else:
+            left, right = self.navigator.wheels(observation["pose"][k],
+                                                observation["obstacle_offset"][k],
+                                                observation["free_distance"][k], goal)
         return np.array([left, right, 1.0 if service else 0.0])
+
+    def _traffic(self) -> traffic.Traffic:
+        """This courier's traffic rules (made on the first tick with other couriers)."""
+        if self.traffic is None:
+            self.traffic = traffic.make(self.domain, self.courier, self._footprint)
+        return self.traffic
+
+    def _target_row(self) -> int | None:
+        """The observation row of the current task's target (None without a task)."""
+        if self.mode is None or self.mode < 0:
+            return None
+        return int(self.target_rows[self.mode]) if self.target_rows is not None else self.mode
 
     def _record(self) -> None:
         s = self.state

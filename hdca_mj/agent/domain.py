@@ -17,6 +17,7 @@ coefficient classes, links and agent kinds) live here, beside the `Domain` they 
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Mapping, Union
@@ -405,6 +406,23 @@ class _Perception(Strict):
     recheck_range: _Param
 
 
+class _Traffic(Strict):
+    anticipation_time: _NonNegative
+    passing_offset: _NonNegative
+    oncoming_angle: _param(lambda v: 0 <= v <= math.pi / 2, "{:g}: valid range is 0..pi/2 rad")
+    lane_offset: _NonNegative
+    lane_lookahead: _Positive
+    yield_distance: _NonNegative
+    yield_free: _NonNegative
+    yield_angle: _param(lambda v: 0 <= v <= math.pi / 2, "{:g}: valid range is 0..pi/2 rad")
+    deadlock_time: _Positive
+    deadlock_progress: _Positive
+    deadlock_distance: _Positive
+    detour_time: _Positive
+    wait_distance: _NonNegative
+    park_when_finished: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
+
+
 class _GradedGround(Strict):
     length_scale: _Positive
     settle_time: _Positive
@@ -456,6 +474,8 @@ class _DomainFile(Strict):
     perception: _Perception
     # Optional: absent, the mechanism that needs it cannot be switched on.
     graded_ground: _GradedGround | None = None
+    # Optional: several couriers in one world need it (hdca_mj/agent/traffic.py).
+    traffic: _Traffic | None = None
 
 
 def _parameter(p: _Param, name: str) -> Parameter:
@@ -482,7 +502,7 @@ def _build(raw: Mapping, path: Path) -> Domain:
                                  parameters["coefficients"])
     parameters["links"] = _links(m.links, coefficients, tasks, desires, tuple(targets),
                                  task_desire, redundancy)
-    for section in (*_SECTIONS, "graded_ground"):
+    for section in (*_SECTIONS, "graded_ground", "traffic"):
         if getattr(m, section) is not None:
             parameters[section] = {n: _parameter(p, f"{section}.{n}")
                                    for n, p in getattr(m, section)}

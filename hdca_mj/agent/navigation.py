@@ -559,17 +559,19 @@ class Navigator:
         self._ticks = 0
         self.braking_ticks = 0   # ticks below the free speed (the speed bound acting)
 
-    def _follow(self, route: list[tuple[float, float]]) -> None:
+    def _follow(self, route: list[tuple[float, float]], origin=None) -> None:
         """Follows `route` (waypoints, m): `route` ahead, `_route_xy[_passed:]` the same
-        as an array."""
+        as an array; `origin`: where the courier was when it was planned."""
         self.route, self._route_xy, self._passed = route, np.array(route), 0
+        self._origin = origin
 
     def forget_route(self) -> None:
         """Plans anew on the next tick (the goal may be the same)."""
         self.route = []
 
     def wheels(self, pose: np.ndarray, obstacles: np.ndarray, free: np.ndarray,
-               goal: np.ndarray) -> tuple[float, float]:
+               goal: np.ndarray, lane: tuple[float, float] | None = None
+               ) -> tuple[float, float]:
         """(left, right) wheel speeds (rad/s) for one tick toward `goal` (m, world).
 
         Args:
@@ -577,13 +579,17 @@ class Navigator:
           obstacles: (K, 2) nearest obstacle points, courier frame (m).
           free: (2,) free distance ahead and behind (m).
           goal: (2,) world frame (m).
+          lane: None (the paper's navigation: the attractor is the next waypoint), or
+            (offset, lookahead) m: the attractor is the point `lookahead` ahead along the
+            line from the last waypoint to the next, `offset` to its right (a lane: several
+            couriers, `hdca_mj.agent.traffic`).
         """
         x, y, yaw = pose.tolist()
         position = (x, y)
         self._ticks += 1
         goal_key = (float(goal[0]), float(goal[1]))
         if not self.route or goal_key != self.goal:
-            self._follow(self.graph.route(position, goal)[1])
+            self._follow(self.graph.route(position, goal)[1], position)
             self.goal = goal_key
         elif self._ticks % self.replan_every == 0:
             # Re-plan from where the courier is, but keep the route it follows unless the new
@@ -593,22 +599,57 @@ class Navigator:
             length, route = self.graph.route(position, goal)
             if (length < kernels.polyline_length(x, y, self._route_xy[self._passed:])
                     - self.hysteresis or not self.graph.visible(position, self.route[0])):
-                self._follow(route)
+                self._follow(route, position)
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
             route.pop(0)
             self._passed += 1
         if self.substeps > 1:    # forward_speed, target_weight, heading_command, wheel_speeds
-            waypoint = route[0]
+            waypoint = route[0] if lane is None else self._lane_point(x, y, *lane)
             left, right, v = kernels.wheel_command(
                 yaw, x, y, waypoint[0], waypoint[1], obstacles, free, self._heading_array,
                 self._drive_array, self.dt, self.substeps)
         else:
             v = forward_speed(*free.tolist(), self.speed)
-            left, right = wheel_speeds(v, turn_rate(yaw, position, route[0], obstacles,
+            waypoint = route[0] if lane is None else self._lane_point(x, y, *lane)
+            left, right = wheel_speeds(v, turn_rate(yaw, position, waypoint, obstacles,
                                                     self.heading, target_weight(v, self.speed)),
                                        self.heading)
         if v < self.speed.speed:
             self.braking_ticks += 1
         return left, right
+
+    def _segment(self, x: float, y: float):
+        """The line the courier follows: (its start, the next waypoint), m."""
+        if self._passed > 0:
+            a = tuple(self._route_xy[self._passed - 1].tolist())
+        elif self._origin is not None:
+            a = self._origin
+        else:
+            a = (x, y)
+        return a, self.route[0]
+
+    def lane_offset(self, x: float, y: float) -> float:
+        """How far (m) the courier at (x, y) is right of the line it follows (negative:
+        left of it)."""
+        (ax, ay), (wx, wy) = self._segment(x, y)
+        dx, dy = wx - ax, wy - ay
+        length = math.hypot(dx, dy)
+        if length < 1e-6:
+            return 0.0
+        return ((x - ax) * dy - (y - ay) * dx) / length
+
+    def _lane_point(self, x: float, y: float, offset: float, lookahead: float
+                    ) -> tuple[float, float]:
+        """The attractor in a lane (`wheels`' `lane`): `lookahead` m ahead of the courier's
+        projection on the line from the last waypoint (or where the route was planned) to
+        the next, and `offset` m to the right of it; not beyond the next waypoint along."""
+        (ax, ay), (wx, wy) = self._segment(x, y)
+        dx, dy = wx - ax, wy - ay
+        length = math.hypot(dx, dy)
+        if length < 1e-6:
+            return wx, wy
+        ux, uy = dx / length, dy / length
+        s = min(length, (x - ax) * ux + (y - ay) * uy + lookahead)
+        return ax + s * ux + offset * uy, ay + s * uy - offset * ux

@@ -110,6 +110,7 @@ class Physics(mujoco.Physics):
             operator.itemgetter(*self._wheel_sensor_idx[k].tolist(),
                                 *self._to_target_idx[k].ravel().tolist()) for k in ks]
         self._qpos_start = [int(i) for i in m.jnt_qposadr[roots]]
+        self._root_dof_start = [int(i) for i in m.jnt_dofadr[roots]]
         self._qpos_start_array = np.array(self._qpos_start, dtype=np.int64)
         self._sensed_index = np.array(
             [[*self._wheel_sensor_idx[k].tolist(), *self._to_target_idx[k].ravel().tolist()]
@@ -210,6 +211,12 @@ class Physics(mujoco.Physics):
         """(n, 3) [x, y, yaw] of each courier in the world frame (yaw in (-pi, pi])."""
         q = self._qpos_view.tolist()
         return np.array([(q[a], q[a + 1], quat_yaw(*q[a + 3:a + 7])) for a in self._qpos_start])
+
+    def courier_velocities(self):
+        """(n, 2) planar velocity of each courier's body origin in the world frame, m/s (the
+        free joint's linear velocity)."""
+        v = self._d.qvel.tolist()
+        return [(v[a], v[a + 1]) for a in self._root_dof_start]
 
     def wheel_speeds(self):
         """(n, 2) [left, right] wheel joint speeds, rad/s (positive drives forward)."""
@@ -315,6 +322,15 @@ class Physics(mujoco.Physics):
         hits = np.concatenate([owner[:, 0][static[:, 1] & (owner[:, 0] >= 0)],
                                owner[:, 1][static[:, 0] & (owner[:, 1] >= 0)]])
         return np.bincount(hits, minlength=self._n)
+
+    def courier_contacts(self):
+        """(n,) number of contacts between each courier and the other couriers."""
+        ncon = self._d.ncon
+        if ncon == 0 or self._n < 2:
+            return np.zeros(self._n, dtype=int)
+        owner = self._geom_owner[self._d.contact.geom[:ncon]]              # (ncon, 2)
+        pairs = owner[(owner[:, 0] >= 0) & (owner[:, 1] >= 0) & (owner[:, 0] != owner[:, 1])]
+        return np.bincount(pairs.ravel(), minlength=self._n)
 
     def contact_margin(self):
         """The largest geom margin of the model (m): MuJoCo makes a contact between two geoms

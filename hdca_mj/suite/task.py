@@ -18,6 +18,7 @@ from dm_env import specs
 from hdca_mj.suite import events as world_events
 from hdca_mj.suite import kernels
 from hdca_mj.suite import sensing
+from hdca_mj.suite import traffic
 from hdca_mj.suite.physics import MAX_ROBOTS, quat_yaw
 from hdca_mj.suite.world import load_world
 from hdca_mj.util.schema import is_finite_real
@@ -54,6 +55,16 @@ def check_positive(name, value):
     if not is_finite_real(value) or value <= 0:
         raise ValueError(f"{name} {value!r}: valid range is a finite number > 0")
     return float(value)
+
+
+def per_courier(value, n):
+    """`value` as a list of n per-courier values if it is one (a list or tuple of n starts,
+    each a name or a point, or of n headings), else None."""
+    if n < 2 or not isinstance(value, (list, tuple)) or len(value) != n:
+        return None
+    if all(isinstance(v, (str, list, tuple)) for v in value):
+        return list(value)
+    return None
 
 
 def check_start(start, physics):
@@ -242,11 +253,31 @@ class Errands(base.Task):
             raise ValueError(f"events: {len(self._world.blockers)} hallway_blocked events "
                              f"but {physics.n_blockers()} blocker bodies in the model "
                              "(build it with get_model_and_assets(n_robots, world, events))")
-        self._start = check_start(start, physics)         # None: drawn every episode
-        if start_yaw is not None and not is_finite_real(start_yaw):
-            raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in rad, "
-                             "or None (random)")
-        self._start_yaw = None if start_yaw is None else float(start_yaw)
+        # One start for every courier (several are placed apart near it), or one per courier.
+        starts = per_courier(start, self._n)
+        self._starts = (None if starts is None
+                        else [check_start(v, physics) for v in starts])  # None: random
+        self._start = None if starts is not None else check_start(start, physics)
+        yaws = per_courier(start_yaw, self._n) if isinstance(start_yaw, (list, tuple)) else None
+        if isinstance(start_yaw, (list, tuple)) and yaws is None:
+            yaws = (list(start_yaw) if len(start_yaw) == self._n else [float("nan")])
+        for yaw in (yaws if yaws is not None else [start_yaw]):
+            if yaw is not None and not is_finite_real(yaw):
+                raise ValueError(f"start_yaw {start_yaw!r}: valid range is a finite angle in "
+                                 f"rad, None (random), or a list of {self._n} of them (one "
+                                 "per courier)")
+        self._start_yaws = None if yaws is None else [None if v is None else float(v)
+                                                      for v in yaws]
+        self._start_yaw = (None if start_yaw is None or yaws is not None
+                           else float(start_yaw))
+        # Several couriers: what they sense of each other, which target serves whom.
+        self._traffic = None
+        if self._n > 1:
+            self._traffic = traffic.Sensing(self._n, physics.footprint_radius,
+                                            traffic.parameter("sensing", "courier_range"),
+                                            sensing.FREE_DISTANCE_RANGE)
+            self._holders = (traffic.Holders(len(physics.world.targets))
+                             if traffic.parameter("service", "one_at_a_time") else None)
         self._service_radius = check_positive("service_radius", service_radius)
         for name, flag in (("terminate_when_done", terminate_when_done),
                            ("normalized_actions", normalized_actions)):
@@ -291,6 +322,12 @@ class Errands(base.Task):
             ("refused", np.float64, (nt,)),
             ("blocked_seen", np.float64, (len(self._world.blockers),)),
             ("blocked_offset", np.float64, (len(self._world.blockers), 2)),
+        ]) + ([] if self._traffic is None else [
+            ("courier_seen", np.float64, (n - 1,)),
+            ("courier_offset", np.float64, (n - 1, 2)),
+            ("courier_heading", np.float64, (n - 1,)),
+            ("courier_velocity", np.float64, (n - 1, 2)),
+            ("target_busy", np.float64, (nt,)),
         ]))
         self._refused = np.zeros((n, nt))
         self._flat = {}                   # `observation_flat`'s bound arguments, per (K, E)
@@ -321,14 +358,50 @@ class Errands(base.Task):
             if physics.clearance_at([[x, y]])[0] >= _RANDOM_START_CLEARANCE:
                 return float(x), float(y)
 
+    def _random_starts(self, physics, n):
+        """n random starts (`_random_start`), at least `[placement] random_separation` m
+        apart."""
+        apart = traffic.parameter("placement", "random_separation")
+        points = []
+        while len(points) < n:
+            p = self._random_start(physics)
+            if all(math.dist(p, q) >= apart for q in points):
+                points.append(p)
+        return points
+
+    def _episode_starts(self, physics):
+        """This episode's start point of every courier."""
+        n = self._n
+        if self._starts is not None:                  # one per courier
+            drawn = iter(self._random_starts(physics, sum(v is None for v in self._starts)))
+            return [v if v is not None else next(drawn) for v in self._starts]
+        if self._start is None:
+            return self._random_starts(physics, n) if n > 1 else [self._random_start(physics)]
+        if n == 1:
+            return [self._start]
+        return traffic.spread_starts(self._start, n, physics.clearance_at,
+                                     traffic.parameter("placement", "spacing"),
+                                     physics.footprint_radius)
+
     def initialize_episode(self, physics):
-        x, y = self._start if self._start is not None else self._random_start(physics)
-        yaw = (self._start_yaw if self._start_yaw is not None
-               else float(self.random.uniform(-math.pi, math.pi)))
-        self.start_point, self.start_heading = (x, y), yaw
+        points = self._episode_starts(physics)
+        yaws = []
         for k in range(self._n):
-            physics.place_courier(k, x, y, yaw, forward=False)
+            given = (self._start_yaws[k] if self._start_yaws is not None
+                     else self._start_yaw)
+            yaws.append(given if given is not None
+                        else float(self.random.uniform(-math.pi, math.pi)))
+            if self._start_yaws is None and self._start_yaw is None:
+                break                                   # one drawn heading for all
+        yaws += [yaws[0]] * (self._n - len(yaws))
+        (x, y), yaw = points[0], yaws[0]
+        self.start_point, self.start_heading = (x, y), yaw
+        self.start_points, self.start_headings = [tuple(p) for p in points], yaws
+        for k in range(self._n):
+            physics.place_courier(k, *points[k], yaws[k], forward=False)
         self._reset_errands()
+        if self._traffic is not None and self._holders is not None:
+            self._holders.reset()
         if self._world is not None:
             self._world.reset()
             self._refused[:] = 0.0
@@ -385,12 +458,17 @@ class Errands(base.Task):
         near = (d[..., 0] ** 2 + d[..., 1] ** 2) <= self._service_radius ** 2
         hits = near & request[:, None] & (self._serviced == 0.0)
         now = physics.step_time()
+        holders = self._holders if self._traffic is not None else None
+        if holders is not None:
+            holders.release(near.tolist())
         for k, i in zip(*np.nonzero(hits)):
             if self._world is not None:
                 code = self._world.refusal(int(i), now)
                 if code:
                     self._refused[k, i] = float(code)
                     continue
+            if holders is not None and not holders.may_serve(int(k), int(i)):
+                continue
             self._serviced[k, i] = 1.0
             errand = self._layout.target_errand[i]
             self._errands_done[k, errand] = 1.0
@@ -407,6 +485,8 @@ class Errands(base.Task):
         # One fresh array holds the whole observation: one record per courier (a structured
         # view, `self._row_dtype`), then the time; every entry is a view of it. Few NumPy
         # calls: each costs a microsecond or two (see `observation_values`).
+        if self._traffic is not None:
+            return self._observation_together(physics)
         if self._world is None:
             flat = self.observation_flat(physics, _K_NEAREST, self._state)
         else:
@@ -422,6 +502,41 @@ class Errands(base.Task):
         observation = collections.OrderedDict(zip(names, map(rows.__getitem__, names)))
         observation["time"] = flat[-1:]
         return observation
+
+    def _observation_together(self, physics):
+        """The observation of n > 1 couriers: every row's values, then what each courier
+        senses of the others (`hdca_mj.suite.traffic`), its free distances counting their
+        footprints."""
+        if self._holders is not None:
+            near = self._near(physics).tolist()
+            self._holders.release(near)
+            busy = self._holders.busy(self._n)
+        else:
+            busy = [[0.0] * len(self._layout.targets)] * self._n
+        poses = physics.courier_poses().tolist()
+        rows, free = self._traffic.sense(poses, physics.courier_velocities())
+        extra = self._state.tolist()
+        if self._world is not None:
+            static = physics.static_boxes()
+            refused = self._refused.tolist()
+            for k, (x, y, yaw) in enumerate(poses):
+                extra[k] += refused[k] + self._world.perceived(x, y, math.cos(yaw),
+                                                               math.sin(yaw), static)
+        for k in range(self._n):
+            extra[k] += rows[k] + busy[k]
+        flat = np.array(observation_values(physics, _K_NEAREST, extra=extra))
+        rows_ = np.frombuffer(flat, self._row_dtype, self._n)
+        names = self._row_dtype.names
+        observation = collections.OrderedDict(zip(names, map(rows_.__getitem__, names)))
+        observation["free_distance"][:] = np.minimum(observation["free_distance"], free)
+        observation["time"] = flat[-1:]
+        return observation
+
+    def _near(self, physics):
+        """(n, T) bool: each courier's centre within the service radius of each target."""
+        xy = physics.courier_poses()[:, :2]
+        d = xy[:, None, :] - self._target_xy[None]
+        return (d[..., 0] ** 2 + d[..., 1] ** 2) <= self._service_radius ** 2
 
     def observation_flat(self, physics, k_nearest, extra):
         """`observation_values(physics, k_nearest, extra)` as a fresh float64 array, computed

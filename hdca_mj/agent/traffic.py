@@ -1,0 +1,261 @@
+"""Couriers that share the hallways: other couriers in the heading dynamics, a speed law
+that yields, a way out of deadlocks, waiting at a busy target.
+
+Not the paper's (its courier is alone): every rule and value here is ours, the domain's
+`[traffic]` section, and none acts with one courier (the observation then has no other
+couriers and the navigator runs exactly as before).
+
+What a courier senses of the others is the world's (`hdca_mj.suite.traffic`: for each other
+courier whether it is in range, its offset, relative heading and velocity in this courier's
+frame; the free distances ahead and behind already count their footprints, so the speed law
+brakes for a courier in the way as for a wall). On that:
+
+* **Moving repellers.** Each courier in range is one more obstacle of the heading dynamics
+  (`navigation.turn_rate`, the same repeller R_i W_i D_i as a wall's nearest point), placed
+  where it will be nearest to this courier within `anticipation_time` s at the present
+  relative velocity (a courier coming head-on repels before it is near), and at the near rim
+  of its footprint (the obstacle points of the static boxes are their nearest points too).
+* **Passing side: keep right.** While a courier comes head-on (ahead, its heading within
+  `oncoming_angle` of the opposite of this one's), this courier's attractor moves into the
+  right lane: the point `lane_lookahead` m ahead along its hallway, `lane_offset` m right of
+  the centre line (`navigation.Navigator.wheels`' `lane`); and the oncoming courier is
+  perceived `passing_offset` m to this courier's left, so its repeller turns this courier
+  right as well. The other, by the same rules, keeps to its right: they pass.
+* **Yielding** (right of way to the lower courier index): a courier yields (its free
+  distance ahead is taken as at most `yield_free`, so the speed law brakes to a stop as for a
+  wall) while a courier of lower index that is not oncoming is within `yield_distance`
+  inside its forward cone of half-angle `yield_angle` and, at the present relative velocity,
+  comes within half a footprint of touching in the next `anticipation_time` s.
+* **Deadlock exit.** A courier that has moved less than `deadlock_progress` m in
+  `deadlock_time` s with another courier within `deadlock_distance` is deadlocked; the one of
+  higher index gives way: it plans around the hallway block the other stands on (a cut block
+  of the planner, as a blocked hallway is) for `detour_time` s.
+* **Parking.** A courier that has finished goes back to where it started
+  (`park_when_finished`), so that it does not stand at its last target, in another's way.
+* **Waiting at a busy target.** A courier whose current target is held by another courier
+  (`target_busy`) stops when it is within `wait_distance` of the target's approach point, and
+  waits there until the target is free; the record says how long (`waited_s`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Mapping
+
+import numpy as np
+
+PARAMS = ("anticipation_time", "passing_offset", "oncoming_angle", "lane_offset",
+          "lane_lookahead", "yield_distance", "yield_angle", "yield_free", "deadlock_time", "deadlock_progress", "deadlock_distance",
+          "detour_time", "wait_distance", "park_when_finished")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrafficParams:
+    anticipation_time: float   # s
+    passing_offset: float      # m
+    oncoming_angle: float      # rad
+    lane_offset: float         # m
+    lane_lookahead: float      # m
+    yield_distance: float      # m
+    yield_angle: float         # rad
+    yield_free: float          # m
+    deadlock_time: float       # s
+    deadlock_progress: float   # m
+    deadlock_distance: float   # m
+    detour_time: float         # s
+    wait_distance: float       # m
+    park_when_finished: float  # 1: a finished courier returns to its start; 0: it stops
+
+    @property
+    def park(self) -> bool:
+        return self.park_when_finished > 0.5
+
+
+def others(k: int, n: int) -> list[int]:
+    """The courier indices of courier k's observation rows of the others (in order)."""
+    return [j for j in range(n) if j != k]
+
+
+def repeller_points(offsets, velocities, headings, seen, footprint: float,
+                    p: TrafficParams) -> list[tuple[float, float]]:
+    """The obstacle points (courier frame, m) of the other couriers in range: each where it
+    will be nearest within `anticipation_time` at the present relative velocity, moved to
+    the near rim of its footprint, and `passing_offset` to the left when it comes head-on."""
+    points = []
+    for (x, y), (vx, vy), h, s in zip(offsets, velocities, headings, seen):
+        if not s:
+            continue
+        # Relative velocity: the other's (given in this frame) minus this courier's own (it
+        # is at rest in its own frame, so its own motion is the other's apparent motion: the
+        # caller passes velocities relative to this courier).
+        v2 = vx * vx + vy * vy
+        t = 0.0 if v2 == 0.0 else min(p.anticipation_time, max(0.0, -(x * vx + y * vy) / v2))
+        px, py = x + t * vx, y + t * vy
+        if x > 0.0 and abs(h) > math.pi - p.oncoming_angle:      # oncoming: keep right
+            py += p.passing_offset
+        d = math.hypot(px, py)
+        if d > footprint:
+            px, py = px * (1.0 - footprint / d), py * (1.0 - footprint / d)
+        else:
+            px, py = px * 1e-3, py * 1e-3                        # overlapping: at the centre
+        points.append((px, py))
+    return points
+
+
+def oncoming(offsets, headings, seen, p: TrafficParams) -> bool:
+    """Whether a courier in range comes head-on: ahead, its heading within `oncoming_angle`
+    of the opposite of this one's."""
+    return any(s and x > 0.0 and abs(h) > math.pi - p.oncoming_angle
+               for (x, _), h, s in zip(offsets, headings, seen))
+
+
+def must_yield(k: int, offsets, velocities, headings, seen, footprint: float,
+               p: TrafficParams) -> bool:
+    """Whether courier k yields: a courier of lower index, not oncoming (oncoming couriers
+    pass in their lanes), within `yield_distance` in its forward cone of half-angle
+    `yield_angle`, whose nearest approach within `anticipation_time` (at the present
+    relative velocity) brings the two footprints within half a footprint of touching."""
+    for j, (x, y), (vx, vy), h, s in zip(others(k, len(seen) + 1), offsets, velocities,
+                                         headings, seen):
+        if not s or j > k or abs(h) > math.pi - p.oncoming_angle:
+            continue
+        d = math.hypot(x, y)
+        if d > p.yield_distance or x <= 0.0 or abs(math.atan2(y, x)) > p.yield_angle:
+            continue
+        v2 = vx * vx + vy * vy
+        t = 0.0 if v2 == 0.0 else min(p.anticipation_time, max(0.0, -(x * vx + y * vy) / v2))
+        if math.hypot(x + t * vx, y + t * vy) < 2.5 * footprint:
+            return True
+    return False
+
+
+class Traffic:
+    """One courier's traffic rules over a run (the module docstring)."""
+
+    def __init__(self, params: TrafficParams, courier: int, footprint: float, dt: float):
+        self.p, self.k, self.footprint, self.dt = params, courier, footprint, dt
+        self.reset()
+
+    def reset(self) -> None:
+        self.waited_ticks = 0
+        self.yield_ticks = 0
+        self.detours = 0
+        self._history: list[tuple[float, float]] = []
+        self._detour_until: float | None = None
+        self._graph_before = None          # the planner's graph before a detour
+
+    def drive(self, navigator, observation: Mapping[str, np.ndarray], goal, time: float,
+              target_row: int | None) -> tuple[float, float]:
+        """(left, right) wheel speeds for this tick toward `goal` (m, world) under the
+        traffic rules: `navigator.wheels` with the other couriers' repellers and the yield
+        rule, (0, 0) while waiting at a busy target; a deadlock starts a detour (the
+        navigator's graph with the other courier's block cut, `detour_time` s)."""
+        k = self.k
+        pose = observation["pose"][k]
+        if self._graph_before is not None and time >= self._detour_until:
+            navigator.graph, self._graph_before = self._graph_before, None
+            navigator.forget_route()
+        obstacles, free, hold, detour, lane = self.apply(
+            observation, pose, observation["obstacle_offset"][k],
+            observation["free_distance"][k], time, target_row, goal)
+        if detour is not None and self._graph_before is None:
+            point, _ = detour
+            graph = navigator.graph
+            e, _ = graph.locate(np.asarray(point, dtype=float))
+            around = graph.without({e: point})
+            if np.isfinite(around.route(pose[:2].tolist(), goal)[0]):
+                self._graph_before = graph
+                navigator.graph = around
+                navigator.forget_route()
+        if hold:
+            # Waiting: into the right lane at a crawl, then at rest there (out of the way of
+            # a courier leaving the target).
+            if navigator.route and navigator.lane_offset(*pose[:2].tolist()) < (
+                    0.8 * self.p.lane_offset):
+                crawl = np.array([min(float(free[0]), self.p.yield_free + 0.1 * 0.2),
+                                  free[1]])
+                return navigator.wheels(pose, obstacles, crawl, goal,
+                                        (self.p.lane_offset, self.p.lane_lookahead))
+            return 0.0, 0.0
+        return navigator.wheels(pose, obstacles, free, goal, lane)
+
+    def apply(self, observation: Mapping[str, np.ndarray], pose, obstacles, free,
+              time: float, target_row: int | None, approach) -> tuple:
+        """(obstacles, free, hold, detour, lane): this tick's obstacle points (the static
+        ones and the other couriers' repellers), free distances (ahead at most `yield_free`
+        to yield), whether to stand still (waiting at a busy target), (a point where another
+        courier stands that the route should avoid, until when) for a deadlock exit or
+        None, and the lane (`navigation.Navigator.wheels`) while a courier comes head-on or
+        None."""
+        k = self.k
+        seen = observation["courier_seen"][k].tolist()
+        offsets = observation["courier_offset"][k].tolist()
+        # The others' velocities relative to this courier, in its frame: theirs minus its own
+        # (its own: the forward speed along x, from its last command, is not observed; the
+        # pose history gives it).
+        own = self._own_velocity(pose)
+        velocities = [(vx - own[0], vy - own[1])
+                      for vx, vy in observation["courier_velocity"][k].tolist()]
+        headings = observation["courier_heading"][k].tolist()
+        points = repeller_points(offsets, velocities, headings, seen, self.footprint, self.p)
+        if points:
+            obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
+                                        np.array(points)])
+        hold = False
+        free = np.asarray(free, dtype=float)
+        if target_row is not None and observation["target_busy"][k][target_row] > 0.5:
+            if math.hypot(approach[0] - pose[0], approach[1] - pose[1]) < self.p.wait_distance:
+                hold = True
+                self.waited_ticks += 1
+        if not hold and must_yield(k, offsets, velocities, headings, seen, self.footprint,
+                                   self.p):
+            free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
+            self.yield_ticks += 1
+        lane = ((self.p.lane_offset, self.p.lane_lookahead)
+                if oncoming(offsets, headings, seen, self.p) else None)
+        detour = self._deadlock(pose, offsets, seen, time)
+        return obstacles, free, hold, detour, lane
+
+    def _own_velocity(self, pose) -> tuple[float, float]:
+        """This courier's velocity in its own frame from its last two poses (m/s)."""
+        x, y, yaw = float(pose[0]), float(pose[1]), float(pose[2])
+        if not self._history:
+            return 0.0, 0.0
+        px, py = self._history[-1]
+        vx, vy = (x - px) / self.dt, (y - py) / self.dt
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * vx + s * vy, -s * vx + c * vy
+
+    def _deadlock(self, pose, offsets, seen, time: float):
+        x, y = float(pose[0]), float(pose[1])
+        self._history.append((x, y))
+        window = max(1, int(round(self.p.deadlock_time / self.dt)))
+        if len(self._history) > window + 1:
+            del self._history[0]
+        if self._detour_until is not None and time < self._detour_until:
+            return None
+        self._detour_until = None
+        if len(self._history) <= window:
+            return None
+        x0, y0 = self._history[0]
+        if math.hypot(x - x0, y - y0) >= self.p.deadlock_progress:
+            return None
+        c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+        n = len(seen) + 1
+        for j, (ox, oy), sj in zip(others(self.k, n), offsets, seen):
+            if sj and j < self.k and math.hypot(ox, oy) < self.p.deadlock_distance:
+                self._detour_until = time + self.p.detour_time
+                self._history.clear()
+                self.detours += 1
+                return (x + c * ox - s * oy, y + s * ox + c * oy), self._detour_until
+        return None
+
+
+def make(domain, courier: int, footprint: float) -> Traffic:
+    """Courier `courier`'s traffic rules from the domain's `[traffic]` parameters (a one-line
+    ValueError when the domain has none)."""
+    if "traffic" not in domain.parameters:
+        raise ValueError(f"domain {domain.name!r}: several couriers share the world, which "
+                         f"needs the domain's [traffic] parameters ({', '.join(PARAMS)})")
+    params = TrafficParams(**{n: domain.param("traffic", n) for n in PARAMS})
+    return Traffic(params, courier, footprint, domain.param("cognition", "dt"))
