@@ -94,6 +94,15 @@ def exp(*pairs, base=TINY) -> dict:
     return {"e.toml": edit(base, *pairs)}
 
 
+def world(*pairs, xml: tuple = ()) -> dict:
+    """Files: w.world.toml and w.xml, copies of the office's manifest and MJCF with edits."""
+    from hdca_mj.suite.world import load_world
+    office = load_world("office")
+    manifest = edit(office.manifest.read_text(), ('mjcf = "office.xml"', 'mjcf = "w.xml"'),
+                    *pairs)
+    return {"w.world.toml": manifest, "w.xml": edit(office.mjcf.read_text(), *xml)}
+
+
 RUN_D = ["run", "--agent", "AR", "--start", "I12", "--domain", "d.toml", "--out", "o",
          "--time-limit", "2"]
 EXP_E = ["experiment", "e.toml", "--out", "o", "--workers", "1"]   # no pool to start
@@ -157,6 +166,10 @@ CASES = [
     Case("redundancy.pairs a number", RUN_D,
          dom(('sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]', "pairs = 5")),
          words=("redundancy.pairs", "5")),
+    Case("a duplicate geom name in a world's MJCF", ["run", "--agent", "AR", "--world",
+                                                      "w.world.toml", "--out", "o"],
+         world(xml=[('name="block_01"', 'name="block_00"')]),
+         words=("w.xml: line 61", "repeated name 'block_00'", "MuJoCo")),
     # ---- nonsense values, before any run
     Case("repeller_range 0", RUN_D, dom(("repeller_range = { value = 0.6,",
                                          "repeller_range = { value = 0,")),
@@ -376,8 +389,20 @@ def _nan_action():
     env.step(np.array([math.nan, 1.0, 0.0]))
 
 
+def _environment_kwarg(key):
+    def load():
+        from hdca_mj import suite
+        suite.load("courier", "errands", environment_kwargs={key: 0.05})
+    return load
+
+
 API_CASES = [
     ("NaN controls through the suite", _nan_action, ValueError, ("action", "finite")),
+    ("control_timestep in environment_kwargs", _environment_kwarg("control_timestep"),
+     ValueError, ("environment_kwargs 'control_timestep'", "task_kwargs",
+                  "valid keys are flat_observation")),
+    ("an unknown environment kwarg", _environment_kwarg("colour"), ValueError,
+     ("environment_kwargs 'colour'", "valid keys are flat_observation")),
 ]
 
 

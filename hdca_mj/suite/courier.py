@@ -67,6 +67,34 @@ def _check_control_timestep(value, physics_timestep):
     return float(value)
 
 
+# control.Environment's arguments the task sets itself (physics, task, the time limit and the
+# control step; n_sub_steps is the control step in physics steps): environment_kwargs
+# cannot give them.
+_SET_BY_TASK = {"self", "physics", "task", "time_limit", "control_timestep", "n_sub_steps"}
+
+
+def _check_environment_kwargs(environment_kwargs):
+    """`environment_kwargs` as a dict of control.Environment's own arguments; a key the task
+    sets (time_limit, control_timestep: task kwargs) or one Environment does not take is a
+    one-line ValueError naming the valid keys."""
+    if environment_kwargs is None:
+        return {}
+    if not isinstance(environment_kwargs, dict):
+        raise ValueError(f"environment_kwargs {environment_kwargs!r}: a dict of "
+                         "control.Environment's keyword arguments")
+    import inspect
+    valid = [n for n, p in inspect.signature(control.Environment.__init__).parameters.items()
+             if n not in _SET_BY_TASK and p.kind is p.POSITIONAL_OR_KEYWORD]
+    for key in environment_kwargs:
+        if key in _SET_BY_TASK:
+            raise ValueError(f"environment_kwargs {key!r}: set by the task (give "
+                             f"{'time_limit or control_timestep' if key != 'n_sub_steps' else 'control_timestep'}"
+                             f" in task_kwargs); valid keys are {', '.join(valid)}")
+        if key not in valid:
+            raise ValueError(f"environment_kwargs {key!r}: valid keys are {', '.join(valid)}")
+    return dict(environment_kwargs)
+
+
 # Not tagged "benchmarking": by default the actions are physical (wheel speeds in rad/s), not
 # dm-control's [-1, 1] benchmarking convention; `normalized_actions=True` gives that one.
 @SUITE.add()
@@ -88,11 +116,17 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
     if unknown:
         raise ValueError(f"task kwarg {unknown[0]!r}: valid choices are "
                          f"{', '.join(_TASK_KWARGS + ('time_limit', 'random'))}")
+    environment_kwargs = _check_environment_kwargs(environment_kwargs)
     time_limit = check_positive("time_limit", time_limit)
     n_robots = check_n_robots(task_kwargs.pop("n_robots", 1))
     world = load_world(task_kwargs.pop("world", None))
     events = parse_events(task_kwargs.pop("events", None), world=world)
-    physics = Physics.from_xml_string(*get_model_and_assets(n_robots, world, events))
+    try:
+        physics = Physics.from_xml_string(*get_model_and_assets(n_robots, world, events))
+    except ValueError as e:
+        if isinstance(e, world_module.WorldError):
+            raise
+        raise world_module.compile_error(world, e) from None
     control_timestep = _check_control_timestep(
         task_kwargs.pop("control_timestep", DEFAULT_CONTROL_TIMESTEP),
         float(physics.model.opt.timestep))
@@ -101,7 +135,6 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
     if events:
         task_kwargs["events"] = events
     task = Errands(physics=physics, random=random, **task_kwargs)
-    environment_kwargs = environment_kwargs or {}
     return control.Environment(physics, task, time_limit=time_limit,
                                control_timestep=control_timestep, **environment_kwargs)
 

@@ -383,3 +383,41 @@ def _build_mjcf(world: World, n_robots: int) -> str:
 
 def is_static(name: str) -> bool:
     return name.startswith(_STATIC_PREFIXES)
+
+
+def compile_error(world: World, error: Exception) -> WorldError:
+    """MuJoCo's error compiling the world's MJCF (with its couriers) as one line naming the
+    world's MJCF file and the line MuJoCo reports in it: the file alone is compiled again so
+    that the line is the file's own (the couriers' template adds lines of its own); if the
+    file alone compiles, the clash is with what the couriers add, said so."""
+    import re
+
+    import mujoco
+
+    def one_line(e: Exception) -> tuple[str, str | None]:
+        text = re.sub(r"^(XML Error: )?(Error: )?", "", str(e).strip())
+        lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+        line = None
+        for ln in lines[1:]:
+            found = re.search(r"line (\d+)", ln)
+            if found:
+                line = found.group(1)
+        element = next((re.search(r"Element '([^']+)'", ln) for ln in lines[1:]
+                        if "Element '" in ln), None)
+        what = lines[0] if lines else "MuJoCo could not compile it"
+        if element is not None and f" {element.group(1)}" not in what:
+            what += f" (element <{element.group(1)}>)"
+        return what, line
+
+    try:
+        mujoco.MjModel.from_xml_path(str(world.mjcf))
+    except ValueError as alone:
+        what, line = one_line(alone)
+        return WorldError(f"{world.mjcf}: {f'line {line}: ' if line else ''}{what} "
+                          "(MuJoCo's MJCF compiler)")
+    except Exception:  # noqa: BLE001 - the file alone cannot be compiled for another reason
+        pass
+    what, _ = one_line(error)
+    return WorldError(f"{world.mjcf}: {what}, with the couriers added from "
+                      f"{courier_template().name} (MuJoCo's MJCF compiler; a name of the "
+                      "world may clash with a courier's: courier0..., its geoms and sites)")
