@@ -487,3 +487,24 @@ def test_tiny_tmpfs_ends_with_one_line(tmp_path):
         assert _temp_files(mnt) == []
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_full_disk_in_run_names_the_output_not_a_temp(tmp_path, monkeypatch, capsys):
+    """A full disk while `hdca run` writes its plot (saved atomically into the temporary
+    file of the run's set of outputs) names trace.png, never a temporary file."""
+    import errno
+
+    from matplotlib.figure import Figure
+    monkeypatch.chdir(tmp_path)
+
+    def full(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(Figure, "savefig", full)
+    assert cli.main(["run", "--agent", "AR", "--start", "I12", "--time-limit", "1",
+                     "--out", "o"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert f"cannot write {Path('o') / 'trace.png'}: No space left on device" in err, err
+    assert "/." not in err and ".tmp" not in err, err
+    assert _temp_files(tmp_path) == []
+    assert not (tmp_path / "o" / "run.json").exists()

@@ -16,10 +16,26 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 
+# The temporary files of the atomic writes under way -> the targets they become: a write
+# into a temporary path that is itself atomic (a plot saved into the temporary file of a set
+# of outputs) names the real target when it fails, never a temporary file.
+_TARGETS: dict[str, Path] = {}
+
+
+def _target(path: str | Path) -> str | Path:
+    """`path`, or the real target a temporary path (of any depth) will become."""
+    seen = 0
+    while str(path) in _TARGETS and seen < 16:
+        path, seen = _TARGETS[str(path)], seen + 1
+    return path
+
+
 class OutputError(OSError):
-    """An output that could not be written; `str()` names the target path and the reason."""
+    """An output that could not be written; `str()` names the target path and the reason
+    (the real target, where `path` is a temporary file of an atomic write under way)."""
 
     def __init__(self, path: str | Path, reason: str):
+        path = _target(path)
         super().__init__(f"cannot write {path}: {reason}")
         self.path = Path(path)
         self.reason = reason
@@ -71,6 +87,7 @@ def atomic_paths(paths: Sequence[str | Path], suffixes: Sequence[str] | None = N
                                            suffix=suffix)
                 os.close(fd)
                 tmps.append(Path(tmp))
+                _TARGETS[str(tmp)] = path
         except OSError as e:
             raise OutputError(current, _reason(e)) from None
         try:
@@ -94,6 +111,7 @@ def atomic_paths(paths: Sequence[str | Path], suffixes: Sequence[str] | None = N
                 raise OutputError(path, _reason(e)) from None
     finally:
         for tmp in tmps:
+            _TARGETS.pop(str(tmp), None)
             if os.path.exists(tmp):
                 os.unlink(tmp)
 
