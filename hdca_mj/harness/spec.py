@@ -151,12 +151,11 @@ def _start(s: Any, field: str, path: Path, world) -> Any:
     if (isinstance(s, list) and len(s) == 2
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in s)):
         point = (float(s[0]), float(s[1]))
-        try:
-            rollout.check_start(point, world.manifest)
-        except ValueError:
-            raise DomainError(f"{path}: {field}: {s!r}: not in a hallway (inside a block, "
-                              f"a wall or outside the {world.name}); valid choices are {names} "
-                              "or an [x, y] point in a hallway") from None
+        from hdca_mj.suite.task import start_problem
+        problem = start_problem(*point, rollout.world_physics(world.manifest))
+        if problem:
+            raise DomainError(f"{path}: {field}: {s!r}: {problem}; valid choices are {names} "
+                              "or an [x, y] point in a hallway")
         return point
     raise DomainError(f"{path}: {field}: {s!r}: valid choices are {names} or [x, y]")
 

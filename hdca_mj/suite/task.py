@@ -75,10 +75,31 @@ def check_start(start, physics):
     if len(point) != 2 or not all(is_finite_real(v) for v in point):
         raise ValueError(message)
     x, y = float(point[0]), float(point[1])
-    (xlo, ylo), (xhi, yhi) = w.interior
-    if not (xlo < x < xhi and ylo < y < yhi) or physics.clearance_at([[x, y]])[0] < 0.0:
-        raise ValueError(message)
+    problem = start_problem(x, y, physics)
+    if problem:
+        raise ValueError(f"start {start!r}: {problem}; valid choices are {w.start_names()}, "
+                         f"'random' or an (x, y) point in a hallway of the {w.name}")
     return x, y
+
+
+def start_problem(x: float, y: float, physics) -> str | None:
+    """Why the point (x, y) cannot be a courier's start (None: it can): outside the world's
+    interior, inside a block or wall, or nearer a wall than the courier's footprint radius
+    (the distance and the clearance needed, so that a refused start says how far off it is)."""
+    w = physics.world
+    (xlo, ylo), (xhi, yhi) = w.interior
+    if not (xlo < x < xhi and ylo < y < yhi):
+        return (f"not in a hallway (outside the {w.name}'s interior "
+                f"[[{xlo:g}, {ylo:g}], [{xhi:g}, {yhi:g}]])")
+    clearance = float(physics.clearance_at([[x, y]])[0])
+    if clearance >= 0.0:
+        return None
+    radius = float(physics.footprint_radius)
+    distance = clearance + radius
+    if distance <= 1e-9:
+        return "not in a hallway (inside a block or a wall)"
+    return (f"too close to a wall: {distance:.3f} m from the nearest wall or block, and the "
+            f"courier's footprint needs {radius:.3f} m (its radius) of clearance")
 
 
 # ---------------------------------------------------------------------------------------------
