@@ -195,6 +195,16 @@ CASES = [
     Case("intention_self -25", RUN_D, dom(("[coefficients.intention_self]\nvalue = -0.02",
                                          "[coefficients.intention_self]\nvalue = -25")),
          words=("coefficients.intention_self", "forward Euler")),
+    Case("an intention-to-desire link of -500", RUN_D,
+         dom(('"I.MailLetter" = { value = 0.01,', '"I.MailLetter" = { value = -500,')),
+         words=("d.toml", "the link I.MailLetter -> D.mailLetter",
+                'links."D.mailLetter"."I.MailLetter" = -500 /s', "in mode MailLetter",
+                "without this link the step is stable")),
+    Case("an intention-to-intention link of -20000", RUN_D,
+         dom(('[links."D.mailLetter"]', '[links."I.MailLetter"]\n"I.RetrieveCheck" = '
+              '{ value = -20000, unit = "1/s", why = "x" }\n\n[links."D.mailLetter"]')),
+         words=("d.toml", "the link I.RetrieveCheck -> I.MailLetter",
+                'links."I.MailLetter"."I.RetrieveCheck" = -20000 /s')),
     # ---- world events (experiment files, `hdca video --events`)
     Case("event type typo", EXP_E, {"e.toml": TINY + '[[events]]\ntype = "door"\n'},
          words=("e.toml", "events[0].type", "'door'", "hallway_blocked, target_closed")),

@@ -28,6 +28,10 @@ Checked, for the coefficients an agent runs with:
     and with the largest graded ground concept (`graded_max`, the boost) one step moves an
     intention by at most 1 activation, dt sum_b |h_ab| Gt_max <= 1 (the deliberation's level
     step: one tick of it cannot reorder a deliberated sequence).
+
+An eigenvalue the step does not hold is blamed on one link where one is the cause: the
+largest link (I.b -> I.a, D.d -> I.a, I.a -> D.d) without which every mode would be stable,
+named as the domain file's `[links]` writes it; otherwise the coefficient block.
 """
 from __future__ import annotations
 
@@ -77,21 +81,74 @@ def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
         if _bad(complex(lam), dt):
             return (f"coefficients.desire_self of {name}: {lam:g} /s makes forward Euler "
                     f"multiply by {1 + dt * lam:g} per step (oscillates or diverges); {limit}")
-    coupled = np.any(k.intention_desire)
-    for m, mode in enumerate(tasks):
-        self_m = k.intention_self.copy()
-        self_m[m] += k.commitment[m]
-        linear = np.diag(self_m) + k.sigma
+    found = _unstable_mode(_parts(k), dt)
+    if found is None:
+        return None
+    m, lam = found
+    factor = (f"forward Euler at cognition.dt = {dt:g} s multiplies by |1 + dt*lambda| = "
+              f"{_shown(abs(1 + dt * lam))} (must be <= 1, real part >= 0)")
+    link = _culprit(k, dt, tasks, desires)
+    if link is not None:
+        name, field, value = link
+        return (f"the link {name} ({field} = {value:g} /s): in mode {tasks[m]} the linear part has the "
+                f"eigenvalue {complex(lam):.3g} /s, for which {factor}; without this link "
+                "the step is stable")
+    return (f"coefficients.intention_intention (with intention_self, "
+            f"intention_commitment): in mode {tasks[m]} the linear part has the "
+            f"eigenvalue {complex(lam):.3g} /s, for which {factor}")
+
+
+def _parts(k: Coefficients) -> dict:
+    """The arrays of the linear part (copies, so that a link can be taken out)."""
+    return {"self": np.asarray(k.intention_self, dtype=float).copy(),
+            "commitment": np.asarray(k.commitment, dtype=float),
+            "sigma": np.asarray(k.sigma, dtype=float).copy(),
+            "desire": (np.asarray(k.desire, dtype=float) * k.trigger).copy(),
+            "intention_desire": np.asarray(k.intention_desire, dtype=float).copy(),
+            "desire_self": np.asarray(k.desire_self, dtype=float)}
+
+
+def _unstable_mode(p: dict, dt: float) -> tuple[int, complex] | None:
+    """The first mode whose linear part has an eigenvalue the Euler step at dt does not
+    hold (its index and the eigenvalue), or None."""
+    coupled = np.any(p["intention_desire"])
+    for m in range(len(p["self"])):
+        self_m = p["self"].copy()
+        self_m[m] += p["commitment"][m]
+        linear = np.diag(self_m) + p["sigma"]
         if coupled:   # eq. 1's a3/a5 links close a loop intention -> desire -> intention
-            linear = np.block([[linear, k.desire * k.trigger],
-                               [k.intention_desire, np.diag(k.desire_self)]])
+            linear = np.block([[linear, p["desire"]],
+                               [p["intention_desire"], np.diag(p["desire_self"])]])
         for lam in np.linalg.eigvals(linear):
             if _bad(complex(lam), dt):
-                return (f"coefficients.intention_intention (with intention_self, "
-                        f"intention_commitment): in mode {mode} the linear part has the "
-                        f"eigenvalue {complex(lam):.3g} /s, for which forward Euler at "
-                        f"cognition.dt = {dt:g} s multiplies by |1 + dt*lambda| = "
-                        f"{_shown(abs(1 + dt * lam))} (must be <= 1, real part >= 0)")
+                return m, complex(lam)
+    return None
+
+
+def _culprit(k: Coefficients, dt: float, tasks: tuple[str, ...],
+             desires: tuple[str, ...]) -> tuple[str, str, float] | None:
+    """The one link without which the step would be stable (SOURCE -> ROW, the field of the
+    domain file that writes it, its value), the largest such in magnitude if several are; None when no single link
+    is the cause (the message then names the coefficient block)."""
+    base = _parts(k)
+    links = []
+    for key, row_kind, col_kind in (("sigma", "I", "I"), ("desire", "I", "D"),
+                                    ("intention_desire", "D", "I")):
+        arr = base[key]
+        rows = tasks if row_kind == "I" else desires
+        cols = tasks if col_kind == "I" else desires
+        for a, b in zip(*np.nonzero(arr)):
+            if key == "sigma" and a == b:
+                continue
+            links.append((abs(arr[a, b]), key, a, b,
+                          f"{col_kind}.{cols[b]} -> {row_kind}.{rows[a]}"))
+    for _, key, a, b, name in sorted(links, key=lambda t: -t[0]):
+        p = _parts(k)
+        value = float(p[key][a, b])
+        p[key][a, b] = 0.0
+        if _unstable_mode(p, dt) is None:
+            source, row = name.split(" -> ")
+            return name, f'links."{row}"."{source}"', value
     return None
 
 
