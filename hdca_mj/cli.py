@@ -89,8 +89,17 @@ def _start(args, which: str = "default_start"):
 
 
 def _learned(args, domain):
+    """--coefficients, validated (a file whose coefficients no longer match its content_hash
+    is refused); one without a content_hash (written before files carried one, or by hand)
+    is used as it is, with one line saying so."""
     from hdca_mj.agent.learning import load_learned
-    return load_learned(args.coefficients, domain) if args.coefficients else None
+    if not args.coefficients:
+        return None
+    learned = load_learned(args.coefficients, domain)
+    if learned.get("content_hash") is None:
+        _print(f"note: {args.coefficients} has no content_hash (written before coefficients "
+               "files carried one, or by hand): its coefficients are used unchecked")
+    return learned
 
 
 def _learned_per_agent(args, domain, kinds):

@@ -39,6 +39,19 @@ def _valid_coefficients() -> str:
     d = load_domain()
     return json.dumps(learned_dict(d, d.coefficients, ["bi"], {"runs": []}))
 
+def _edited_coefficients(drop_hash: bool = False) -> str:
+    """The valid coefficients file with one sigma link changed by hand (its config_hash and
+    content_hash left as they were), or, with `drop_hash`, unchanged but without the
+    content_hash (a file written before files carried one)."""
+    import json
+    data = json.loads(_valid_coefficients())
+    if drop_hash:
+        del data["content_hash"]
+    else:
+        data["sigma"][0][1] = -0.02
+    return json.dumps(data)
+
+
 TINY = """
 [experiment]
 section = "5.2"
@@ -135,6 +148,15 @@ CASES = [
     Case("coefficients for a kind that does not learn", ["run", "--agent", "ANR", "--out", "o",
                                                         "--coefficients", "c.json"],
          {"c.json": _valid_coefficients()}, words=("--coefficients", "ANR does not learn", "AL")),
+    Case("coefficients changed after training", ["run", "--agent", "ABI", "--out", "o",
+                                                  "--coefficients", "c.json"],
+         {"c.json": _edited_coefficients()},
+         words=("c.json", "content_hash", "no longer match the hash written with them",
+                "hdca train")),
+    Case("coefficients without a content_hash: used, and said so",
+         ["run", "--agent", "ABI", "--start", "I12", "--time-limit", "1", "--out", "o",
+          "--coefficients", "c.json"], {"c.json": _edited_coefficients(drop_hash=True)},
+         code=1, words=("note: c.json has no content_hash", "used unchecked"), absent=()),
     Case("MUJOCO_GL that does not exist", ["run", "--agent", "AR", "--out", "o"],
          mode="process_bogus_gl", words=("MUJOCO_GL=bogus", "valid choices are egl")),
     Case("--train with an experiment of another learner", ["run", "--agent", "AL", "--out", "o",
@@ -525,3 +547,24 @@ def test_full_disk_in_run_names_the_output_not_a_temp(tmp_path, monkeypatch, cap
     assert "/." not in err and ".tmp" not in err, err
     assert _temp_files(tmp_path) == []
     assert not (tmp_path / "o" / "run.json").exists()
+
+
+@pytest.mark.slow
+def test_resume_retrains_coefficients_changed_after_training(tmp_path, monkeypatch, capsys):
+    """--resume with a coefficients file changed by hand (its config_hash still matching):
+    the training is discarded, saying why, and run again; the file is rewritten."""
+    import json
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "e.toml").write_text(TINY)
+    assert cli.main(EXP_E) == 1                   # TINY's runs time out
+    path = tmp_path / "o" / "e.coefficients.json"
+    clean = json.loads(path.read_text())
+    edited = {**clean, "belief": [[2 * v for v in row] for row in clean["belief"]]}
+    path.write_text(json.dumps(edited))
+    capsys.readouterr()
+    assert cli.main(EXP_E + ["--resume"]) == 1
+    out = capsys.readouterr().out
+    assert "e: training in o/e.coefficients.json discarded (its coefficients do not match " \
+           "their content_hash" in out and "training again" in out, out
+    assert "(2 reused" in out, out   # the same coefficients trained again: runs kept
+    assert json.loads(path.read_text())["belief"] == clean["belief"]

@@ -29,8 +29,11 @@ redundant pair); HBI at the first run that has exactly one and takes no less tim
 run before it. The Hebbian training route ends where the route ends.
 
 Learned coefficients are saved as JSON (`learned_dict`, read back by `load_learned`, which
-validates the whole file) together with the training log and the `config_hash` of what made
-them (`hdca_mj.harness.fingerprint`), and composed into an agent's coefficients by `coefficients_for`.
+validates the whole file) together with the training log, the `config_hash` of what made
+them (`hdca_mj.harness.fingerprint`) and the `content_hash` of the coefficients themselves (a
+file changed after training is refused; a file without one, written before it existed or by
+hand, is taken as it is, with a note from the command line), and composed into an agent's
+coefficients by `coefficients_for`.
 The Hebbian training route (5.1) is `hdca_mj.agent.hebbian_route`.
 """
 from __future__ import annotations
@@ -44,6 +47,7 @@ import numpy as np
 from pydantic import Field
 
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain, DomainError
+from hdca_mj.util.hashing import digest
 from hdca_mj.util.schema import Strict, parse
 
 FORMAT = "hdca-learned-coefficients/1"
@@ -143,6 +147,33 @@ def coefficients_for(domain: Domain, kind: AgentKind,
     return coefficients
 
 
+# The keys a learned-coefficients file's `content_hash` covers: the coefficients an agent
+# runs with (and which rules learned them); `graded` when the file has it.
+CONTENT_KEYS = ("learning", "sigma", "belief", "belief_bar")
+
+
+def content_hash(learned: Mapping) -> str:
+    """The hash of the learned coefficients themselves (what a run uses of them): written
+    with the file as `content_hash`, checked by `load_learned`, and part of the config hash
+    of every test run made with them."""
+    keys = CONTENT_KEYS + (("graded",) if learned.get("graded") is not None else ())
+    return digest({k: learned[k] for k in keys})
+
+
+def content_problem(learned: Mapping) -> str | None:
+    """Why a learned-coefficients dict's coefficients do not match its `content_hash` (edited
+    after training), or None: they match, or the file has none (written before
+    content_hash existed; `load_learned` takes such a file as it is)."""
+    written = learned.get("content_hash")
+    if written is None or written == content_hash(learned):
+        return None
+    return (f"content_hash: the coefficients ({', '.join(CONTENT_KEYS)}"
+            f"{', graded' if learned.get('graded') is not None else ''}) no longer match the "
+            f"hash written with them ({written}; they hash to {content_hash(learned)}): the "
+            "file was changed after training; valid choices are the file as training wrote "
+            "it, or coefficients trained again (hdca train)")
+
+
 def learned_dict(domain: Domain, coefficients: Coefficients, learning: list[str],
                  log: Mapping[str, Any], config_hash: str | None = None,
                  graded: np.ndarray | None = None) -> dict:
@@ -154,6 +185,7 @@ def learned_dict(domain: Domain, coefficients: Coefficients, learning: list[str]
         out["graded"] = np.asarray(graded).tolist()
     if config_hash is not None:
         out["config_hash"] = config_hash
+    out["content_hash"] = content_hash(out)
     return out
 
 
@@ -170,6 +202,7 @@ class LearnedFile(Strict):
     graded: list[list[float]] | None = None    # the graded_ground extension (learned links)
     training: dict[str, Any] = Field(default_factory=dict)
     config_hash: str | None = None
+    content_hash: str | None = None            # content_hash() of the coefficients (optional)
     provenance: dict[str, Any] | None = None   # hdca_mj.harness.provenance (never hashed)
 
 
@@ -188,6 +221,9 @@ def load_learned(path: str | Path, domain: Domain) -> dict:
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise DomainError(f"{path}: format: expected {FORMAT!r}")
     parse(LearnedFile, data, str(path), DomainError)
+    problem = content_problem(data)
+    if problem:
+        raise DomainError(f"{path}: {problem}")
     if data.get("tasks") != list(domain.tasks):
         raise DomainError(f"{path}: tasks: {data.get('tasks')} do not match the domain's "
                           f"{list(domain.tasks)}")

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from hdca_mj import rollout
-from hdca_mj.agent.learning import load_learned
+from hdca_mj.agent.learning import content_problem, load_learned
 from hdca_mj.harness import jobs, provenance, testing, training
 from hdca_mj.harness.spec import (Experiment, jsonable, load_experiment, run_key, start_key,
                                   with_cases)
@@ -256,15 +256,23 @@ def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, 
             continue
         if resume and coeff_path.exists():
             saved = _read_json(coeff_path)
-            if isinstance(saved, dict) and saved.get("config_hash") == training_hash(exp,
-                                                                                     noise):
+            matches = (isinstance(saved, dict)
+                       and saved.get("config_hash") == training_hash(exp, noise))
+            if matches and (saved.get("content_hash") is None or content_problem(saved)):
+                # Changed after training (or without the hash that would show it): the
+                # config hash alone does not vouch for these coefficients.
+                progress(f"{exp.name}: training in {coeff_path} discarded (its coefficients "
+                         "do not match their content_hash, or it has none: changed after "
+                         "training); training again")
+            elif matches:
                 learned = load_learned(coeff_path, exp.domain)
                 progress(f"{exp.name}: training reused from {coeff_path}")
                 trainings[exp.name] = learned
                 start_tests(exp, learned)
                 continue
-            progress(f"{exp.name}: training in {coeff_path} discarded (made with other "
-                     "settings or unreadable)")
+            else:
+                progress(f"{exp.name}: training in {coeff_path} discarded (made with other "
+                         "settings or unreadable)")
         progress(f"{exp.name}: training ({exp.method}, learner {exp.learner})")
         args = (str(exp.path), world, domain_path) + (() if noise is None else (noise_dict,))
         runner.submit(training.train_job, args,

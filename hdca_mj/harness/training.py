@@ -14,7 +14,7 @@ from hdca_mj import rollout
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
 from hdca_mj.agent import stability
-from hdca_mj.agent.learning import (bi_criterion_met, bi_update, graded_links,
+from hdca_mj.agent.learning import (bi_criterion_met, bi_update, content_hash, graded_links,
                                     hbi_criterion_met, learned_dict)
 from hdca_mj.harness.fingerprint import code_version, digest, world_version
 from hdca_mj.harness.spec import Experiment, available_experiments, jsonable, load_experiment
@@ -35,10 +35,9 @@ def training_hash(exp: Experiment, noise=None) -> str:
 
 
 def learned_hash(learned: Mapping) -> str:
-    """The hash of the learned coefficients themselves (what a test run uses of them)."""
-    keys = ("learning", "sigma", "belief", "belief_bar") + (
-        ("graded",) if learned.get("graded") is not None else ())
-    return digest({k: learned[k] for k in keys})
+    """The hash of the learned coefficients themselves (what a test run uses of them; the
+    file's `content_hash`, `learning.content_hash`)."""
+    return content_hash(learned)
 
 
 def train(exp: Experiment, progress: Callable[[str], None] = lambda s: None,

@@ -24,6 +24,10 @@ Ignored keys, at any depth (nothing else is ignored):
                module a run executes, with its path in the package: any edit or move of a
                module changes it, whatever the results. Written at the top of each run record
                and coefficients file, and in each run of NAME.json's `runs`/`extra_runs`.
+  content_hash the digest of a coefficients file's own coefficients (learning, sigma, belief,
+               belief_bar, graded), which are compared: a function of them, it differs only
+               where they do, and folders written before files carried it compare with
+               those written after.
   provenance   what made the output (hdca_mj.provenance): the command line, the git commit
                and dirty flag, the package, library, Python and platform versions, and the
                absolute path and SHA-256 of each input file. Where a result came from, not
@@ -50,7 +54,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-IGNORED_KEYS = frozenset({"config_hash", "provenance"})
+IGNORED_KEYS = frozenset({"config_hash", "content_hash", "provenance"})
 
 
 def json_files(folder: Path) -> list[str]:
