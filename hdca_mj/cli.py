@@ -482,6 +482,13 @@ def cmd_stress(args) -> int:
     from hdca_mj.util.atomic import check_writable
     check_writable(out, folder=True)          # before the cases, not after them
     world = _world(args)
+    from hdca_mj.util import limits
+    n_errands = args.errand_cases * len(agents)
+    _print(limits.announce(
+        f"stress: {args.cases:,} navigation cases and {n_errands:,} errand cases",
+        args.cases + n_errands,
+        args.cases * limits.NAVIGATION_CASE_S + n_errands * limits.ERRAND_RUN_S,
+        args.max_runs))                       # before the cases are drawn
     cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents, world)
     from hdca_mj.util.progress import Progress
     bar = Progress(len(cases), _print, desc="stress", unit="case", lines=True)
@@ -550,7 +557,8 @@ def cmd_world_generate(args) -> None:
 def cmd_sweep(args) -> None:
     from hdca_mj.studies import sweep
     sweep.run_sweep(args.file, Path(args.out), workers=args.workers, address=args.address,
-                    resume=args.resume, serial=args.serial, say=_print)
+                    resume=args.resume, serial=args.serial, say=_print,
+                    max_runs=args.max_runs)
 
 
 def cmd_sensitivity(args) -> None:
@@ -572,6 +580,14 @@ def _engine_options(sp) -> None:
                     help="skip points already written with the same configuration")
     sp.add_argument("--serial", action="store_true",
                     help="run every task in this process, without Ray (same results)")
+
+
+def _max_runs_option(sp) -> None:
+    from hdca_mj.util.limits import DEFAULT_MAX_RUNS
+    sp.add_argument("--max-runs", type=_positive_int, default=None, metavar="N",
+                    help="start at most N runs: a larger request is refused before any work "
+                         f"(default: {DEFAULT_MAX_RUNS:,}; the command says how many runs it "
+                         "is about to start and about how long they take)")
 
 
 def cmd_params(args) -> None:
@@ -772,6 +788,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--agents", default="AR,ANR", help="agent kinds for the errand cases")
     sp.add_argument("--seed", type=_seed, default=0, help="draws every case")
     sp.add_argument("--workers", type=_positive_int, default=2)
+    _max_runs_option(sp)
     world_options(sp)
     sp.set_defaults(func=cmd_stress)
     sp = sub.add_parser("view", help="interactive viewer with the agents (needs a display)")
@@ -821,6 +838,7 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("sweep", help="a parameter sweep (sweep file) on Ray")
     sp.add_argument("file", help="a sweep file (TOML), or anbi, gamma (experiments/sweeps/)")
     _engine_options(sp)
+    _max_runs_option(sp)
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("sensitivity", help="the atlas: every reconstructed parameter x0.8, "

@@ -192,6 +192,20 @@ CASES = [
                                                       "w.world.toml", "--out", "o"],
          world(xml=[('name="block_01"', 'name="block_00"')]),
          words=("w.xml: line 61", "repeated name 'block_00'", "MuJoCo")),
+    # ---- limits announced before work
+    Case("a stress of 10^9 cases", ["stress", "--cases", "1000000000", "--out", "o"],
+         words=("1,000,000,000 navigation cases", "days of CPU time",
+                "over the limit of 20,000 runs", "--max-runs 1000000100")),
+    Case("a stress over its --max-runs", ["stress", "--cases", "10", "--errand-cases", "0",
+                                          "--max-runs", "5", "--out", "o"],
+         words=("10 runs", "over --max-runs 5", "--max-runs 10")),
+    Case("a sweep of 10^6 grid points", ["sweep", "big.toml", "--out", "o", "--serial"],
+         {"big.toml": '[sweep]\nexperiments = ["bi"]\n[parameters]\n'
+          '"learning.gamma" = { relative = { from = 0.5, to = 1.5, steps = 1000 } }\n'
+          '"initial.intentions.GetPensFromSC" = { relative = { from = 0.5, to = 1.5, '
+          'steps = 1000 } }\n'},
+         words=("big.toml", "1,000,000 points (1000 x 1000)", "136,000,000 runs",
+                "over the limit of 20,000 runs", "--max-runs 136000000")),
     # ---- nonsense values, before any run
     Case("repeller_range 0", RUN_D, dom(("repeller_range = { value = 0.6,",
                                          "repeller_range = { value = 0,")),
@@ -568,3 +582,28 @@ def test_resume_retrains_coefficients_changed_after_training(tmp_path, monkeypat
            "their content_hash" in out and "training again" in out, out
     assert "(2 reused" in out, out   # the same coefficients trained again: runs kept
     assert json.loads(path.read_text())["belief"] == clean["belief"]
+
+
+def test_huge_requests_are_refused_at_once(tmp_path, monkeypatch, capsys):
+    """10^9 stress cases and a 10^12-point sweep are refused from their sizes alone, within
+    seconds (no list of cases or grid points is built first)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "big.toml").write_text(
+        '[sweep]\nexperiments = ["bi"]\n[parameters]\n' + "".join(
+            f'"{p}" = {{ relative = {{ from = 0.5, to = 1.5, steps = 1000000 }} }}\n'
+            for p in ("learning.gamma", "initial.intentions.GetPensFromSC")))
+    for argv in (["stress", "--cases", "1000000000", "--out", "o"],
+                 ["sweep", "big.toml", "--out", "o", "--serial"]):
+        t0 = time.perf_counter()
+        assert cli.main(argv) == 2
+        assert time.perf_counter() - t0 < 10, argv
+        assert "over the limit" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_stress_says_its_size_before_work(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["stress", "--cases", "2", "--errand-cases", "0", "--workers", "1",
+                     "--out", "o"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("stress: 2 navigation cases and 0 errand cases: 2 runs, about "), first

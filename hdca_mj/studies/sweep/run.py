@@ -211,10 +211,12 @@ def _brief(summary: dict) -> str:
 def run_sweep(name_or_path: str | Path, out_dir: str | Path, workers: int = 2,
               address: str | None = None, resume: bool = False, serial: bool = False,
               say: Callable[[str], None] = print, tty: bool | None = None,
-              engine=None) -> dict:
+              engine=None, max_runs: int | None = None) -> dict:
     """`hdca sweep`: validates the sweep file, runs its grid, writes sweep.json, sweep.md and
-    one plot per parameter. `engine` (if given) is used and left open."""
-    spec = load_sweep(name_or_path)
+    one plot per parameter. `engine` (if given) is used and left open. The grid's size is
+    said, and checked against `max_runs` (`hdca_mj.util.limits`), before any point is
+    built."""
+    spec = load_sweep(name_or_path, max_runs=max_runs, say=say)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     own = engine is None

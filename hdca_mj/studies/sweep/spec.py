@@ -15,8 +15,9 @@ import functools
 import hashlib
 import itertools
 import json
+import math
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from hdca_mj.agent.domain import DomainError, default_domain_path, load_domain, read_toml
 from hdca_mj.harness import claims, experiments, fingerprint
@@ -108,9 +109,13 @@ def sweep_path(name_or_path: str | Path) -> Path:
     return data_dir("experiments") / "sweeps" / f"{name_or_path}.toml"
 
 
-def load_sweep(name_or_path: str | Path) -> SweepSpec:
+def load_sweep(name_or_path: str | Path, max_runs: int | None = None,
+               say: Callable[[str], None] | None = None) -> SweepSpec:
     """Loads a sweep file and validates it wholly (every grid point's domain too), before
-    anything runs; a bad file is one SweepError line naming the file and the field."""
+    anything runs; a bad file is one SweepError line naming the file and the field. The
+    grid's size (points, runs, an estimate of CPU time) is computed from its axes before any
+    point is built, said through `say`, and a grid of more runs than `max_runs` (None:
+    `limits.DEFAULT_MAX_RUNS`) is refused."""
     path = sweep_path(name_or_path)
     if not path.exists():
         raise SweepError(f"sweep {str(name_or_path)!r}: no such file; valid choices are a path "
@@ -126,7 +131,7 @@ def load_sweep(name_or_path: str | Path) -> SweepSpec:
     except ValidationError as e:
         from hdca_mj.util.schema import one_line
         raise SweepError(one_line(e, model, str(path))) from None
-    exp_paths = []
+    exp_paths, loaded = [], []
     for i, name in enumerate(spec.sweep.experiments):
         p = Path(name)
         if p.suffix == ".toml" and not p.is_absolute():
@@ -138,10 +143,11 @@ def load_sweep(name_or_path: str | Path) -> SweepSpec:
                              f"{', '.join(experiments.available_experiments())} or a path to a "
                              ".toml file (relative to the sweep file)")
         try:
-            experiments.load_experiment(p)
+            loaded.append(experiments.load_experiment(p))
         except DomainError as e:
             raise SweepError(f"{path}: sweep.experiments[{i}]: {e}") from None
         exp_paths.append(str(p.resolve()))
+    _check_size(path, spec.parameters, loaded, max_runs, say)
     grid: dict[str, list] = {}
     for name, prm in spec.parameters.items():
         field = f'parameters."{name}"'
@@ -178,6 +184,29 @@ def load_sweep(name_or_path: str | Path) -> SweepSpec:
             cells.append(cell)
         points.append(Point(index, label, values, cells))
     return SweepSpec(path, spec.sweep.description, exp_paths, grid, points)
+
+
+def _check_size(path: Path, parameters: Mapping, exps: list, max_runs: int | None,
+                say: Callable[[str], None] | None) -> None:
+    """The grid's size from its axes alone (a list's length, a range's steps): points x the
+    runs of every experiment at a point (its test runs, and its training runs at most),
+    said and checked against the run limit before any point is built."""
+    from hdca_mj.util import limits
+    sizes = [len(p.values) if p.values is not None else
+             p.relative.steps if p.relative is not None else 1 for p in parameters.values()]
+    points = math.prod(sizes)
+    per_point = sum(len(e.agents) * (len(e.test_starts) * len(e.seeds)
+                                     + len(e.extra_starts) * len(e.extra_seeds))
+                    + (e.max_training_runs if e.method != "hebbian" else 1) for e in exps)
+    runs = points * per_point
+    what = (f"sweep {path}: {points:,} points ({' x '.join(map(str, sizes))}) x "
+            f"{len(exps)} experiment{'s' if len(exps) != 1 else ''}")
+    try:
+        line = limits.announce(what, runs, runs * limits.ERRAND_RUN_S, max_runs)
+    except limits.LimitError as e:
+        raise SweepError(str(e)) from None
+    if say is not None:
+        say(f"{line} (training runs counted at their max_runs); validating every point")
 
 
 def available_sweeps() -> list[str]:
