@@ -17,6 +17,7 @@ glue would scatter the one surface a user reads.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -903,6 +904,25 @@ def _join_point_values(argv: list[str]) -> list[str]:
     return out
 
 
+# The commands that write an output folder (--out DIR) and those that write an output file.
+_FOLDER_OUTPUTS = ("run", "experiment", "reproduce", "ablate", "stress", "bench",
+                   "world generate", "sweep", "sensitivity")
+_FILE_OUTPUTS = ("train", "video")
+
+
+def _outputs(args) -> list[tuple[str, bool]]:
+    """The outputs a command writes, as (path, is a folder): each is locked while it runs."""
+    out = getattr(args, "out", None)
+    if not out:
+        return []
+    if args.command in _FOLDER_OUTPUTS:
+        outputs = [(out, True)]
+        if args.command == "run" and args.video:
+            outputs.append((args.video, False))
+        return outputs
+    return [(out, False)] if args.command in _FILE_OUTPUTS else []
+
+
 def main(argv: list[str] | None = None) -> int:
     from hdca_mj.agent.domain import DomainError
     from hdca_mj.util.atomic import OutputError
@@ -923,7 +943,12 @@ def main(argv: list[str] | None = None) -> int:
     previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     _SIGNALLED.clear()
     try:
-        code = args.func(args) or 0
+        with contextlib.ExitStack() as held:   # one command per output (util.lock)
+            from hdca_mj.util import lock
+            what = " ".join(["hdca", *argv])[:200]
+            for path, folder in _outputs(args):
+                held.enter_context(lock.holding(path, folder, what, _print))
+            code = args.func(args) or 0
     except (UsageError, DomainError, ValueError, OutputError) as e:
         if _SIGNALLED:   # e.g. ffmpeg, in the same process group, died of the signal first
             return _signal_exit(args.command)

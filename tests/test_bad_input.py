@@ -319,6 +319,10 @@ CASES = [
     Case("resume after deleting a run's path file", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, remove=("o/e.runs/ABI__I12__seed0.path.json",),
          words=("1 test runs (1 reused, 1 discarded",), absent=()),
+    Case("a second configuration into one folder, without --resume", EXP_E, exp(), code=1,
+         before=EXP_E, after=exp(("time_limit = 3.0", "time_limit = 2.0")),
+         words=("e: replacing the results already in o (e.json, e.coefficients.json, e.runs, "
+                "made with other settings)",), absent=()),
     Case("resumed run file without status", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, after={"o/e.runs/ABI__I12__seed0.json": '{"agent": "ABI"}'},
          words=("1 test runs (1 reused, 1 discarded",), absent=()),
@@ -511,7 +515,8 @@ def test_too_small_file_system_fails_before_any_run(tmp_path, monkeypatch, capsy
     assert cli.main(EXP_E) == 2
     err = capsys.readouterr().err
     assert "not enough space" in err and "4 KiB free" in err
-    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == []
+    # nothing written: the folder the command made for its lock is removed with it
+    assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
 
 
 @pytest.mark.slow
@@ -607,3 +612,76 @@ def test_stress_says_its_size_before_work(tmp_path, monkeypatch, capsys):
                      "--out", "o"]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith("stress: 2 navigation cases and 0 errand cases: 2 runs, about "), first
+
+
+# ---------------------------------------------------------------- one command per output
+LOCKED = [
+    (["run", "--agent", "AR", "--out", "o"], "o", True),
+    (["experiment", "hbi", "--out", "o"], "o", True),
+    (["reproduce", "--out", "o"], "o", True),
+    (["ablate", "--out", "o"], "o", True),
+    (["stress", "--out", "o"], "o", True),
+    (["sweep", "anbi", "--out", "o", "--serial"], "o", True),
+    (["sensitivity", "--out", "o", "--serial"], "o", True),
+    (["bench", "--out", "o"], "o", True),
+    (["world", "generate", "--rows", "2", "--cols", "2", "--out", "o"], "o", True),
+    (["train", "hbi", "--out", "o/c.json"], "o/c.json", False),
+    (["video", "--agents", "AR", "--out", "v.mp4"], "v.mp4", False),
+    (["run", "--agent", "AR", "--out", "r", "--video", "v.mp4"], "v.mp4", False),
+]
+
+
+@pytest.mark.parametrize("argv, output, folder", LOCKED, ids=[" ".join(c[0][:2]) + " " + c[1]
+                                                               for c in LOCKED])
+def test_a_second_command_on_one_output_is_refused(argv, output, folder, tmp_path,
+                                                   monkeypatch, capsys):
+    """While a command holds an output (its lock file: util.lock), another command on it is
+    refused at once: one line naming the output and the holder, exit 2, nothing written."""
+    from hdca_mj.util import lock
+    monkeypatch.chdir(tmp_path)
+    with lock.holding(output, folder, "hdca experiment hbi --out o"):
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+        assert f"{output}: in use by another hdca command (pid {os.getpid()}: hdca " \
+               "experiment hbi --out o, since " in err, err
+        assert "valid choices are another output" in err, err
+    assert _temp_files(tmp_path) == []               # the lock file gone with its holder
+    assert not (tmp_path / "o").exists() and not (tmp_path / "r").exists()
+
+
+def test_a_lock_left_by_a_killed_command_is_taken_over(tmp_path, monkeypatch, capsys):
+    """A lock file whose holder was killed outright (no flock held, a dead pid in it) is
+    taken over with one line saying so; the command runs and removes the lock after."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "o").mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    (tmp_path / "o" / ".hdca.lock").write_text(f"{dead}\nhdca stress --out o\n2026-01-01\n")
+    assert cli.main(["stress", "--cases", "0", "--errand-cases", "0", "--out", "o"]) == 0
+    out = capsys.readouterr().out
+    assert f"note: o: taking over the lock left by pid {dead}: hdca stress --out o, since " \
+           "2026-01-01 (no longer running)" in out, out
+    assert (tmp_path / "o" / "stress.json").exists()
+    assert _temp_files(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_two_processes_on_one_folder(tmp_path):
+    """Two `hdca experiment` processes on one folder: the second is refused while the first
+    runs (exit 2, one line naming the folder and the first's pid)."""
+    (tmp_path / "e.toml").write_text(SLOW)
+    first = subprocess.Popen([_script(), *EXP_E], cwd=tmp_path, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        first.stdout.readline()                        # under way, the lock held
+        second = subprocess.run([_script(), *EXP_E], cwd=tmp_path, capture_output=True,
+                                text=True, timeout=120)
+        assert second.returncode == 2, second.stderr
+        lines = second.stderr.strip().splitlines()
+        assert len(lines) == 1 and f"o: in use by another hdca command (pid {first.pid}: " \
+            "hdca experiment e.toml --out o" in lines[0], second.stderr
+    finally:
+        os.killpg(first.pid, signal.SIGTERM)
+        first.communicate(timeout=60)
+    assert _temp_files(tmp_path) == []

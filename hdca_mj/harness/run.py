@@ -219,7 +219,8 @@ def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, 
         runs_dir = out_dir / f"{exp.name}.runs"
         runs_dir.mkdir(parents=True, exist_ok=True)
         todo, discarded = [], 0
-        for job in testing.run_jobs(exp, learned, noise_dict):
+        planned = testing.run_jobs(exp, learned, noise_dict)
+        for job in planned:
             key = job.key
             path = runs_dir / f"{key}.json"
             rec = _reusable_run(path, job.config_hash) if resume and path.exists() else None
@@ -235,6 +236,13 @@ def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, 
         progress(f"{exp.name}: {len(todo)} test runs"
                  + (f" ({len(records[exp.name])} reused, {discarded} discarded: made with "
                     "other settings or unreadable)" if resume else ""))
+        keys = {job.key for job in planned}
+        others = sorted(p.name for p in runs_dir.glob("*.json")
+                        if p.name.removesuffix(".json").removesuffix(".path") not in keys)
+        if others:
+            progress(f"{exp.name}: {len(others)} file(s) in {runs_dir} belong to runs not in "
+                     f"this configuration (e.g. {others[0]}); left as they are, "
+                     f"{exp.name}.json lists this configuration's runs only")
 
         def done(item, name=exp.name, runs_dir=runs_dir):
             key, rec, trail = item
@@ -250,6 +258,8 @@ def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, 
 
     for exp in exps:
         coeff_path = out_dir / f"{exp.name}.coefficients.json"
+        if not resume:
+            _say_replaced(exp, out_dir, coeff_path, noise, progress)
         if exp.name in given:
             trainings[exp.name] = given[exp.name]
             start_tests(exp, given[exp.name])
@@ -282,6 +292,22 @@ def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, 
         return [_result(exp, trainings[exp.name], records[exp.name], out_dir, paths[exp.name],
                         noise_dict) for exp in exps]
     return finish
+
+
+def _say_replaced(exp: Experiment, out_dir: Path, coeff_path: Path, noise,
+                  progress: Callable[[str], None]) -> None:
+    """Without --resume, results of the experiment already in the folder are replaced: one
+    line says so, and whether they were made with other settings (their training's
+    config_hash), so that a second configuration into one folder is never silent."""
+    earlier = [p.name for p in (out_dir / f"{exp.name}.json", coeff_path,
+                                out_dir / f"{exp.name}.runs") if p.exists()]
+    if not earlier:
+        return
+    saved = _read_json(coeff_path) if coeff_path.is_file() else None
+    same = isinstance(saved, dict) and saved.get("config_hash") == training_hash(exp, noise)
+    progress(f"{exp.name}: replacing the results already in {out_dir} ({', '.join(earlier)}"
+             f"{'' if same else ', made with other settings'}); --resume would reuse those "
+             "made with the same settings")
 
 
 def _report_training(exp: Experiment, learned: Mapping, progress) -> None:
