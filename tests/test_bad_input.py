@@ -12,6 +12,7 @@ line of its output, then send the signal.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -685,3 +686,53 @@ def test_two_processes_on_one_folder(tmp_path):
         os.killpg(first.pid, signal.SIGTERM)
         first.communicate(timeout=60)
     assert _temp_files(tmp_path) == []
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (a reparented child may wait to be reaped)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc (Linux)")
+def test_kill_9_of_the_main_process_ends_its_workers_quietly(tmp_path):
+    """`kill -9` of an experiment's main process while its pool runs: the workers end
+    within seconds (they do not finish their runs and fail to hand them back), and nothing
+    prints a traceback or a BrokenPipeError."""
+    _warm_compiled_kernels()
+    (tmp_path / "e.toml").write_text(SLOW)
+    proc = subprocess.Popen([_script(), *EXP_E, "--workers", "2"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    workers = []
+    try:
+        proc.stdout.readline()                       # under way
+        deadline = time.monotonic() + 60
+        while len(workers) < 2 and time.monotonic() < deadline:
+            time.sleep(0.5)                          # the pool's workers (and its tracker)
+            workers = _children(proc.pid)
+        assert len(workers) >= 2, workers
+        time.sleep(2.0)                              # ... and running
+        os.kill(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate(timeout=30)      # stderr closes when every worker ends
+        deadline = time.monotonic() + 10
+        while any(_running(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not [w for w in workers if _running(w)]
+        assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    finally:
+        for w in workers:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(w, signal.SIGKILL)
+        proc.kill()

@@ -178,13 +178,56 @@ def worker_exit(signum, frame):
     os._exit(128 + signum)
 
 
-def worker_init() -> None:
+def worker_init(parent: int | None = None) -> None:
     """Workers leave interrupts to the main process: SIGINT (Ctrl-C reaches the whole
     process group) is ignored; SIGTERM (the pool's terminate, or a signal to the group)
     ends them quietly (`worker_exit`). A worker killed outright while idle would leave the
-    pool's task-queue lock held, and the pool's terminate would then wait for it forever."""
+    pool's task-queue lock held, and the pool's terminate would then wait for it forever.
+
+    The main process's death ends them too (`watch_parent`): a main process killed outright
+    (`kill -9`) leaves no worker finishing its run, then failing to hand it back with a
+    BrokenPipeError."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, worker_exit)
+    if parent is not None:
+        watch_parent(parent)
+
+
+# How often a worker without PR_SET_PDEATHSIG (not Linux) checks that its parent lives (s).
+PARENT_POLL_S = 1.0
+
+
+def watch_parent(parent: int) -> None:
+    """Ends this worker at once, silently, when the process `parent` ends: on Linux the
+    kernel sends it SIGKILL at the parent's death (prctl PR_SET_PDEATHSIG); elsewhere a
+    daemon thread polls the parent pid and exits. No lock needs releasing then (every worker
+    of the pool ends, and nobody waits for them), and a worker ended mid-import by a
+    catchable signal would print the import's traceback. A parent already gone ends the
+    worker at once."""
+    if _set_parent_death_signal(signal.SIGKILL):
+        if os.getppid() != parent:         # died before the prctl took effect
+            os._exit(128 + signal.SIGKILL)
+        return
+    import threading
+
+    def poll():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(128 + signal.SIGKILL)
+    threading.Thread(target=poll, name="watch-parent", daemon=True).start()
+
+
+def _set_parent_death_signal(signum: int) -> bool:
+    """prctl(PR_SET_PDEATHSIG, signum) through libc (Linux); False where it is not there."""
+    import sys
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(1, int(signum), 0, 0, 0) == 0      # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return False
 
 
 class PoolEngine:
@@ -199,7 +242,8 @@ class PoolEngine:
         # worker is still starting up (before `worker_init`) leaves no traceback.
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
-            self.pool = multiprocessing.get_context("spawn").Pool(workers, worker_init)
+            self.pool = multiprocessing.get_context("spawn").Pool(workers, worker_init,
+                                                                  (os.getpid(),))
         finally:
             signal.signal(signal.SIGINT, previous)
 
