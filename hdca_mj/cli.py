@@ -17,6 +17,7 @@ glue would scatter the one surface a user reads.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -89,8 +90,17 @@ def _start(args, which: str = "default_start"):
 
 
 def _learned(args, domain):
+    """--coefficients, validated (a file whose coefficients no longer match its content_hash
+    is refused); one without a content_hash (written before files carried one, or by hand)
+    is used as it is, with one line saying so."""
     from hdca_mj.agent.learning import load_learned
-    return load_learned(args.coefficients, domain) if args.coefficients else None
+    if not args.coefficients:
+        return None
+    learned = load_learned(args.coefficients, domain)
+    if learned.get("content_hash") is None:
+        _print(f"note: {args.coefficients} has no content_hash (written before coefficients "
+               "files carried one, or by hand): its coefficients are used unchecked")
+    return learned
 
 
 def _learned_per_agent(args, domain, kinds):
@@ -473,6 +483,13 @@ def cmd_stress(args) -> int:
     from hdca_mj.util.atomic import check_writable
     check_writable(out, folder=True)          # before the cases, not after them
     world = _world(args)
+    from hdca_mj.util import limits
+    n_errands = args.errand_cases * len(agents)
+    _print(limits.announce(
+        f"stress: {args.cases:,} navigation cases and {n_errands:,} errand cases",
+        args.cases + n_errands,
+        args.cases * limits.NAVIGATION_CASE_S + n_errands * limits.ERRAND_RUN_S,
+        args.max_runs))                       # before the cases are drawn
     cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents, world)
     from hdca_mj.util.progress import Progress
     bar = Progress(len(cases), _print, desc="stress", unit="case", lines=True)
@@ -541,7 +558,8 @@ def cmd_world_generate(args) -> None:
 def cmd_sweep(args) -> None:
     from hdca_mj.studies import sweep
     sweep.run_sweep(args.file, Path(args.out), workers=args.workers, address=args.address,
-                    resume=args.resume, serial=args.serial, say=_print)
+                    resume=args.resume, serial=args.serial, say=_print,
+                    max_runs=args.max_runs)
 
 
 def cmd_sensitivity(args) -> None:
@@ -563,6 +581,14 @@ def _engine_options(sp) -> None:
                     help="skip points already written with the same configuration")
     sp.add_argument("--serial", action="store_true",
                     help="run every task in this process, without Ray (same results)")
+
+
+def _max_runs_option(sp) -> None:
+    from hdca_mj.util.limits import DEFAULT_MAX_RUNS
+    sp.add_argument("--max-runs", type=_positive_int, default=None, metavar="N",
+                    help="start at most N runs: a larger request is refused before any work "
+                         f"(default: {DEFAULT_MAX_RUNS:,}; the command says how many runs it "
+                         "is about to start and about how long they take)")
 
 
 def cmd_params(args) -> None:
@@ -763,6 +789,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--agents", default="AR,ANR", help="agent kinds for the errand cases")
     sp.add_argument("--seed", type=_seed, default=0, help="draws every case")
     sp.add_argument("--workers", type=_positive_int, default=2)
+    _max_runs_option(sp)
     world_options(sp)
     sp.set_defaults(func=cmd_stress)
     sp = sub.add_parser("view", help="interactive viewer with the agents (needs a display)")
@@ -812,6 +839,7 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("sweep", help="a parameter sweep (sweep file) on Ray")
     sp.add_argument("file", help="a sweep file (TOML), or anbi, gamma (experiments/sweeps/)")
     _engine_options(sp)
+    _max_runs_option(sp)
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("sensitivity", help="the atlas: every reconstructed parameter x0.8, "
@@ -876,6 +904,25 @@ def _join_point_values(argv: list[str]) -> list[str]:
     return out
 
 
+# The commands that write an output folder (--out DIR) and those that write an output file.
+_FOLDER_OUTPUTS = ("run", "experiment", "reproduce", "ablate", "stress", "bench",
+                   "world generate", "sweep", "sensitivity")
+_FILE_OUTPUTS = ("train", "video")
+
+
+def _outputs(args) -> list[tuple[str, bool]]:
+    """The outputs a command writes, as (path, is a folder): each is locked while it runs."""
+    out = getattr(args, "out", None)
+    if not out:
+        return []
+    if args.command in _FOLDER_OUTPUTS:
+        outputs = [(out, True)]
+        if args.command == "run" and args.video:
+            outputs.append((args.video, False))
+        return outputs
+    return [(out, False)] if args.command in _FILE_OUTPUTS else []
+
+
 def main(argv: list[str] | None = None) -> int:
     from hdca_mj.agent.domain import DomainError
     from hdca_mj.util.atomic import OutputError
@@ -896,7 +943,12 @@ def main(argv: list[str] | None = None) -> int:
     previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     _SIGNALLED.clear()
     try:
-        code = args.func(args) or 0
+        with contextlib.ExitStack() as held:   # one command per output (util.lock)
+            from hdca_mj.util import lock
+            what = " ".join(["hdca", *argv])[:200]
+            for path, folder in _outputs(args):
+                held.enter_context(lock.holding(path, folder, what, _print))
+            code = args.func(args) or 0
     except (UsageError, DomainError, ValueError, OutputError) as e:
         if _SIGNALLED:   # e.g. ffmpeg, in the same process group, died of the signal first
             return _signal_exit(args.command)

@@ -12,6 +12,7 @@ line of its output, then send the signal.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -38,6 +39,19 @@ def _valid_coefficients() -> str:
     from hdca_mj.agent.learning import learned_dict
     d = load_domain()
     return json.dumps(learned_dict(d, d.coefficients, ["bi"], {"runs": []}))
+
+def _edited_coefficients(drop_hash: bool = False) -> str:
+    """The valid coefficients file with one sigma link changed by hand (its config_hash and
+    content_hash left as they were), or, with `drop_hash`, unchanged but without the
+    content_hash (a file written before files carried one)."""
+    import json
+    data = json.loads(_valid_coefficients())
+    if drop_hash:
+        del data["content_hash"]
+    else:
+        data["sigma"][0][1] = -0.02
+    return json.dumps(data)
+
 
 TINY = """
 [experiment]
@@ -94,6 +108,15 @@ def exp(*pairs, base=TINY) -> dict:
     return {"e.toml": edit(base, *pairs)}
 
 
+def world(*pairs, xml: tuple = ()) -> dict:
+    """Files: w.world.toml and w.xml, copies of the office's manifest and MJCF with edits."""
+    from hdca_mj.suite.world import load_world
+    office = load_world("office")
+    manifest = edit(office.manifest.read_text(), ('mjcf = "office.xml"', 'mjcf = "w.xml"'),
+                    *pairs)
+    return {"w.world.toml": manifest, "w.xml": edit(office.mjcf.read_text(), *xml)}
+
+
 RUN_D = ["run", "--agent", "AR", "--start", "I12", "--domain", "d.toml", "--out", "o",
          "--time-limit", "2"]
 EXP_E = ["experiment", "e.toml", "--out", "o", "--workers", "1"]   # no pool to start
@@ -126,6 +149,15 @@ CASES = [
     Case("coefficients for a kind that does not learn", ["run", "--agent", "ANR", "--out", "o",
                                                         "--coefficients", "c.json"],
          {"c.json": _valid_coefficients()}, words=("--coefficients", "ANR does not learn", "AL")),
+    Case("coefficients changed after training", ["run", "--agent", "ABI", "--out", "o",
+                                                  "--coefficients", "c.json"],
+         {"c.json": _edited_coefficients()},
+         words=("c.json", "content_hash", "no longer match the hash written with them",
+                "hdca train")),
+    Case("coefficients without a content_hash: used, and said so",
+         ["run", "--agent", "ABI", "--start", "I12", "--time-limit", "1", "--out", "o",
+          "--coefficients", "c.json"], {"c.json": _edited_coefficients(drop_hash=True)},
+         code=1, words=("note: c.json has no content_hash", "used unchecked"), absent=()),
     Case("MUJOCO_GL that does not exist", ["run", "--agent", "AR", "--out", "o"],
          mode="process_bogus_gl", words=("MUJOCO_GL=bogus", "valid choices are egl")),
     Case("--train with an experiment of another learner", ["run", "--agent", "AL", "--out", "o",
@@ -157,6 +189,24 @@ CASES = [
     Case("redundancy.pairs a number", RUN_D,
          dom(('sets = [{ name = "pens", tasks = ["GetPensFromSC", "GetPensFromAO"] }]', "pairs = 5")),
          words=("redundancy.pairs", "5")),
+    Case("a duplicate geom name in a world's MJCF", ["run", "--agent", "AR", "--world",
+                                                      "w.world.toml", "--out", "o"],
+         world(xml=[('name="block_01"', 'name="block_00"')]),
+         words=("w.xml: line 61", "repeated name 'block_00'", "MuJoCo")),
+    # ---- limits announced before work
+    Case("a stress of 10^9 cases", ["stress", "--cases", "1000000000", "--out", "o"],
+         words=("1,000,000,000 navigation cases", "days of CPU time",
+                "over the limit of 20,000 runs", "--max-runs 1000000100")),
+    Case("a stress over its --max-runs", ["stress", "--cases", "10", "--errand-cases", "0",
+                                          "--max-runs", "5", "--out", "o"],
+         words=("10 runs", "over --max-runs 5", "--max-runs 10")),
+    Case("a sweep of 10^6 grid points", ["sweep", "big.toml", "--out", "o", "--serial"],
+         {"big.toml": '[sweep]\nexperiments = ["bi"]\n[parameters]\n'
+          '"learning.gamma" = { relative = { from = 0.5, to = 1.5, steps = 1000 } }\n'
+          '"initial.intentions.GetPensFromSC" = { relative = { from = 0.5, to = 1.5, '
+          'steps = 1000 } }\n'},
+         words=("big.toml", "1,000,000 points (1000 x 1000)", "136,000,000 runs",
+                "over the limit of 20,000 runs", "--max-runs 136000000")),
     # ---- nonsense values, before any run
     Case("repeller_range 0", RUN_D, dom(("repeller_range = { value = 0.6,",
                                          "repeller_range = { value = 0,")),
@@ -182,6 +232,16 @@ CASES = [
     Case("intention_self -25", RUN_D, dom(("[coefficients.intention_self]\nvalue = -0.02",
                                          "[coefficients.intention_self]\nvalue = -25")),
          words=("coefficients.intention_self", "forward Euler")),
+    Case("an intention-to-desire link of -500", RUN_D,
+         dom(('"I.MailLetter" = { value = 0.01,', '"I.MailLetter" = { value = -500,')),
+         words=("d.toml", "the link I.MailLetter -> D.mailLetter",
+                'links."D.mailLetter"."I.MailLetter" = -500 /s', "in mode MailLetter",
+                "without this link the step is stable")),
+    Case("an intention-to-intention link of -20000", RUN_D,
+         dom(('[links."D.mailLetter"]', '[links."I.MailLetter"]\n"I.RetrieveCheck" = '
+              '{ value = -20000, unit = "1/s", why = "x" }\n\n[links."D.mailLetter"]')),
+         words=("d.toml", "the link I.RetrieveCheck -> I.MailLetter",
+                'links."I.MailLetter"."I.RetrieveCheck" = -20000 /s')),
     # ---- world events (experiment files, `hdca video --events`)
     Case("event type typo", EXP_E, {"e.toml": TINY + '[[events]]\ntype = "door"\n'},
          words=("e.toml", "events[0].type", "'door'", "hallway_blocked, target_closed")),
@@ -206,6 +266,13 @@ CASES = [
          words=("testing.seeds[0]", "-1", "greater than or equal to 0")),
     Case("test start in a block", EXP_E, exp(('starts = ["I12"]', "starts = [[3.0, 3.0]]")),
          words=("testing.starts[0]", "not in a hallway")),
+    Case("a start too close to a wall", ["run", "--agent", "AR", "--start", "0.9,9",
+                                          "--out", "o"],
+         words=("start (0.9, 9.0)", "too close to a wall", "0.100 m from the nearest wall",
+                "footprint needs 0.210 m", "valid choices are I00..I33")),
+    Case("a test start too close to a wall", EXP_E,
+         exp(('starts = ["I12"]', "starts = [[0.9, 9.0]]")),
+         words=("e.toml", "testing.starts[0]", "too close to a wall", "0.210 m")),
     Case("route point in a block", EXP_E,
          exp(("route = [[0.0, 6.0]]", "route = [[3.0, 9.0]]"), base=TINY_HEBBIAN),
          words=("training.route[0]", "not in a hallway")),
@@ -253,6 +320,10 @@ CASES = [
     Case("resume after deleting a run's path file", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, remove=("o/e.runs/ABI__I12__seed0.path.json",),
          words=("1 test runs (1 reused, 1 discarded",), absent=()),
+    Case("a second configuration into one folder, without --resume", EXP_E, exp(), code=1,
+         before=EXP_E, after=exp(("time_limit = 3.0", "time_limit = 2.0")),
+         words=("e: replacing the results already in o (e.json, e.coefficients.json, e.runs, "
+                "made with other settings)",), absent=()),
     Case("resumed run file without status", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, after={"o/e.runs/ABI__I12__seed0.json": '{"agent": "ABI"}'},
          words=("1 test runs (1 reused, 1 discarded",), absent=()),
@@ -376,8 +447,20 @@ def _nan_action():
     env.step(np.array([math.nan, 1.0, 0.0]))
 
 
+def _environment_kwarg(key):
+    def load():
+        from hdca_mj import suite
+        suite.load("courier", "errands", environment_kwargs={key: 0.05})
+    return load
+
+
 API_CASES = [
     ("NaN controls through the suite", _nan_action, ValueError, ("action", "finite")),
+    ("control_timestep in environment_kwargs", _environment_kwarg("control_timestep"),
+     ValueError, ("environment_kwargs 'control_timestep'", "task_kwargs",
+                  "valid keys are flat_observation")),
+    ("an unknown environment kwarg", _environment_kwarg("colour"), ValueError,
+     ("environment_kwargs 'colour'", "valid keys are flat_observation")),
 ]
 
 
@@ -433,7 +516,8 @@ def test_too_small_file_system_fails_before_any_run(tmp_path, monkeypatch, capsy
     assert cli.main(EXP_E) == 2
     err = capsys.readouterr().err
     assert "not enough space" in err and "4 KiB free" in err
-    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == []
+    # nothing written: the folder the command made for its lock is removed with it
+    assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
 
 
 @pytest.mark.slow
@@ -462,3 +546,193 @@ def test_tiny_tmpfs_ends_with_one_line(tmp_path):
         assert _temp_files(mnt) == []
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_full_disk_in_run_names_the_output_not_a_temp(tmp_path, monkeypatch, capsys):
+    """A full disk while `hdca run` writes its plot (saved atomically into the temporary
+    file of the run's set of outputs) names trace.png, never a temporary file."""
+    import errno
+
+    from matplotlib.figure import Figure
+    monkeypatch.chdir(tmp_path)
+
+    def full(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(Figure, "savefig", full)
+    assert cli.main(["run", "--agent", "AR", "--start", "I12", "--time-limit", "1",
+                     "--out", "o"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert f"cannot write {Path('o') / 'trace.png'}: No space left on device" in err, err
+    assert "/." not in err and ".tmp" not in err, err
+    assert _temp_files(tmp_path) == []
+    assert not (tmp_path / "o" / "run.json").exists()
+
+
+@pytest.mark.slow
+def test_resume_retrains_coefficients_changed_after_training(tmp_path, monkeypatch, capsys):
+    """--resume with a coefficients file changed by hand (its config_hash still matching):
+    the training is discarded, saying why, and run again; the file is rewritten."""
+    import json
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "e.toml").write_text(TINY)
+    assert cli.main(EXP_E) == 1                   # TINY's runs time out
+    path = tmp_path / "o" / "e.coefficients.json"
+    clean = json.loads(path.read_text())
+    edited = {**clean, "belief": [[2 * v for v in row] for row in clean["belief"]]}
+    path.write_text(json.dumps(edited))
+    capsys.readouterr()
+    assert cli.main(EXP_E + ["--resume"]) == 1
+    out = capsys.readouterr().out
+    assert "e: training in o/e.coefficients.json discarded (its coefficients do not match " \
+           "their content_hash" in out and "training again" in out, out
+    assert "(2 reused" in out, out   # the same coefficients trained again: runs kept
+    assert json.loads(path.read_text())["belief"] == clean["belief"]
+
+
+def test_huge_requests_are_refused_at_once(tmp_path, monkeypatch, capsys):
+    """10^9 stress cases and a 10^12-point sweep are refused from their sizes alone, within
+    seconds (no list of cases or grid points is built first)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "big.toml").write_text(
+        '[sweep]\nexperiments = ["bi"]\n[parameters]\n' + "".join(
+            f'"{p}" = {{ relative = {{ from = 0.5, to = 1.5, steps = 1000000 }} }}\n'
+            for p in ("learning.gamma", "initial.intentions.GetPensFromSC")))
+    for argv in (["stress", "--cases", "1000000000", "--out", "o"],
+                 ["sweep", "big.toml", "--out", "o", "--serial"]):
+        t0 = time.perf_counter()
+        assert cli.main(argv) == 2
+        assert time.perf_counter() - t0 < 10, argv
+        assert "over the limit" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_stress_says_its_size_before_work(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["stress", "--cases", "2", "--errand-cases", "0", "--workers", "1",
+                     "--out", "o"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("stress: 2 navigation cases and 0 errand cases: 2 runs, about "), first
+
+
+# ---------------------------------------------------------------- one command per output
+LOCKED = [
+    (["run", "--agent", "AR", "--out", "o"], "o", True),
+    (["experiment", "hbi", "--out", "o"], "o", True),
+    (["reproduce", "--out", "o"], "o", True),
+    (["ablate", "--out", "o"], "o", True),
+    (["stress", "--out", "o"], "o", True),
+    (["sweep", "anbi", "--out", "o", "--serial"], "o", True),
+    (["sensitivity", "--out", "o", "--serial"], "o", True),
+    (["bench", "--out", "o"], "o", True),
+    (["world", "generate", "--rows", "2", "--cols", "2", "--out", "o"], "o", True),
+    (["train", "hbi", "--out", "o/c.json"], "o/c.json", False),
+    (["video", "--agents", "AR", "--out", "v.mp4"], "v.mp4", False),
+    (["run", "--agent", "AR", "--out", "r", "--video", "v.mp4"], "v.mp4", False),
+]
+
+
+@pytest.mark.parametrize("argv, output, folder", LOCKED, ids=[" ".join(c[0][:2]) + " " + c[1]
+                                                               for c in LOCKED])
+def test_a_second_command_on_one_output_is_refused(argv, output, folder, tmp_path,
+                                                   monkeypatch, capsys):
+    """While a command holds an output (its lock file: util.lock), another command on it is
+    refused at once: one line naming the output and the holder, exit 2, nothing written."""
+    from hdca_mj.util import lock
+    monkeypatch.chdir(tmp_path)
+    with lock.holding(output, folder, "hdca experiment hbi --out o"):
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+        assert f"{output}: in use by another hdca command (pid {os.getpid()}: hdca " \
+               "experiment hbi --out o, since " in err, err
+        assert "valid choices are another output" in err, err
+    assert _temp_files(tmp_path) == []               # the lock file gone with its holder
+    assert not (tmp_path / "o").exists() and not (tmp_path / "r").exists()
+
+
+def test_a_lock_left_by_a_killed_command_is_taken_over(tmp_path, monkeypatch, capsys):
+    """A lock file whose holder was killed outright (no flock held, a dead pid in it) is
+    taken over with one line saying so; the command runs and removes the lock after."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "o").mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    (tmp_path / "o" / ".hdca.lock").write_text(f"{dead}\nhdca stress --out o\n2026-01-01\n")
+    assert cli.main(["stress", "--cases", "0", "--errand-cases", "0", "--out", "o"]) == 0
+    out = capsys.readouterr().out
+    assert f"note: o: taking over the lock left by pid {dead}: hdca stress --out o, since " \
+           "2026-01-01 (no longer running)" in out, out
+    assert (tmp_path / "o" / "stress.json").exists()
+    assert _temp_files(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_two_processes_on_one_folder(tmp_path):
+    """Two `hdca experiment` processes on one folder: the second is refused while the first
+    runs (exit 2, one line naming the folder and the first's pid)."""
+    (tmp_path / "e.toml").write_text(SLOW)
+    first = subprocess.Popen([_script(), *EXP_E], cwd=tmp_path, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        first.stdout.readline()                        # under way, the lock held
+        second = subprocess.run([_script(), *EXP_E], cwd=tmp_path, capture_output=True,
+                                text=True, timeout=120)
+        assert second.returncode == 2, second.stderr
+        lines = second.stderr.strip().splitlines()
+        assert len(lines) == 1 and f"o: in use by another hdca command (pid {first.pid}: " \
+            "hdca experiment e.toml --out o" in lines[0], second.stderr
+    finally:
+        os.killpg(first.pid, signal.SIGTERM)
+        first.communicate(timeout=60)
+    assert _temp_files(tmp_path) == []
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (a reparented child may wait to be reaped)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc (Linux)")
+def test_kill_9_of_the_main_process_ends_its_workers_quietly(tmp_path):
+    """`kill -9` of an experiment's main process while its pool runs: the workers end
+    within seconds (they do not finish their runs and fail to hand them back), and nothing
+    prints a traceback or a BrokenPipeError."""
+    _warm_compiled_kernels()
+    (tmp_path / "e.toml").write_text(SLOW)
+    proc = subprocess.Popen([_script(), *EXP_E, "--workers", "2"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    workers = []
+    try:
+        proc.stdout.readline()                       # under way
+        deadline = time.monotonic() + 60
+        while len(workers) < 2 and time.monotonic() < deadline:
+            time.sleep(0.5)                          # the pool's workers (and its tracker)
+            workers = _children(proc.pid)
+        assert len(workers) >= 2, workers
+        time.sleep(2.0)                              # ... and running
+        os.kill(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate(timeout=30)      # stderr closes when every worker ends
+        deadline = time.monotonic() + 10
+        while any(_running(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not [w for w in workers if _running(w)]
+        assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    finally:
+        for w in workers:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(w, signal.SIGKILL)
+        proc.kill()
