@@ -87,13 +87,8 @@ class HDCAPolicy:
             action[3 * k:3 * k + 3] = agent.step(obs)
         if timestep.last():
             return np.zeros_like(action)
-        if self._normalized:     # wheel speeds -> (v, omega) / their maxima; service > 0
-            out = action.copy()
-            left, right = action[0::3], action[1::3]
-            out[0::3] = (left + right) / (2.0 * self._wheel_limit)
-            out[1::3] = (right - left) / (2.0 * self._wheel_limit)
-            out[2::3] = np.where(action[2::3] > 0.5, 1.0, -1.0)
-            return out
+        if self._normalized:
+            return normalized_action(action, self._wheel_limit)
         return action.copy()
 
     @property
@@ -103,14 +98,7 @@ class HDCAPolicy:
 
     def records(self) -> list[dict]:
         """Per agent: kind, completion time, tasks done with their times, transitions."""
-        out = []
-        for a in self.agents:
-            tasks = a.tasks_record()
-            out.append({"agent": a.kind.name, "finished": a.finished,
-                        "completion_time_s": a.finish_time, "tasks": tasks,
-                        "sequence": [t["name"] for t in tasks],
-                        "transitions": [t.to_dict() for t in a.transitions]})
-        return out
+        return [agent_record(a) for a in self.agents]
 
     def traces(self) -> list[dict]:
         """Per agent, its activation trace (`HDCAAgent.trace()`)."""
@@ -126,6 +114,27 @@ class HDCAPolicy:
             done = ", ".join(f"{n} {t:.1f}s" for n, t in a.completed) or "-"
             lines.append(f"{a.kind.name}: {mode}; done {done}")
         return lines
+
+
+def agent_record(agent) -> dict:
+    """An agent's record as the policies give it: kind, whether it finished, completion
+    time, tasks done with their times, their sequence, transitions."""
+    tasks = agent.tasks_record()
+    return {"agent": agent.kind.name, "finished": agent.finished,
+            "completion_time_s": agent.finish_time, "tasks": tasks,
+            "sequence": [t["name"] for t in tasks],
+            "transitions": [t.to_dict() for t in agent.transitions]}
+
+
+def normalized_action(action: np.ndarray, wheel_limit: float) -> np.ndarray:
+    """Wheel-speed actions (left, right, service per courier) as the normalised action
+    space's (v / v_max, omega / omega_max, service > 0): a new array."""
+    out = action.copy()
+    left, right = action[0::3], action[1::3]
+    out[0::3] = (left + right) / (2.0 * wheel_limit)
+    out[1::3] = (right - left) / (2.0 * wheel_limit)
+    out[2::3] = np.where(action[2::3] > 0.5, 1.0, -1.0)
+    return out
 
 
 def learned_per_courier(domain: Domain, kinds: Sequence[str],
