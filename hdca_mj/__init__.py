@@ -6,6 +6,8 @@ Layout:
   hdca_mj.rollout    couples the two
   hdca_mj.policy     HDCA agents as a dm_env policy (TimeStep -> action) for your own loop
   hdca_mj.gym        the suite as a Gymnasium environment (the `gym` extra)
+  hdca_mj.pettingzoo the suite as a PettingZoo ParallelEnv, an agent per courier (the
+                     `pettingzoo` extra)
 
 ```python
 import hdca_mj
@@ -27,8 +29,8 @@ if ("MUJOCO_GL" not in os.environ and sys.platform.startswith("linux")
 
 __version__ = "0.1.0"
 
-__all__ = ["HDCAPolicy", "agent", "gym", "load_domain", "load_runs", "policy", "rollout", "suite",
-           "__version__"]
+__all__ = ["HDCAPolicy", "agent", "gym", "load_domain", "load_runs", "pettingzoo", "policy",
+           "rollout", "suite", "__version__"]
 
 # Loaded on first use (`import hdca_mj` stays cheap and sets MUJOCO_GL first).
 _LAZY = {"policy": ("hdca_mj.adapters.policy", "policy"),
@@ -36,6 +38,7 @@ _LAZY = {"policy": ("hdca_mj.adapters.policy", "policy"),
          "load_domain": ("hdca_mj.agent.domain", "load_domain"),
          "agent": ("hdca_mj.agent", None),
          "gym": ("hdca_mj.adapters.gym", None),
+         "pettingzoo": ("hdca_mj.pettingzoo", None),
          "rollout": ("hdca_mj.rollout", None),
          "suite": ("hdca_mj.suite", None),
          "load_runs": ("hdca_mj.outputs.tables", "load_runs")}
