@@ -80,6 +80,7 @@ nav:
       - Reliability, bad input, resume, provenance: guide/reliability.md
       - The viewer: guide/viewer.md
       - Gymnasium: guide/gymnasium.md
+      - PettingZoo: guide/pettingzoo.md
   - File formats:
       - Worlds: formats/worlds.md
       - Domains: formats/domains.md

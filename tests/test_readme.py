@@ -46,7 +46,7 @@ def python_examples() -> list[str]:
 @pytest.mark.slow
 def test_every_python_example_runs(tmp_path):
     blocks = python_examples()
-    assert len(blocks) == 5        # own controller, agent in the loop, trace, viewer, gym
+    assert len(blocks) == 6   # own controller, agent in the loop, trace, viewer, gym, pettingzoo
     script = VIEWER_STANDIN + "\n".join(blocks)
     proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
                           text=True, timeout=300)
@@ -63,3 +63,4 @@ def test_every_python_example_runs(tmp_path):
     assert (tmp_path / "ar_trace.png").read_bytes()[:4] == b"\x89PNG"
     assert "viewer stand-in: 40 steps, agents moving [True, True, True]" in out
     assert "(480, 640, 3)" in out
+    assert f"pettingzoo {rec['sequence']}" in out
