@@ -39,7 +39,7 @@ def test_parallel_seed_test_passes():
 
 
 def test_per_courier_spaces_and_observations():
-    env = hdca_mj.pettingzoo.parallel_env(n_robots=3, start="random", render_mode="rgb_array")
+    env = hdca_mj.pettingzoo.parallel_env(n_robots=3, start="random")
     spec = env.dm_env.observation_spec()
     obs, infos = env.reset(seed=5)
     assert set(obs) == set(infos) == set(env.agents) == set(env.possible_agents)
@@ -73,12 +73,33 @@ def test_per_courier_spaces_and_observations():
         assert rewards[agent] == pytest.approx(-STEP_COST)   # no errand: the step's cost
         assert not terminations[agent] and not truncations[agent]
     assert env.metadata["render_fps"] == 10
-    frame = env.render()
-    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
-    np.testing.assert_array_equal(frame, env.dm_env.physics.render(480, 640, camera_id="top"))
     normalized = hdca_mj.pettingzoo.parallel_env(n_robots=1, normalized_actions=True)
     np.testing.assert_array_equal(normalized.action_space("courier0").low, [-1.0] * 3)
     np.testing.assert_array_equal(normalized.action_space("courier0").high, [1.0] * 3)
+
+
+def test_the_top_camera_at_the_control_rate(opengl):
+    env = hdca_mj.pettingzoo.parallel_env(n_robots=2, start="I12", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    np.testing.assert_array_equal(frame, env.dm_env.physics.render(480, 640, camera_id="top"))
+    assert env.metadata["render_fps"] == 10
+    fast = hdca_mj.pettingzoo.parallel_env(n_robots=1, control_timestep=0.05)
+    assert fast.metadata["render_fps"] == 20 and env.metadata["render_fps"] == 10
+    with pytest.warns(UserWarning, match="without a render_mode"):
+        assert hdca_mj.pettingzoo.parallel_env(n_robots=1).render() is None
+
+
+def test_an_environment_is_freed_when_dropped():
+    import gc
+    import weakref
+    env = hdca_mj.pettingzoo.parallel_env(n_robots=1)
+    env.observation_space("courier0"), env.action_space("courier0")
+    ref = weakref.ref(env)
+    del env
+    gc.collect()
+    assert ref() is None       # the spaces' caches do not keep it (and its model) alive
 
 
 def test_seeded_resets_draw_as_the_gym_adapter():

@@ -135,6 +135,11 @@ class CourierErrandsParallelEnv(_ParallelEnv):
         self.dm_timestep = None
         # The couriers of the last observations returned (those that acted in that step).
         self.observed: list[str] = []
+        # One space object per agent (PettingZoo's API test asks for the same object on
+        # every call): cached per instance, so that a cache on the class does not keep every
+        # environment (and its MuJoCo model) alive.
+        self.observation_space = functools.lru_cache(maxsize=None)(self.observation_space)
+        self.action_space = functools.lru_cache(maxsize=None)(self.action_space)
 
     # ------------------------------------------------------------------------- spaces
     def _courier(self, agent) -> int:
@@ -144,7 +149,6 @@ class CourierErrandsParallelEnv(_ParallelEnv):
                              f"{_choices(self.possible_agents)}")
         return k
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str):
         """The agent's `Dict` of float32 `Box`es: its row of every per-courier key, and
         `time` (the same object on every call)."""
@@ -159,7 +163,6 @@ class CourierErrandsParallelEnv(_ParallelEnv):
                                     dtype=np.float32)
         return spaces.Dict(boxes)
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str):
         """The agent's float64 `Box` (3,): its slice of the suite's action spec (the same
         object on every call)."""
@@ -302,8 +305,10 @@ def parallel_env(world: Any = None, n_robots: int = 2, start: Any = None,
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(f"render_mode {render_mode!r}: valid choices are None, "
                          f"{_choices(RENDER_MODES)}")
-    kwargs = dict(task_kwargs, world=world, n_robots=n_robots, start=start,
+    kwargs = dict(task_kwargs, world=world, n_robots=n_robots,
                   normalized_actions=normalized_actions)
+    if start is not None:           # None: the task's own default (the world's start)
+        kwargs["start"] = start
     if time_limit is not None:
         kwargs["time_limit"] = time_limit
     env = suite.load("courier", "errands", task_kwargs=kwargs,
