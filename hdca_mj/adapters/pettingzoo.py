@@ -95,6 +95,8 @@ class CourierErrandsParallelEnv(_ParallelEnv):
       dm_timestep: the dm_env `TimeStep` of the last reset or step (float64, every
         courier's rows): what `HDCAPolicies` gives its agents.
       possible_agents: "courier0" .. "courier{n-1}"; `agents`: those still going.
+      observed: the agents of the last observations returned (those that were going in the
+        last step, or all after a reset): the couriers whose agents `HDCAPolicies` steps.
     """
 
     metadata = {"name": "hdca_mj_courier_errands_v0", "render_modes": list(RENDER_MODES),
