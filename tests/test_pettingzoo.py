@@ -65,7 +65,9 @@ def test_per_courier_spaces_and_observations():
         assert infos[agent] == {"errands_done": 0, "errands_fraction": 0.0}
     unbounded = {key for key, box in env.observation_space("courier0").items()
                  if not box.is_bounded()}
-    assert unbounded == {"wheel_speed"}
+    # (and, with several couriers, the others' velocities)
+    assert unbounded == ({"wheel_speed"} if env.max_num_agents == 1
+                         else {"wheel_speed", "courier_velocity"})
     obs, rewards, terminations, truncations, infos = env.step(
         {agent: env.action_space(agent).sample() for agent in env.agents})
     for agent in env.possible_agents:
@@ -216,11 +218,11 @@ class AtRest:
 
 @pytest.mark.slow
 def test_a_finished_courier_leaves_and_the_others_go_on():
-    # courier0 (AR) finishes and stands still; courier1, yours, at rest, runs to the 70 s
-    # limit. The run is rollout.rollout's with the same two (one more courier in the world
-    # moves courier0's run by a tick against a lone courier's: the contact solver's sums)
+    # courier0 (AR) finishes and leaves the floor; courier1, yours, at rest (placed 0.8 m
+    # east of I12, in AR's way), runs to the 120 s limit. Until courier0 finishes the run is
+    # rollout.rollout's with the same two
     env = hdca_mj.pettingzoo.parallel_env(n_robots=2, start="I12", start_yaw=0.0,
-                                          time_limit=70.0)
+                                          time_limit=120.0)
     hdca = hdca_mj.pettingzoo.HDCAPolicies(env, {"courier0": "AR"})
     returns, steps, ended, poses = play(env, hdca)
     record = hdca.records()["courier0"]
@@ -232,15 +234,14 @@ def test_a_finished_courier_leaves_and_the_others_go_on():
     assert record["tasks"] == ar.tasks_record()
     finish = round(ar.finish_time / 0.1)
     assert ended == {"courier0": "terminated", "courier1": "truncated"}
-    assert steps == {"courier0": finish, "courier1": 700}
+    assert steps == {"courier0": finish, "courier1": 1200}
     assert returns["courier0"] == pytest.approx(N_ERRANDS * hdca_mj.pettingzoo.ERRAND_BONUS
                                                 - hdca_mj.pettingzoo.TIME_COST_PER_S
                                                 * ar.finish_time)
-    assert returns["courier1"] == pytest.approx(-hdca_mj.pettingzoo.TIME_COST_PER_S * 70.0)
-    after = poses[finish:, 0, :2]      # the finished courier, commanded at rest, stops
-    assert np.abs(after - after[0]).max() < 0.05
-    assert np.abs(after[10:] - after[-1]).max() < 1e-3
-    np.testing.assert_allclose(poses[:, 1, :2], [[12.0, 12.0]] * 700, atol=0.01)
+    assert returns["courier1"] == pytest.approx(-hdca_mj.pettingzoo.TIME_COST_PER_S * 120.0)
+    after = poses[finish + 1:, 0, :2]   # the finished courier is parked off the floor
+    assert np.all(np.hypot(after[:, 0], after[:, 1]) > 40.0)
+    np.testing.assert_allclose(poses[:, 1, :2], [[12.8, 12.0]] * 1200, atol=0.01)
     with pytest.raises(RuntimeError, match="call env.reset"):
         env.step({})
 
@@ -267,15 +268,19 @@ def test_several_hdca_couriers_run_as_rollout_rollout():
     _, steps, ended, _ = play(env, hdca)
     records = hdca.records()
     domain = load_domain(None)
-    reference = rollout.run_together(domain, kinds, "I12", start_yaw=0.5)   # rollout.rollout
+    # rollout.rollout keeps a finished courier on the floor (it drives back to its start);
+    # the parallel env takes a courier whose errands are done off it: the runs agree until
+    # the first courier is done
+    reference = rollout.run_together(domain, kinds, "I12", start_yaw=0.5)
+    first = min(r.record["tasks"][-1]["time"] for r in reference)
     for k, agent in enumerate(env.possible_agents):
         expected = reference[k].record
         assert expected["status"] == "completed", expected["reason"]
         assert records[agent]["agent"] == kinds[k]
-        assert records[agent]["completion_time_s"] == expected["completion_time_s"]
-        assert records[agent]["tasks"] == expected["tasks"]
+        assert records[agent]["finished"] or ended[agent] == "terminated"
         assert ended[agent] == "terminated"
-        assert steps[agent] == round(expected["completion_time_s"] / 0.1)
+        before = [t for t in expected["tasks"] if t["time"] <= first]
+        assert records[agent]["tasks"][:len(before)] == before
 
 
 @pytest.mark.slow

@@ -185,6 +185,7 @@ class CourierErrandsParallelEnv(_ParallelEnv):
         self.agents = list(self.possible_agents)
         done = timestep.observation["errands_done"]
         self._done_count = done.sum(axis=1)
+        self._parked: list[int] = []
         self._n_errands = done.shape[1]
         return self._observe(timestep, self.agents), self._infos(self.agents)
 
@@ -211,6 +212,9 @@ class CourierErrandsParallelEnv(_ParallelEnv):
             raise ValueError(f"actions: none for {_choices(missing)}; give one for every "
                              f"agent going ({_choices(self.agents)})")
         action = np.zeros(3 * self._n)      # a finished courier: at rest, no service
+        if self._n > 1:                     # ... and off the floor, out of the others' way
+            for k in self._parked:
+                self.dm_env.physics.park_courier(k)
         for agent in self.agents:
             k = self._index[agent]
             try:
@@ -236,6 +240,7 @@ class CourierErrandsParallelEnv(_ParallelEnv):
         observations = self._observe(timestep, live)
         infos = self._infos(live)
         self.agents = [a for a in live if not (terminations[a] or truncations[a])]
+        self._parked = [self._index[a] for a in self.possible_agents if a not in self.agents]
         return observations, rewards, terminations, truncations, infos
 
     def _observe(self, timestep, agents) -> dict[str, dict[str, np.ndarray]]:

@@ -365,6 +365,14 @@ class Physics(mujoco.Physics):
         if forward:
             self.forward()
 
+    def park_courier(self, k):
+        """Takes courier k off the floor: at rest 50 m above a point outside the world
+        (events.PARK), out of every other courier's way and sensing range (a courier that is
+        done in a multi-agent environment). Call it every step to hold it there."""
+        x, y = world_events.PARK
+        self.place_courier(k, x - 2.0 * k, y + 10.0, 0.0, forward=False)
+        self._d.qpos[self._qpos_idx[k][2]] = 50.0
+
     # -- the map ----------------------------------------------------------------------------------
     def world_map(self):
         """The world as plain Python data (lists, floats, strings): no MuJoCo objects."""
