@@ -19,9 +19,12 @@ from hdca_mj import suite
 from hdca_mj.agent import HDCAAgent
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.learning import coefficients_for, per_set_counts, redundant_count
+from hdca_mj.outputs.schemas import RUN_SCHEMA, start_label  # noqa: F401  (public here)
 
 # The run record's format: its name and version (docs: the run record's fields).
-RECORD_SCHEMA = "hdca-run/1"
+# The run record's format, "hdca-run/2": its fields are `hdca_mj.outputs.schemas.RunRecord`
+# (`hdca schema run`). A start is named by `start_label` there ("I12", "13.7,6.4").
+RECORD_SCHEMA = RUN_SCHEMA
 DEFAULT_TIME_LIMIT = suite.courier.DEFAULT_TIME_LIMIT  # s; a run not finished by then is a timeout
 # A courier in contact with the office for this many control ticks in a row is pinned: its run
 # ends there, failed (2 s at 10 Hz; a recovering courier backs off within a few ticks).
@@ -318,7 +321,10 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
             "min_clearance_m": np.array(min_clearance), "wall_contacts": np.array(contacts),
             "contact_intervals": intervals,
             "errands_done": timestep.observation["errands_done"].copy(), "failure": failure,
-            "world": env.physics.world.name}
+            "world": env.physics.world.name,
+            # (a start's point: the centre of the intersection it names)
+            "intersections": {k: [float(v[0]), float(v[1])]
+                              for k, v in physics.world.intersections.items()}}
 
 
 def redundancy_text(record: Mapping) -> str:
@@ -348,7 +354,9 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
         "world": outcome.get("world"),
         "domain": agent.domain.name,
         "agent": agent.kind.name,
-        "start": list(start) if isinstance(start, tuple) else start,
+        "start": start_label(start),
+        "start_xy": (list(outcome["intersections"][start]) if isinstance(start, str)
+                     else [float(start[0]), float(start[1])]),
         "status": status,
         "reason": reason,
         "completion_time_s": None if agent.finish_time is None else round(agent.finish_time, 6),

@@ -138,7 +138,7 @@ def test_run_start_as_xy(tmp_path, capsys):
                                                    "complete (timeout")
     rec = json.loads((out / "run.json").read_text())
     assert rec["agent"] == "ANR"
-    assert rec["start"] == [0.0, 4.0]
+    assert rec["start"] == "0,4" and rec["start_xy"] == [0.0, 4.0]   # one type: a string
     assert rec["status"] == "timeout"
     assert "ANR from" in stdout and "wrote" in stdout
 
@@ -389,17 +389,21 @@ def test_script_error(tmp_path):
 
 
 def test_a_random_start_is_drawn_from_the_seed_and_recorded_as_the_point(tmp_path, capsys):
-    """`hdca run --start random --seed S` twice: the same point, recorded as [x, y] (not
-    "random"), so the run can be repeated from its record."""
+    """`hdca run --start random --seed S` twice: the same point, recorded as "x,y" (not
+    "random"; each coordinate exact) and as start_xy, so the run can be repeated from its
+    record (`--start X,Y`)."""
+    from hdca_mj import rollout
     starts = []
     for i in range(2):
         out = tmp_path / f"r{i}"
         code, stdout, _ = run_cli(["run", "--agent", "AR", "--start", "random", "--seed", "3",
                                    "--time-limit", "1", "--out", out], capsys)
         assert code == 1                                    # 1 s: a timeout
-        starts.append(json.loads((out / "run.json").read_text())["start"])
+        rec = json.loads((out / "run.json").read_text())
+        starts.append(rec["start"])
+        assert rollout.start_value(rec["start"]) == tuple(rec["start_xy"])
         assert "random start from seed 3" in stdout
-    assert starts[0] == starts[1] and isinstance(starts[0], list) and len(starts[0]) == 2
+    assert starts[0] == starts[1] and isinstance(starts[0], str) and starts[0].count(",") == 1
     code, _, _ = run_cli(["run", "--agent", "AR", "--start", "random", "--seed", "4",
                           "--time-limit", "1", "--out", tmp_path / "r4"], capsys)
     assert json.loads((tmp_path / "r4" / "run.json").read_text())["start"] != starts[0]
@@ -409,7 +413,7 @@ def test_a_start_west_of_the_origin_needs_no_equals_sign(tmp_path, capsys):
     code, _, err = run_cli(["run", "--agent", "AR", "--start", "-0.5,10", "--time-limit", "1",
                             "--out", tmp_path / "w"], capsys)
     assert code == 1, err                                   # ran (a timeout), not refused
-    assert json.loads((tmp_path / "w" / "run.json").read_text())["start"] == [-0.5, 10.0]
+    assert json.loads((tmp_path / "w" / "run.json").read_text())["start"] == "-0.5,10"
 
 
 def test_load_runs_gives_a_tidy_table_of_an_output_folder(tmp_path, capsys):
@@ -425,7 +429,7 @@ def test_load_runs_gives_a_tidy_table_of_an_output_folder(tmp_path, capsys):
     rows = hdca_mj.load_runs(tmp_path)
     assert [(r["experiment"], r["agent"], r["file"]) for r in rows] == [
         (None, "ANR", "a/run.json"), ("x", "AR", "x.runs/AR__I00__seed0.json")]
-    assert rows[0]["schema"] == "hdca-run/1" and rows[0]["world"] == "office"
+    assert rows[0]["schema"] == "hdca-run/2" and rows[0]["world"] == "office"
     assert rows[0]["domain"] == "office_errands" and rows[0]["start"] == "I12"
     assert rows[0]["status"] == "timeout" and rows[0]["redundant_count"] == 0
 

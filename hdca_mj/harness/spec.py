@@ -386,5 +386,9 @@ def jsonable(start):
 
 
 def start_key(start):
-    """A start read back from JSON as the experiment holds it (a point as a tuple)."""
+    """A start read back from JSON as the experiment holds it (a point as a tuple): from a
+    run record's label ("I12", "13.7,6.4"; `rollout.start_label`) or an [x, y] list (an
+    experiment result's starts, and run records before hdca-run/2)."""
+    if isinstance(start, str) and "," in start:
+        return tuple(float(v) for v in start.split(","))
     return tuple(start) if isinstance(start, list) else start

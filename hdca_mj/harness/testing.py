@@ -83,6 +83,8 @@ def run_job(job: RunJob) -> tuple[str, dict, dict]:
         result.record["noise"] = {"level": noise["level"], "realization": noise["realization"]}
     result.record["seed"] = seed
     result.record["config_hash"] = config_hash
+    from hdca_mj.outputs.schemas import check_record
+    check_record(result.record, f"run record {key}")    # what is written is the schema's
     path = path_summary(result.record, result.trace)
     if with_trace:
         path["trace"] = {k: np.asarray(v).tolist() for k, v in result.trace.items()}

@@ -21,6 +21,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from hdca_mj.outputs.schemas import start_label
+
 SCALARS = ("agent", "start", "seed", "status", "reason", "completion_time_s", "errands_done",
            "redundant_count", "deliberations", "min_clearance_m", "wall_contact_steps",
            "world", "domain", "schema")
@@ -32,8 +34,8 @@ def _row(record: dict, experiment: str | None, file: str) -> dict[str, Any]:
         value = record.get(key)
         if key == "redundant_count" and value is None:
             value = record.get("pen_tasks")          # records written before the rename
-        if key == "start" and isinstance(value, list):
-            value = ",".join(f"{v:g}" for v in value)  # one type: a name or "x,y"
+        if key == "start" and isinstance(value, list):   # a record before hdca-run/2
+            value = start_label(value)     # one type: a name or "x,y"
         row[key] = value
     sequence = record.get("sequence") or []
     row["sequence"] = " > ".join(sequence)
