@@ -1,6 +1,7 @@
 # The documentation site: `make docs` builds it into site/ (mkdocs build --strict).
 # Generated at build time (mkdocs-gen-files, scripts in docgen/): the parameters page from the
-# domain file, the measured pages from docs/measured/, the API reference from the package.
+# domain file, the measured pages from docs/measured/, the API reference from the package, the
+# output formats page and JSON Schemas from the output models (hdca_mj/outputs/schemas.py).
 site_name: hdca-mujoco
 site_description: Hybrid dynamical cognitive agents (Aaron & Admoni 2010) on MuJoCo
 docs_dir: docs
@@ -44,6 +45,7 @@ plugins:
         - docgen/gen_parameters.py
         - docgen/gen_measured.py
         - docgen/gen_api.py
+        - docgen/gen_schemas.py
   - literate-nav:
       nav_file: SUMMARY.md
   - mkdocstrings:
@@ -84,6 +86,7 @@ nav:
       - Worlds: formats/worlds.md
       - Domains: formats/domains.md
       - Experiments and sweeps: formats/experiments.md
+      - Outputs (run records, results, robust.json): formats/outputs.md
   - The model: model.md
   - Parameters: parameters.md
   - Assumptions: assumptions.md
