@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: demo test check docs install install-dev install-sweep install-docs clean
+.PHONY: demo test check docs install install-dev install-sweep install-docs install-rl test-rl clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,11 @@ install-sweep: $(BIN)/python
 install-dev: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 
+# The RL client for the PPO smoke test (the rl extra: torch==2.13.0, its CPU build from the
+# wheel folder, and stable-baselines3); not in dev, so that `make test` needs no torch.
+install-rl: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[dev,rl]"
+
 # The documentation site's generator (MkDocs with mkdocstrings; the docs extra), editable so
 # that the API reference and the parameters page read this checkout.
 install-docs: $(BIN)/python
@@ -33,6 +38,12 @@ demo: install-dev
 
 test: install-dev
 	$(BIN)/python -m pytest
+
+# The PPO smoke test (tests/test_rl.py, marker rl): stable-baselines3 trains on the Gymnasium
+# environment headless. `make test` runs it too where torch is installed, and skips it (one
+# line: the rl extra) where it is not. About 35 s of install and 40 s of test on 2 cores.
+test-rl: install-rl
+	$(BIN)/python -m pytest -m rl
 
 # The fast tier for the edit-test loop (about 40 s on 2 cores): every test not marked slow, ray
 # or display (markers: pyproject.toml). `make test` and CI run everything.

@@ -142,6 +142,7 @@ def test_make_targets_and_ci():
     assert "mkdocs build --strict" in makefile
     ci = (ROOT / ".ci" / "run").read_text()
     assert ci.index("make test") < ci.index("make docs")
+    assert "\ntest-rl:" in makefile and "pytest -m rl" in makefile and "make test-rl" in ci
 
 
 @pytest.mark.slow
