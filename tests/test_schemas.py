@@ -129,3 +129,50 @@ def test_every_output_of_an_experiment_and_its_realizations_matches_its_model(tm
     assert seen == {"run": 6, "coefficients": 3, "experiment": 3, "robust": 1}
     noisy = json.loads((out / "realizations" / "r1" / "tiny.json").read_text())
     assert noisy["runs"][0]["noise"] == {"level": "default", "realization": 1}
+
+
+# The other training (a Hebbian route drive) and world events, in two cases.
+HEBBIAN_EVENTS = """
+[experiment]
+section = "5.1"
+method = "hebbian"
+description = "AH and ANH from one start, in two cases of world events: for schema tests"
+learner = "AH"
+agents = ["AH", "ANH"]
+
+[training]
+start = [0.0, 4.0]
+route = [[18.0, 3.0], [15.0, 18.0], [3.0, 12.0], [0.0, 10.0], [0.0, 8.0], [0.0, 4.0]]
+
+[testing]
+starts = ["I12"]
+seeds = [0]
+time_limit = 150.0
+
+[cases.blocked]
+description = "the hallway block I13-I23 is blocked for the first 40 s"
+events = [{ type = "hallway_blocked", hallway = ["I13", "I23"], from = 0.0, until = 40.0 }]
+
+[cases.closed]
+description = "payroll is closed until 45 s"
+events = [{ type = "target_closed", target = "payroll", until = 45.0 }]
+"""
+
+
+@pytest.mark.slow
+def test_the_outputs_of_a_hebbian_experiment_with_world_events_match_their_models(tmp_path):
+    from hdca_mj.harness import experiments
+    exp = tmp_path / "hev.toml"
+    exp.write_text(HEBBIAN_EVENTS)
+    out = tmp_path / "out"
+    results = experiments.run_experiments([exp], out)
+    seen = {}
+    for path in sorted(out.rglob("*.json")):
+        kind = _kind(path, out)
+        if kind:
+            schemas.check(kind, json.loads(path.read_text()), str(path))
+            seen[kind] = seen.get(kind, 0) + 1
+    assert seen == {"run": 4, "coefficients": 2, "experiment": 2}
+    assert {r["case"] for r in results} == {"blocked", "closed"}
+    assert all("perceived" in r for res in results for r in res["runs"])
+    assert results[0]["training"]["stopped"] == "end of route"

@@ -48,8 +48,8 @@ def start_label(start: Any) -> str:
 
 
 class Output(Strict):
-    """A published output: exactly the declared keys; `alias` names a key that is a Python
-    keyword ("from")."""
+    """A published output: exactly the declared keys, of exactly the declared types (a key
+    that is a Python keyword or a BaseModel name has an alias: "from", "schema")."""
 
 
 Point = Annotated[list[FiniteFloat], Field(min_length=2, max_length=2,
@@ -334,9 +334,9 @@ class ClaimVerdict(Output):
 class ExperimentNoise(Output):
     """A realization's noise (`hdca_mj.noise.Noise.to_dict()`)."""
 
-    model_config = ConfigDict(extra="allow", strict=True, frozen=True)
-    level: str
-    realization: WholeNumber
+    level: str = Field(description="the noise level (assets/noise.toml)")
+    realization: WholeNumber = Field(description="the realization seed (1..N)")
+    parameters: dict[str, FiniteFloat] = Field(description="the level's standard deviations")
 
 
 class ExperimentResult(Output):
