@@ -64,7 +64,7 @@ def page() -> str:
              "its JSON Schema is generated from it: `hdca schema KIND` prints one, "
              "`hdca schema --out DIR` writes them all, `hdca schema KIND --validate FILE` "
              "checks a file (exit 2, one line naming the file and field, when it does not "
-             "match). Run records are checked against their model when they are written. "
+             "match). Every output is checked against its model before it is written. "
              "The models are strict: a key not listed is an error.", "",
              f"Run records are format `{schemas.RUN_SCHEMA}` (their `schema` key). In it "
              "`start` is always a string, an intersection name (`\"I12\"`) or `\"x,y\"` in "

@@ -194,6 +194,8 @@ def cmd_train(args) -> None:
     from hdca_mj.harness import provenance
     learned = experiments.train(exp, _print)
     learned["provenance"] = provenance.record(provenance.experiment_inputs(exp))
+    from hdca_mj.outputs import schemas
+    schemas.check("coefficients", learned, str(out))
     write_json_atomic(out, learned)
     written = [out]
     if exp.method != "hebbian":

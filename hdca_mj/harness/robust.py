@@ -198,6 +198,8 @@ def run_realizations(names: list[str | Path], out_dir: str | Path, n: int,
                for k in range(1, n + 1)]
     per = run_batches(batches, workers, resume, progress, world, domain_path, engine)
     robust = robust_summary(per, level)
+    from hdca_mj.outputs import schemas
+    schemas.check("robust", robust, str(out_dir / "robust.json"))
     write_json_atomic(out_dir / "robust.json", robust)
     write_text_atomic(out_dir / "robust.md", robust_markdown(robust))
     return robust, per

@@ -4,7 +4,8 @@
 if asked (`hdca_mj.harness.jobs`), writing each run as it finishes so that an interrupted
 experiment resumes where it stopped; the results are identical serial or parallel. Each
 experiment's result (`summaries.experiment_result`) is written as NAME.json and NAME.md with
-its pictures (trajectory map, learning curve, activation traces).
+its pictures (trajectory map, learning curve, activation traces). Every JSON file is checked
+against its model (`hdca_mj.outputs.schemas`) before it is written.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from hdca_mj.harness.spec import (Experiment, jsonable, load_experiment, run_key
                                   with_cases)
 from hdca_mj.harness.summaries import experiment_result
 from hdca_mj.harness.training import training_hash
+from hdca_mj.outputs import schemas
 from hdca_mj.outputs.report import section_label
 from hdca_mj.util.progress import Progress
 from hdca_mj.util.atomic import OutputError, write_json_atomic, write_text_atomic
@@ -79,6 +81,7 @@ def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
         result["noise"] = dict(noise)
     result["provenance"] = provenance.record(provenance.experiment_inputs(exp))
     pictures = _pictures(exp, result, paths or {}, out_dir)
+    schemas.check("experiment", result, str(out_dir / f"{exp.name}.json"))
     write_json_atomic(out_dir / f"{exp.name}.json", result)
     result["pictures"] = pictures
     write_text_atomic(out_dir / f"{exp.name}.md", report.experiment_markdown(result))
@@ -210,6 +213,7 @@ def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, 
 
     def trained(learned, exp, coeff_path):
         learned = {**learned, "provenance": provenance.record(provenance.experiment_inputs(exp))}
+        schemas.check("coefficients", learned, str(coeff_path))
         write_json_atomic(coeff_path, learned)
         trainings[exp.name] = learned
         start_tests(exp, learned)

@@ -9,8 +9,8 @@ page), so that the schema, the documentation and the files cannot drift apart:
   coefficients learned coefficients with their training log (NAME.coefficients.json)
   robust       the robust summary over realizations (robust.json)
 
-Run records are checked against `RunRecord` when they are written (`check_record`); the other
-outputs in the tests over the outputs the tests make. The models are strict (an unknown key,
+Every one of them is checked against its model before it is written (`check`,
+`check_record`: a mismatch is a SchemaError, one line naming the file and the field). The models are strict (an unknown key,
 or a value of another type, is an error) and describe; they never rewrite: a file is written
 from the dict the package builds, never from a model, so a record stays byte for byte what it
 was. Keys that exist only in some records are optional here (default None) and said so.
