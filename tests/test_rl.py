@@ -21,7 +21,6 @@ STEPS = 1024            # PPO steps per model: 4 rollouts of 256, 5 episodes
 
 
 def _env():
-    from gymnasium.wrappers import TimeLimit  # noqa: F401  (gymnasium.make adds it)
     return gymnasium.make("hdca_mj.gym:hdca_mj/courier-errands-v0", start="I12",
                           time_limit=EPISODE_S, normalized_actions=True,
                           render_mode="rgb_array")
