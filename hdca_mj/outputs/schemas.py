@@ -175,7 +175,7 @@ class RunRecord(Output):
     world: str | None = Field(description="the world's name (office, clinic, ...)")
     domain: str = Field(description="the domain's name (office_errands, ...)")
     agent: str = Field(description="the agent kind (AR, ANR, AL, ...)")
-    start: str = Field(description="the start: an intersection name (\"I12\") or \"x,y\" in "
+    start: str = Field(description="the start: an intersection's name or \"x,y\" in "
                        "metres (\"13.7,6.4\"), always a string; what tables and claims key on")
     start_xy: Point = Field(description="the start's point: the named intersection's centre, "
                             "or the point itself (before any start jitter of a noisy run)")
@@ -293,6 +293,8 @@ class Coefficients(Output):
     graded: Matrix | None = None
     training: TrainingLog
     config_hash: str | None = None
+    content_hash: str | None = Field(None, description="a digest of the learned values "
+                                     "themselves: a file edited after training is refused")
     provenance: Provenance | None = None
 
 
