@@ -487,6 +487,8 @@ def cmd_stress(args) -> int:
     from hdca_mj.util.atomic import check_writable
     check_writable(out, folder=True)          # before the cases, not after them
     world = _world(args)
+    if args.couriers > 1:
+        return _stress_couriers(args, domain, out, world)
     from hdca_mj.util import limits
     n_errands = args.errand_cases * len(agents)
     _print(limits.announce(
@@ -520,6 +522,45 @@ def cmd_stress(args) -> int:
     if bad:
         return _failed("stress", f"{bad} of {len(results)} case(s) did not complete or "
                                  "touched a wall")
+    return 0
+
+
+def _stress_couriers(args, domain, out, world) -> int:
+    """`hdca stress --couriers N`: encounter cases of N couriers (`hdca_mj.studies.traffic`)."""
+    from hdca_mj.harness.jobs import worker_count
+    from hdca_mj.harness.spec import domain_file
+    from hdca_mj.studies import traffic
+    from hdca_mj.util import limits
+    from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
+    from hdca_mj.util.progress import Progress
+    n = args.couriers
+    # each case runs the N couriers together, then each alone (its slow-down)
+    _print(limits.announce(
+        f"stress: {args.cases:,} cases of {n} couriers (families "
+        f"{', '.join(traffic.FAMILIES)}), each also run courier by courier alone",
+        args.cases * (n + 1), args.cases * 2 * n * limits.NAVIGATION_CASE_S, args.max_runs))
+    cases = traffic.make_cases(n, args.cases, args.seed, domain, world)
+    bar = Progress(len(cases), _print, desc=f"stress, {n} couriers", unit="case", lines=True)
+
+    def progress(done, total):
+        bar.update(done - bar.done)
+    path = domain_file(args.domain)
+    try:
+        results = traffic.run_stress(cases, None if path is None else str(path),
+                                     worker_count(args.workers, len(cases)), progress, world)
+    finally:
+        bar.close()
+    summary = traffic.summarise(results)
+    write_json_atomic(out / "stress.json", {"seed": args.seed, "couriers": n,
+                                            "summary": summary, "cases": results})
+    text = traffic.markdown(summary, args.seed, n)
+    write_text_atomic(out / "stress.md", text)
+    _print(text.rstrip())
+    _print(f"wrote {out / 'stress.json'}, {out / 'stress.md'}")
+    bad = sum(1 for r in results if r["status"] != "arrived")
+    if bad:
+        return _failed("stress", f"{bad} of {len(results)} case(s) touched, were pinned or "
+                                 "did not end in time")
     return 0
 
 
@@ -831,6 +872,11 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--errand-cases", type=_non_negative_int, default=50,
                     help="errand runs per agent kind of --agents from random starts and headings")
     sp.add_argument("--agents", default="AR,ANR", help="agent kinds for the errand cases")
+    sp.add_argument("--couriers", type=int, choices=(1, 2, 3), default=1,
+                    help="2 or 3: --cases encounter cases of that many couriers (head-on, "
+                         "swaps, crossings, following, one target for all, random), each "
+                         "courier's time against a lone courier's; --errand-cases and "
+                         "--agents are for one courier")
     sp.add_argument("--seed", type=_seed, default=0, help="draws every case")
     sp.add_argument("--workers", type=_positive_int, default=2)
     _max_runs_option(sp)

@@ -10,7 +10,9 @@ courier whether it is in range, its offset, relative heading and velocity in thi
 frame; the free distances ahead and behind already count their footprints, so the speed law
 brakes for a courier in the way as for a wall). On that:
 
-* **Moving repellers.** Each courier in range is one more obstacle of the heading dynamics
+* **Moving repellers.** Each courier in range that is not moving away (relative velocity
+  away from this courier: following one is the speed law's) is one more obstacle of the
+  heading dynamics
   (`navigation.turn_rate`, the same repeller R_i W_i D_i as a wall's nearest point), placed
   where it will be nearest to this courier within `anticipation_time` s at the present
   relative velocity (a courier coming head-on repels before it is near), and at the near rim
@@ -28,8 +30,9 @@ brakes for a courier in the way as for a wall). On that:
   comes within half a footprint of touching in the next `anticipation_time` s.
 * **Deadlock exit.** A courier that has moved less than `deadlock_progress` m in
   `deadlock_time` s with another courier within `deadlock_distance` is deadlocked; the one of
-  higher index gives way: it plans around the hallway block the other stands on (a cut block
-  of the planner, as a blocked hallway is) for `detour_time` s.
+  higher index gives way (or, when the other is at rest, `AT_REST_SPEED`, whichever is
+  stuck): it plans around the hallway block the other stands on (a cut block of the planner,
+  as a blocked hallway is) for `detour_time` s.
 * **Parking.** A courier that has finished goes back to where it started
   (`park_when_finished`), so that it does not stand at its last target, in another's way.
 * **Waiting at a busy target.** A courier whose current target is held by another courier
@@ -43,6 +46,12 @@ import math
 from typing import Mapping
 
 import numpy as np
+
+# m/s: a courier slower than this is at rest (a deadlock with a courier at rest, one that has
+# finished or waits, is left by whichever courier is stuck, whatever its index). A courier
+# driving at the domain's 1 m/s and braking couriers move faster; one turning in place or
+# pushed by a contact moves less.
+AT_REST_SPEED = 0.02
 
 PARAMS = ("anticipation_time", "passing_offset", "oncoming_angle", "lane_offset",
           "lane_lookahead", "yield_distance", "yield_angle", "yield_free", "deadlock_time", "deadlock_progress", "deadlock_distance",
@@ -83,8 +92,8 @@ def repeller_points(offsets, velocities, headings, seen, footprint: float,
     the near rim of its footprint, and `passing_offset` to the left when it comes head-on."""
     points = []
     for (x, y), (vx, vy), h, s in zip(offsets, velocities, headings, seen):
-        if not s:
-            continue
+        if not s or x * vx + y * vy > 0.0:
+            continue              # out of range, or moving away: following is the speed law's
         # Relative velocity: the other's (given in this frame) minus this courier's own (it
         # is at rest in its own frame, so its own motion is the other's apparent motion: the
         # caller passes velocities relative to this courier).
@@ -102,11 +111,12 @@ def repeller_points(offsets, velocities, headings, seen, footprint: float,
     return points
 
 
-def oncoming(offsets, headings, seen, p: TrafficParams) -> bool:
-    """Whether a courier in range comes head-on: ahead, its heading within `oncoming_angle`
-    of the opposite of this one's."""
-    return any(s and x > 0.0 and abs(h) > math.pi - p.oncoming_angle
-               for (x, _), h, s in zip(offsets, headings, seen))
+def oncoming(offsets, headings, seen, at_rest, p: TrafficParams) -> bool:
+    """Whether a courier in range comes head-on: ahead, moving, its heading within
+    `oncoming_angle` of the opposite of this one's (a courier at rest is steered around as a
+    static obstacle is)."""
+    return any(s and not rest and x > 0.0 and abs(h) > math.pi - p.oncoming_angle
+               for (x, _), h, s, rest in zip(offsets, headings, seen, at_rest))
 
 
 def must_yield(k: int, offsets, velocities, headings, seen, footprint: float,
@@ -167,6 +177,12 @@ class Traffic:
                 self._graph_before = graph
                 navigator.graph = around
                 navigator.forget_route()
+        if self._graph_before is not None and free[0] < 2.0 * self.p.yield_free:
+            # A detour from nose to nose: turn in place toward the new route first (at a
+            # standstill the attractor has no weight, `navigation.target_weight`).
+            turn = self._turn_toward(navigator, pose, goal)
+            if turn is not None:
+                return turn
         if hold:
             # Waiting: into the right lane at a crawl, then at rest there (out of the way of
             # a courier leaving the target).
@@ -197,7 +213,12 @@ class Traffic:
         velocities = [(vx - own[0], vy - own[1])
                       for vx, vy in observation["courier_velocity"][k].tolist()]
         headings = observation["courier_heading"][k].tolist()
-        points = repeller_points(offsets, velocities, headings, seen, self.footprint, self.p)
+        at_rest = [vx * vx + vy * vy < AT_REST_SPEED ** 2
+                   for vx, vy in observation["courier_velocity"][k].tolist()]
+        # (a courier at rest is no head-on courier: no passing offset for it)
+        points = repeller_points(offsets, velocities,
+                                 [0.0 if r else h for h, r in zip(headings, at_rest)], seen,
+                                 self.footprint, self.p)
         if points:
             obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
                                         np.array(points)])
@@ -212,9 +233,23 @@ class Traffic:
             free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
             self.yield_ticks += 1
         lane = ((self.p.lane_offset, self.p.lane_lookahead)
-                if oncoming(offsets, headings, seen, self.p) else None)
-        detour = self._deadlock(pose, offsets, seen, time)
+                if oncoming(offsets, headings, seen, at_rest, self.p) else None)
+        detour = self._deadlock(pose, offsets, seen, at_rest, time)
         return obstacles, free, hold, detour, lane
+
+    def _turn_toward(self, navigator, pose, goal):
+        """(left, right) turning in place toward the route's first waypoint while it is more
+        than a right angle off the heading; None once it is not."""
+        x, y, yaw = (float(v) for v in pose)
+        _, route = navigator.graph.route((x, y), goal)
+        wx, wy = route[0]
+        error = math.remainder(math.atan2(wy - y, wx - x) - yaw, 2.0 * math.pi)
+        if abs(error) <= 0.5 * math.pi:
+            return None
+        h = navigator.heading
+        rate = math.copysign(0.5 * h.max_turn_rate, error)
+        wheel = 0.5 * rate * h.axle_track / h.wheel_radius
+        return -wheel, wheel
 
     def _own_velocity(self, pose) -> tuple[float, float]:
         """This courier's velocity in its own frame from its last two poses (m/s)."""
@@ -226,7 +261,7 @@ class Traffic:
         c, s = math.cos(yaw), math.sin(yaw)
         return c * vx + s * vy, -s * vx + c * vy
 
-    def _deadlock(self, pose, offsets, seen, time: float):
+    def _deadlock(self, pose, offsets, seen, at_rest, time: float):
         x, y = float(pose[0]), float(pose[1])
         self._history.append((x, y))
         window = max(1, int(round(self.p.deadlock_time / self.dt)))
@@ -242,8 +277,8 @@ class Traffic:
             return None
         c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
         n = len(seen) + 1
-        for j, (ox, oy), sj in zip(others(self.k, n), offsets, seen):
-            if sj and j < self.k and math.hypot(ox, oy) < self.p.deadlock_distance:
+        for j, (ox, oy), sj, rest in zip(others(self.k, n), offsets, seen, at_rest):
+            if sj and (j < self.k or rest) and math.hypot(ox, oy) < self.p.deadlock_distance:
                 self._detour_until = time + self.p.detour_time
                 self._history.clear()
                 self.detours += 1
