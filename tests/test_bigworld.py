@@ -43,6 +43,64 @@ def test_planner_cell_tables_equal_the_brute_force_ones(name, grid12):
     assert fast["_edge_cells"] == reference["_edge_cells"]
 
 
+def _block_lengths(g) -> np.ndarray:
+    n = len(g.nodes)
+    dist = np.full((n, n), np.inf)
+    np.fill_diagonal(dist, 0.0)
+    for a, b in g.edges.tolist():
+        dist[a, b] = dist[b, a] = navigation._block_length(g.nodes, a, b)
+    return dist
+
+
+def _assert_same_paths(dist):
+    d, nxt = navigation._shortest_paths(dist.copy())
+    d_ref, nxt_ref = navigation._shortest_paths_reference(dist.copy())
+    np.testing.assert_array_equal(d, d_ref)             # bit for bit, inf where unreachable
+    np.testing.assert_array_equal(nxt, nxt_ref)         # -1 where unreachable
+
+
+@pytest.mark.parametrize("name", ["office", "clinic", "grid12", "grid8"])
+def test_shortest_paths_equal_floyd_warshalls_with_its_ties(name, grid12, tmp_path):
+    world = grid_world(8, 8, out_dir=tmp_path) if name == "grid8" else _world(name, grid12)
+    g = make_navigator(load_domain(), rollout.make_env(
+        None, world=str(world)).physics.world_map()).graph
+    dist = _block_lengths(g)
+    d_ref, nxt_ref = navigation._shortest_paths_reference(dist.copy())
+    np.testing.assert_array_equal(g.dist, d_ref)
+    np.testing.assert_array_equal(g._next, nxt_ref)
+    # A grid's equal-length alternatives: many pairs have more than one shortest route.
+    rng = np.random.default_rng(0)
+    assert len(g.edges) > len(g.nodes) - 1
+    cut = rng.choice(len(g.edges), size=min(3, len(g.edges)), replace=False)
+    h = g.without({int(e): (g.nodes[g.edges[e, 0]] + g.nodes[g.edges[e, 1]]) / 2 for e in cut})
+    for e in cut:
+        a, b = g.edges[e].tolist()
+        dist[a, b] = dist[b, a] = np.inf
+    d_ref, nxt_ref = navigation._shortest_paths_reference(dist)
+    np.testing.assert_array_equal(h.dist, d_ref)
+    np.testing.assert_array_equal(h._next, nxt_ref)
+
+
+def test_shortest_paths_equal_floyd_warshalls_on_random_graphs():
+    """Grids with blocks missing (some parts cut off), lengths of a few exact values (ties
+    of unequal hop counts) and long extra blocks between random intersections."""
+    rng = np.random.default_rng(1)
+    for _ in range(120):
+        rows, cols = rng.integers(1, 8, size=2)
+        n = int(rows * cols)
+        dist = np.full((n, n), np.inf)
+        np.fill_diagonal(dist, 0.0)
+        for a in range(n):
+            for b in (a + 1, a + cols):
+                if b < n and (b != a + 1 or b % cols) and rng.random() > 0.25:
+                    dist[a, b] = dist[b, a] = rng.choice([6.0, 6.5, 5.25, 2.0, 12.0])
+        for _ in range(int(rng.integers(0, 4))):
+            a, b = rng.integers(n, size=2)
+            if a != b:
+                dist[a, b] = dist[b, a] = float(rng.integers(1, 30))
+        _assert_same_paths(dist)
+
+
 def test_generated_worlds_validate_and_are_deterministic(tmp_path, grid12):
     w = load_world(grid12)
     assert len(w.intersections) == 144 and w.default_start == "I00_00"

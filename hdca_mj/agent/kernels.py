@@ -344,3 +344,50 @@ def polyline_length(x, y, points):
         lengths[i] = math.hypot(bx - ax, by - ay)
         ax, ay = bx, by
     return _pairwise_sum(lengths)
+
+
+@numba.njit(cache=True, nogil=True)
+def next_hops(dist, indptr, indices, lengths):
+    """`navigation._shortest_paths`' next hops under Floyd-Warshall's tie rule from the
+    all-pairs distances `dist` (n, n) and the blocks as a CSR adjacency (`indptr`,
+    `indices`, `lengths`): per source i, the shortest-route DAG (blocks u -> v with
+    dist[i, u] + length == dist[i, v]) in topological order (Kahn), m(i, v) the least over
+    v's DAG predecessors u of -1 if u = i, else max(m(i, u), u), and the next hop v if
+    m(i, v) = -1, else the next hop to m(i, v) (an ancestor of v, settled before it).
+    -1 where unreachable; i on the diagonal."""
+    n = dist.shape[0]
+    nxt = np.full((n, n), -1, dtype=np.int64)
+    m = np.empty(n, dtype=np.int64)
+    waiting = np.empty(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        row = dist[i]
+        for v in range(n):
+            m[v] = n
+            waiting[v] = 0
+        for u in range(n):
+            if math.isinf(row[u]):
+                continue
+            for e in range(indptr[u], indptr[u + 1]):
+                v = indices[e]
+                if row[u] + lengths[e] == row[v]:
+                    waiting[v] += 1
+        nxt[i, i] = i
+        queue[0] = i
+        head, tail = 0, 1
+        while head < tail:
+            u = queue[head]
+            head += 1
+            if u != i:
+                nxt[i, u] = u if m[u] == -1 else nxt[i, m[u]]
+            via = -1 if u == i else max(m[u], u)
+            for e in range(indptr[u], indptr[u + 1]):
+                v = indices[e]
+                if row[u] + lengths[e] == row[v]:
+                    if via < m[v]:
+                        m[v] = via
+                    waiting[v] -= 1
+                    if waiting[v] == 0:
+                        queue[tail] = v
+                        tail += 1
+    return nxt

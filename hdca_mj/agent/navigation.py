@@ -85,8 +85,43 @@ def _block_length(nodes: np.ndarray, a: int, b: int) -> float:
 
 
 def _shortest_paths(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All-pairs shortest distances and next hops (Floyd-Warshall) from the block lengths
-    `dist` (inf: no block; 0 on the diagonal)."""
+    """All-pairs shortest distances and next hops from the block lengths `dist` (inf: no
+    block; 0 on the diagonal): distances by Dijkstra from every intersection
+    (scipy.sparse.csgraph.dijkstra), next hops by Floyd-Warshall's tie rule
+    (`_shortest_paths_reference`, which this routine replaces: cubic, 5 s at 1,024
+    intersections).
+
+    The tie rule. Floyd-Warshall over the intersections k = 0, 1, ... in order, replacing a
+    route only by a strictly shorter one, settles the route i -> j at the least k such that
+    some shortest route has no intermediate intersection above k; call it m(i, j) (-1 when
+    the direct block is a shortest route). Its next hop is then j if m(i, j) = -1, else the
+    next hop from i to m(i, j). Over the shortest-route DAG from i, m(i, v) is the least,
+    over v's predecessors u, of -1 if u = i, else max(m(i, u), u); every predecessor is
+    nearer to i than v, so the DAG settles them in order (`kernels.next_hops`, compiled: a
+    pass over the blocks per source).
+
+    Equal to the reference, distances and next hops bit for bit, wherever the sums of block
+    lengths along routes are exact in binary floating point (block lengths that are
+    integers, or multiples of a power of two, of metres: every shipped world and the
+    generated ones at the default pitch; tests/test_bigworld.py checks it with ties).
+    Otherwise Dijkstra's sums (from the start along the route) may differ from
+    Floyd-Warshall's (split at k) in the last bit, and ties are decided on Dijkstra's sums.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    n = len(dist)
+    block = np.isfinite(dist)
+    np.fill_diagonal(block, False)
+    heads, tails = np.nonzero(block)
+    blocks = csr_matrix((dist[heads, tails], (heads, tails)), shape=(n, n))
+    d = dijkstra(blocks, directed=True)
+    return d, kernels.next_hops(d, blocks.indptr.astype(np.int64),
+                                blocks.indices.astype(np.int64), blocks.data)
+
+
+def _shortest_paths_reference(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`_shortest_paths` by Floyd-Warshall (the reference form; tests compare the two)."""
     n = len(dist)
     nxt = np.where(np.isfinite(dist), np.arange(n)[None, :], -1)
     for k in range(n):
@@ -100,7 +135,7 @@ def _shortest_paths(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @functools.lru_cache(maxsize=8)
 def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple) -> dict:
     """`HallwayGraph`'s tables for a map (hashable arguments): nodes, edges, all-pairs
-    distances and next hops (Floyd-Warshall), the boxes, and `locate`'s per-cell candidate
+    distances and next hops (`_shortest_paths`), the boxes, and `locate`'s per-cell candidate
     blocks. Arrays are read-only and cells tuples: graphs share them, no run can change them."""
     names = [name for name, _ in intersections]
     nodes = np.array([xy for _, xy in intersections], dtype=float)
