@@ -12,6 +12,8 @@ compare each with its readable form as bit patterns, `euler_step` excepted:
   perceive_targets  target distances and `cognition.update_ground` (tests/test_cognition.py)
   euler_step        `CognitiveSystem.step`'s per-element rates, Euler step and clip (its
                     matrix products stay NumPy's; `reference_step` is its test, to 1e-12)
+  next_hops         the planner's next hops under Floyd-Warshall's tie rule, at setup
+                    (`navigation._shortest_paths_reference`; tests/test_bigworld.py)
 
 One function differs between the C library and CPython: `math.hypot`. CPython computes it
 with its own algorithm (correctly rounded in almost every case) and numba's `math.hypot` is
