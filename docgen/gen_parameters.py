@@ -2,7 +2,8 @@
 package runs on: every domain file in tasks/ (its reconstructed parameters, the table
 `hdca params --domain NAME` prints: `hdca_mj.outputs.report.parameters_markdown` over
 `Domain.all_parameters()`), the world events' values in assets/events.toml
-(`hdca_mj.suite.events.documented_parameters()`), and each world manifest
+(`hdca_mj.suite.events.documented_parameters()`), the noise and the time limits
+(assets/noise.toml, assets/time_limit.toml), and each world manifest
 (assets/*.world.toml, loaded by `hdca_mj.suite.world.load_world`: its dimensions and targets;
 a manifest holds geometry, not {value, unit, why} entries).
 
@@ -99,6 +100,16 @@ def page(root: Path = ROOT) -> str:
             "commands and the start. `[noise]` is what holds by default: all 0, off; "
             "`--realizations N --noise numerical|default` runs the other two levels "
             f"(`hdca_mj/harness/robust.py`): {len(rows)} entries.", "",
+            report.parameters_markdown(rows)]
+    from hdca_mj import time_limit
+    rows = time_limit.documented_parameters()
+    out += ["## Time limits from the world (`assets/time_limit.toml`) {#time-limit}", "",
+            "`--time-limit auto` (`hdca_mj/time_limit.py`; not in the paper, whose runs end "
+            "at a fixed 150 s, still the commands' default): factor x route / speed + "
+            "margin, rounded up to a whole second, where route is the sum of the planner's "
+            "shortest-path legs from the start through every task's target in the domain's "
+            "list order and speed the domain's `navigation.speed`: "
+            f"{len(rows)} entries.", "",
             report.parameters_markdown(rows),
             "## Worlds (`assets/*.world.toml`) {#worlds}", "",
             "A world manifest is geometry and the errand catalogue in SI units, not "

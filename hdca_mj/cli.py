@@ -126,6 +126,7 @@ def cmd_run(args) -> int:
     if video_path:
         from hdca_mj.outputs import video
         video.check_options(args.fps, args.width, args.height)
+    _time_limit(args, domain, world)
     env = rollout.make_env(args.start, 1, args.time_limit, start_yaw(args.seed),
                            domain.param("cognition", "dt"), world=world)
     rollout.check_domain_world(domain, env.physics.world_map())
@@ -437,6 +438,7 @@ def cmd_video(args) -> int:
     from hdca_mj.rollout import make_env
     events = _video_events(args.events)
     make_env(args.start, len(agents), world=world)   # a bad start fails before any training
+    _time_limit(args, domain, world)
     learned = _learned_per_agent(args, domain, agents)
     results = video.record(domain, agents, args.start, args.out, learned=learned,
                            time_limit=args.time_limit, fps=args.fps, width=args.width,
@@ -512,6 +514,7 @@ def cmd_view(args) -> None:
     args.start = _start(args, "showcase_start")
     view.check_display()                             # before MuJoCo reaches for the display
     make_env(args.start, len(agents), world=world)   # a bad start fails before any training
+    _time_limit(args, domain, world)
     learned = _learned_per_agent(args, domain, agents)
     view.launch(domain, agents, args.start, learned, time_limit=args.time_limit,
                 start_yaw=start_yaw(args.seed), width=args.width, height=args.height,
@@ -620,6 +623,27 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _time_limit_arg(text: str) -> "float | str":
+    """--time-limit: seconds > 0, or auto (from the world: hdca_mj.time_limit)."""
+    if text == "auto":
+        return text
+    try:
+        return _positive_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number of seconds > 0 or auto") from None
+
+
+def _time_limit(args, domain, world) -> None:
+    """`--time-limit auto` resolved to seconds from the world (printed), in place."""
+    from hdca_mj import time_limit
+    try:
+        args.time_limit, line = time_limit.resolve(args.time_limit, domain, world, args.start)
+    except time_limit.TimeLimitError as e:
+        raise UsageError(str(e)) from None
+    if line:
+        _print(line)
+
+
 def _even_size(text: str) -> int:
     try:
         v = int(text)
@@ -692,7 +716,9 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument("--train", default=None, metavar="EXPERIMENT",
                         help="without --coefficients, train a learner with this experiment "
                              "(a name or file; default: the experiment that defines it)")
-        sp.add_argument("--time-limit", type=_positive_float, default=150.0, help="seconds")
+        sp.add_argument("--time-limit", type=_time_limit_arg, default=150.0,
+                        help="seconds, or auto: from the route through the errands "
+                             "(assets/time_limit.toml)")
         sp.add_argument("--seed", type=_seed, default=0,
                         help="start heading: 0 faces east, others draw one from the seed")
 

@@ -145,3 +145,11 @@ def test_mkdocs_build_strict(tmp_path):
     assert (site / "results" / "speed" / "index.html").is_file()
     assert (site / "reference" / "hdca_mj" / "index.html").is_file()
     assert "Unreleased" in (site / "changelog" / "index.html").read_text()
+
+
+def test_parameters_page_has_the_time_limit_parameters(parameters_page):
+    from hdca_mj import time_limit
+    rows = time_limit.documented_parameters()
+    assert {r.name for r in rows} == {"time_limit.factor", "time_limit.margin"}
+    for r in rows:
+        assert f"| `{r.name}` | {r.value:g} | {r.unit} | {r.why} |" in parameters_page
