@@ -204,3 +204,35 @@ def test_graded_links_reach_only_a_kind_with_the_switch_on(domain):
                            graded=np.full((5, 5), 0.01))
     assert np.all(coefficients_for(on, on.agent("AL"), learned).graded == 0.01)
     assert not np.any(coefficients_for(domain, domain.agent("AL"), learned).graded)
+
+
+def test_minimal_effort_always_drops_a_served_sets_task_without_deliberation(domain):
+    """The second pen task as the only candidate left: off (the paper's), AR does it; on,
+    AR precludes it and finishes; ANR (no minimal-effort rule) does it either way."""
+    from hdca_mj.agent import HDCAAgent
+    from hdca_mj.agent.automaton import FINISHED
+    from hdca_mj.suite import courier
+    world_map = courier.Physics.from_xml_string(*courier.get_model_and_assets(1)).world_map()
+    tasks = domain.tasks
+    sc, ao = tasks.index("GetPensFromSC"), tasks.index("GetPensFromAO")
+    assert domain.coefficients.redundancy[sc, ao] == 1
+    assert Mechanisms().minimal_effort_always is False
+    for always in (False, True):
+        d = load_domain(overrides={"mechanisms": {"minimal_effort_always": always}})
+        for kind in ("AR", "ANR"):
+            agent = HDCAAgent(d, d.agent(kind), world_map)
+            agent.state.beliefs[:] = 10.0                 # every task done but AO's
+            agent.state.beliefs[ao] = -10.0
+            agent.state.beliefs_bar[:] = -agent.state.beliefs
+            agent.state.intentions[:] = -10.0
+            agent.state.intentions[ao] = 5.0
+            agent._select("completed")
+            last = agent.transitions[-1]
+            assert not last.deliberated
+            if always and kind == "AR":
+                assert agent.mode == FINISHED and last.precluded == ["GetPensFromAO"]
+                assert agent.state.intentions[ao] == d.param("deliberation", "precluded_level")
+                assert last.to_dict()["precluded"] == ["GetPensFromAO"]
+            else:
+                assert agent.mode == ao and last.precluded is None
+                assert "precluded" not in last.to_dict()

@@ -272,6 +272,14 @@ class HDCAAgent:
                                                   - state.intentions[seq].mean())
                     self.graded_pre_sum += self._gt
                     self.graded_count += 1
+        effort = None
+        if plan is None and kind.minimal_effort and kind.mechanisms.minimal_effort_always:
+            # The minimal-effort rule without deliberation (mechanisms.py): preclude first.
+            effort = deliberation.effort_precluded(remaining, self.done,
+                                                   self.coefficients.redundancy)
+            for a in effort:
+                state.intentions[a] = self.deliberation.precluded_level
+            options = deliberation.candidates(state.intentions, remaining)
         new = automaton.next_mode(state.intentions, options)
         if new != self.mode or plan is not None or force_deliberation:
             tasks = self.domain.tasks
@@ -279,7 +287,8 @@ class HDCAAgent:
                 self.time, mode_name(tasks, self.mode), mode_name(tasks, new), cause,
                 plan is not None,
                 [tasks[a] for a in plan.sequence] if plan else None,
-                [tasks[a] for a in plan.precluded] if plan else None,
+                ([tasks[a] for a in plan.precluded] if plan
+                 else [tasks[a] for a in effort] if effort else None),
                 plan.candidates(tasks) if plan else None,
                 plan.tie_break_decided if plan else None))
         if new != self.mode:

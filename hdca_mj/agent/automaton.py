@@ -47,6 +47,8 @@ class Transition:
         if self.sequence is not None:
             out["sequence"] = self.sequence
             out["precluded"] = self.precluded
+        elif self.precluded:     # the minimal-effort rule without deliberation (mechanisms)
+            out["precluded"] = self.precluded
         if self.candidates is not None:
             out["candidates"] = self.candidates
             out["tie_break_decided"] = bool(self.tie_break_decided)

@@ -63,6 +63,13 @@ class Plan:
         return out
 
 
+def effort_precluded(remaining: np.ndarray, done: np.ndarray, redundancy: np.ndarray
+                     ) -> list[int]:
+    """The minimal-effort rule's precluded tasks: the remaining ones redundant with a done
+    one (r_ab done_b nonzero for some b)."""
+    return [int(a) for a in np.flatnonzero(remaining) if np.any(redundancy[a] * done)]
+
+
 def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
                redundancy: np.ndarray, distances: np.ndarray | None,
                distance_bias: bool, minimal_effort: bool,
@@ -86,10 +93,7 @@ def deliberate(intentions: np.ndarray, remaining: np.ndarray, done: np.ndarray,
       unavailable: tasks the agent believes it can never do (e.g. the target is empty):
         precluded.
     """
-    precluded = []
-    if minimal_effort:
-        precluded = [int(a) for a in np.flatnonzero(remaining)
-                     if np.any(redundancy[a] * done)]
+    precluded = effort_precluded(remaining, done, redundancy) if minimal_effort else []
     if unavailable:
         precluded += [int(a) for a in unavailable if remaining[a] and a not in precluded]
     later = [int(a) for a in deferred or () if remaining[a] and a not in precluded]

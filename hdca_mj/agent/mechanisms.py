@@ -28,6 +28,16 @@ others are ours, not the paper's, and are switched here too, so that an ablation
                       everywhere pulls its intention below 0 and the agent finishes with
                       it undone: measured, geography_graded). Off: h = 0, no settling,
                       the agent as without the extension.
+  minimal_effort_always  (ours, off by default) the minimal-effort rule at every task
+                      selection of a kind that has it (`minimal_effort`: AR), not only when
+                      deliberation runs: a selection without deliberation (one candidate
+                      left, or one clearly ahead) first precludes every remaining task
+                      redundant with a done one, as deliberation would (its intention to
+                      `deliberation.precluded_level`), so such a task is dropped when it
+                      would be chosen, for example the second pen task when it is the only
+                      candidate left. The transition lists what it precluded. Off: the rule
+                      acts only in deliberation (the paper's, and the records'); kinds
+                      without the rule are unaffected either way.
   tie_break           how deliberation orders candidates of exactly equal utility:
                       "initial_priorities" (the agent's initial intentions, then task order)
                       or "task_order" (the domain file's task order alone: a neutral rule).
@@ -37,7 +47,7 @@ others are ours, not the paper's, and are switched here too, so that an ablation
                       interruptions.
 
 A domain file's `[mechanisms]` table sets the defaults of every agent kind (all on but the
-graded_ground extension, ties by initial priorities); an agent kind's `mechanisms = {...}`
+graded_ground extension and minimal_effort_always, ties by initial priorities); an agent kind's `mechanisms = {...}`
 overrides some of them. Unknown keys are errors. `apply` turns the coefficient switches into the coefficients an agent runs
 with; the others are read by the agent (`HDCAAgent`) and deliberation.
 """
@@ -53,7 +63,7 @@ from hdca_mj.util.schema import FiniteFloat, Strict, describe, field_path, rule
 
 TIE_BREAKS = ("initial_priorities", "task_order")
 SWITCHES = ("persistence_factor", "commitment", "ground_intention", "desire_drive",
-            "intention_desire", "graded_ground")
+            "intention_desire", "graded_ground", "minimal_effort_always")
 KEYS = (*SWITCHES, "tie_break", "tie_margin")
 
 
@@ -67,6 +77,7 @@ class Mechanisms:
     desire_drive: bool = True
     intention_desire: bool = True
     graded_ground: bool = False
+    minimal_effort_always: bool = False
     tie_break: str = "initial_priorities"
     tie_margin: float | None = None
 
@@ -87,6 +98,7 @@ class Switches(Strict):
     desire_drive: bool | None = None
     intention_desire: bool | None = None
     graded_ground: bool | None = None
+    minimal_effort_always: bool | None = None
     tie_break: Literal["initial_priorities", "task_order"] | None = None
     tie_margin: Annotated[FiniteFloat, rule(lambda v: v >= 0, lambda v: f"{v!r}: a number "
                                             ">= 0 (activation)")] | None = None
