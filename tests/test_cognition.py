@@ -287,3 +287,67 @@ def test_stability_check_bounds_the_graded_links(domain):
     assert problem and "coefficients.graded of MailLetter" in problem
     k.graded[0, :] = np.nan
     assert "finite" in stability.check(k, 0.1, domain.tasks, domain.desires, 5.0)
+
+
+def _random_coefficients(rng, n_t, n_d, symmetric, coupled, scale):
+    from types import SimpleNamespace
+    sigma = rng.normal(0.0, scale, (n_t, n_t))
+    if symmetric:
+        sigma = (sigma + sigma.T) / 2
+    if rng.random() < 0.5:                       # a single mutual inhibition, as in the files
+        sigma = np.full((n_t, n_t), -abs(rng.normal(0.0, scale)))
+        np.fill_diagonal(sigma, 0.0)
+    return SimpleNamespace(
+        intention_self=rng.normal(-0.5, 2.0 * scale + 0.5, n_t),
+        commitment=rng.normal(0.0, scale + 0.5, n_t),
+        desire_self=-np.abs(rng.normal(0.5, 2.0, n_d)),
+        sigma=sigma,
+        intention_desire=(rng.normal(0.0, scale, (n_d, n_t)) if coupled
+                          else np.zeros((n_d, n_t))),
+        desire=rng.normal(0.0, scale, (n_t, n_d)),
+        trigger=(rng.random((n_t, n_d)) < 0.5).astype(float),
+        graded=np.zeros((n_t, n_t)))
+
+
+def test_stability_bound_never_accepts_what_the_eigenvalues_refuse():
+    """Gershgorin's bound before the eigenvalues (stability._bounded): the same verdict and
+    message as the eigenvalues alone, on random coefficients around the stability boundary
+    (symmetric and not, with and without eq. 1's a3/a5 links); the bound decides many."""
+    from hdca_mj.agent import stability
+    rng = np.random.default_rng(0)
+    decided = refused = 0
+    for i in range(600):
+        n_t, n_d = int(rng.integers(1, 9)), int(rng.integers(1, 4))
+        k = _random_coefficients(rng, n_t, n_d, bool(rng.integers(2)), rng.random() < 0.4,
+                                 float(rng.choice([0.01, 0.3, 1.0, 3.0, 8.0])))
+        tasks = tuple(f"T{a}" for a in range(n_t))
+        desires = tuple(f"D{d}" for d in range(n_d))
+        for dt in (0.1, 0.5):
+            exact = stability.check(k, dt, tasks, desires, bound=False)
+            assert stability.check(k, dt, tasks, desires) == exact
+            bounded = stability._bounded(k, dt)
+            assert not (bounded and exact is not None and "intention_intention" in exact)
+            decided += bounded
+            refused += exact is not None
+    assert decided > 200 and refused > 200, (decided, refused)
+
+
+def test_stability_bound_decides_a_large_domain_of_the_files_kind(domain):
+    """The office's coefficients repeated to 160 tasks (one mutual inhibition): the bound
+    decides without an eigenvalue, and the eigenvalues agree."""
+    from types import SimpleNamespace
+    from hdca_mj.agent import stability
+    k0, n = domain.coefficients, 160
+    sigma = np.full((n, n), k0.sigma[0, 1])
+    np.fill_diagonal(sigma, 0.0)
+    k = SimpleNamespace(intention_self=np.full(n, k0.intention_self[0]),
+                        commitment=np.full(n, k0.commitment[0]), desire_self=np.full(n, -0.5),
+                        sigma=sigma, intention_desire=np.zeros((n, n)), desire=np.eye(n),
+                        trigger=np.eye(n), graded=np.zeros((n, n)))
+    assert stability._bounded(k, 0.1)
+    tasks, desires = tuple(f"T{a}" for a in range(n)), tuple(f"D{a}" for a in range(n))
+    assert stability.check(k, 0.1, tasks, desires) is None
+    k.sigma = sigma * 70.0            # -0.7/s each: the coupled mode at about -111/s, unstable
+    assert not stability._bounded(k, 0.1)
+    problem = stability.check(k, 0.1, tasks, desires)
+    assert problem and "the eigenvalue" in problem and "in mode T0 " in problem

@@ -23,6 +23,17 @@ Checked, for the coefficients an agent runs with:
     resets), not part of the linear part. With eq. 1's a3/a5 links (a desire fed by
     intentions) the linear part is that of intentions and desires together,
     [[A_m, k t], [u, diag(s_d)]].
+    A bound goes first (`_bounded`, O(K^2) in the K tasks; the eigenvalues cost K
+    eigen-decompositions of K x K, O(K^4): 3.8 s at 160 tasks on one core): Gershgorin's
+    discs of the rows (and of the columns) of A_m, which hold every eigenvalue. Where
+    sigma is symmetric (the domain files' single mutual inhibition) the eigenvalues are
+    real, each within an interval [c_i - R_i, c_i + R_i], and the test is c_i - R_i >=
+    -1/dt; otherwise every disc must lie in Re > 0 or in the stable half disc
+    |1 + dt lambda| <= 1, Re(1 + dt lambda) >= 0. The mode changes one centre, so every
+    mode's discs are the K rows with and without their commitment. Where the bound holds
+    (with a margin of 1e-9/dt) the eigenvalues are not computed; where it fails they are,
+    as before, and the verdict and message are theirs (tests/test_cognition.py: the bound
+    never accepts what the eigenvalues refuse).
   * the graded ground links h of the graded_ground extension (`graded`), an input like the
     belief and ground terms (nothing feeds Gt, so h is not part of the linear part): finite,
     and with the largest graded ground concept (`graded_max`, the boost) one step moves an
@@ -54,11 +65,52 @@ def _bad(lam: complex, dt: float) -> bool:
     return abs(m) > 1 + 1e-12 or m.real < -1e-12
 
 
+def _linear_base(k: Coefficients) -> tuple[np.ndarray, bool]:
+    """The linear part without any mode's commitment (K x K, or (K + D) x (K + D) with
+    eq. 1's a3/a5 links), and whether those links couple desires in."""
+    linear = np.diag(np.asarray(k.intention_self, dtype=float)) + k.sigma
+    coupled = bool(np.any(k.intention_desire))
+    if coupled:
+        linear = np.block([[linear, k.desire * k.trigger],
+                           [k.intention_desire, np.diag(k.desire_self)]])
+    return linear, coupled
+
+
+def _bounded(k: Coefficients, dt: float) -> bool:
+    """True if Gershgorin's discs put every eigenvalue of every mode's linear part where
+    forward Euler at dt is stable (the module docstring); False: not decided by the bound."""
+    base, _ = _linear_base(k)
+    n_tasks = len(k.intention_self)
+    if not np.all(np.isfinite(base)) or not np.all(np.isfinite(k.commitment)):
+        return False
+    centre = np.diag(base).copy()
+    off = np.abs(base - np.diag(centre))
+    committed = centre.copy()
+    committed[:n_tasks] += k.commitment              # row m in mode m
+    margin = 1e-9 / dt
+    symmetric = np.array_equal(base, base.T)
+    for radius in ((off.sum(axis=1),) if symmetric else (off.sum(axis=1), off.sum(axis=0))):
+        discs = np.concatenate([centre - radius, committed - radius]), \
+            np.concatenate([centre, committed]), np.concatenate([radius, radius])
+        low, c, r = discs
+        if symmetric:                                # real eigenvalues
+            ok = low >= -1.0 / dt + margin
+        else:
+            ok = (low > margin) | ((np.abs(c + 1.0 / dt) + r <= 1.0 / dt - margin)
+                                   & (low >= -1.0 / dt + margin))
+        if np.all(ok):
+            return True
+    return False
+
+
 def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
-          desires: tuple[str, ...], graded_max: float | None = None) -> str | None:
+          desires: tuple[str, ...], graded_max: float | None = None,
+          bound: bool = True) -> str | None:
     """None if the Euler step at `dt` is stable (see the module docstring), else a one-line
     message that names the coefficient, the element and the valid range. `graded_max`: the
-    largest graded ground concept (None: the graded links are not checked)."""
+    largest graded ground concept (None: the graded links are not checked). `bound`: try
+    Gershgorin's bound before the eigenvalues (False: the eigenvalues always, the
+    reference)."""
     problem = _check_graded(coefficients, dt, tasks, graded_max)
     if problem:
         return problem
@@ -77,6 +129,8 @@ def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
         if _bad(complex(lam), dt):
             return (f"coefficients.desire_self of {name}: {lam:g} /s makes forward Euler "
                     f"multiply by {1 + dt * lam:g} per step (oscillates or diverges); {limit}")
+    if bound and _bounded(k, dt):
+        return None
     coupled = np.any(k.intention_desire)
     for m, mode in enumerate(tasks):
         self_m = k.intention_self.copy()
