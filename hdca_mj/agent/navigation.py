@@ -203,7 +203,10 @@ def _edge_keep(corner: np.ndarray, a_end: np.ndarray, ab: np.ndarray, len2: np.n
     def dist(points):                                   # (..., 2) -> (..., E)
         p = points[..., None, :]
         t = np.clip(np.einsum("...ij,ij->...i", p - a_end, ab) / len2, 0, 1)
-        return np.linalg.norm(a_end + t[..., None] * ab - p, axis=-1)
+        v = a_end + t[..., None] * ab - p
+        # np.linalg.norm(v, axis=-1)'s arithmetic (sqrt of x*x + y*y), without its overhead.
+        x, y = v[..., 0], v[..., 1]
+        return np.sqrt(x * x + y * y)
 
     half = _EDGE_CELL / 2
     near = dist(corner + half) - half * math.sqrt(2.0)
@@ -254,9 +257,16 @@ def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.n
             gap, start, h + 1e-6, 1, lambda: _edge_keep(tile, a_end, ab, len2),
             lambda s: _edge_keep(tile, a_end[s], ab[s], len2[s], True))
         start = max(_EDGE_RHO, rho / RADIUS_GROWTH)
-        for a in range(i1 - i0):
-            for b in range(j1 - j0):
-                cells[i0 + a][j0 + b] = tuple(rows[e] for e in sub[keep[a, b]].tolist())
+        # Every cell's kept blocks at once: nonzero runs cell by cell, blocks ascending.
+        cell_a, cell_b, kept = np.nonzero(keep)
+        ends = np.cumsum(np.bincount(cell_a * (j1 - j0) + cell_b,
+                                     minlength=(i1 - i0) * (j1 - j0))).tolist()
+        blocks = sub[kept].tolist()
+        lo_end = 0
+        for c, hi_end in enumerate(ends):
+            cells[i0 + c // (j1 - j0)][j0 + c % (j1 - j0)] = tuple(
+                [rows[e] for e in blocks[lo_end:hi_end]])
+            lo_end = hi_end
     return {"_cell_grid": (float(lo[0]), float(lo[1]), int(count[0]), int(count[1])),
             "_edge_cells": tuple(tuple(column) for column in cells)}
 

@@ -43,11 +43,13 @@ def _nearest_keep(c_lo, c_hi, lo, hi, k, with_reach=False):
     gap = np.maximum(0.0, np.maximum(lo - c_hi, c_lo - hi))
     near = np.hypot(gap[..., 0], gap[..., 1])                              # (a, b, M)
     far = np.zeros_like(near)
-    for cx in (c_lo[..., 0], c_hi[..., 0]):
-        for cy in (c_lo[..., 1], c_hi[..., 1]):
-            corner = np.stack(np.broadcast_arrays(cx, cy), axis=-1)
-            off = _clip(corner, lo, hi) - corner       # np.clip's ufunc
-            far = np.maximum(far, np.hypot(off[..., 0], off[..., 1]))
+    # Each corner's offset to its nearest point of each box, one axis at a time (the same
+    # elementwise clip and difference as on the (x, y) pairs).
+    off_x = [_clip(cx, lo[:, 0], hi[:, 0]) - cx for cx in (c_lo[..., 0], c_hi[..., 0])]
+    off_y = [_clip(cy, lo[:, 1], hi[:, 1]) - cy for cy in (c_lo[..., 1], c_hi[..., 1])]
+    for ox in off_x:
+        for oy in off_y:
+            far = np.maximum(far, np.hypot(ox, oy))
     reach = np.partition(far, k - 1, axis=-1)[..., k - 1:k] + 1e-9          # rounding
     keep = near <= reach
     return (keep, reach[..., 0]) if with_reach else keep
@@ -223,9 +225,17 @@ class Boxes:
                 gap, start, 1e-6, k, lambda: _nearest_keep(t_lo, t_hi, lo, hi, k),
                 lambda s: _nearest_keep(t_lo, t_hi, lo[s], hi[s], k, True))
             start = max(_TILE_RHO, rho / RADIUS_GROWTH)
-            for a in range(i1 - i0):
-                for b in range(j1 - j0):
-                    out[i0 + a][j0 + b] = [self.tuples[m] for m in sub[keep[a, b]].tolist()]
+            # Every cell's kept boxes at once: nonzero runs cell by cell, boxes ascending.
+            cell_a, cell_b, kept = np.nonzero(keep)
+            width = j1 - j0
+            ends = np.cumsum(np.bincount(cell_a * width + cell_b,
+                                         minlength=(i1 - i0) * width)).tolist()
+            boxes = sub[kept].tolist()
+            lo_end = 0
+            for c, hi_end in enumerate(ends):
+                out[i0 + c // width][j0 + c % width] = [self.tuples[m]
+                                                        for m in boxes[lo_end:hi_end]]
+                lo_end = hi_end
         return out
 
     def candidate_cells_reference(self, k_nearest):
@@ -265,16 +275,20 @@ class Boxes:
             gx = np.maximum(np.maximum(bl[:, 0] - (lx + CELL), lx - bh[:, 0]), 0.0)
             gy = np.maximum(np.maximum(bl[:, 1] - (ly + CELL), ly - bh[:, 1]), 0.0)
             d2 = gx * gx + gy * gy
-            for a in range(i1 - i0):
-                for b in range(j1 - j0):
-                    row = d2[a, b]
-                    cell = []
-                    for m, v in zip(sub.tolist(), row.tolist()):
-                        if v <= r2 - 1e-9:
-                            cell.append(self.tuples[m])
-                        elif v <= r2 + 1e-9 and self._within(m, i0 + a, j0 + b, reach):
-                            cell.append(self.tuples[m])
-                    out[i0 + a][j0 + b] = cell
+            keep = d2 <= r2 - 1e-9
+            for a, b, n in np.argwhere(~keep & (d2 <= r2 + 1e-9)).tolist():
+                keep[a, b, n] = self._within(int(sub[n]), i0 + a, j0 + b, reach)
+            # Every cell's boxes at once: nonzero runs cell by cell, boxes ascending.
+            cell_a, cell_b, kept = np.nonzero(keep)
+            width = j1 - j0
+            ends = np.cumsum(np.bincount(cell_a * width + cell_b,
+                                         minlength=(i1 - i0) * width)).tolist()
+            boxes = sub[kept].tolist()
+            lo_end = 0
+            for c, hi_end in enumerate(ends):
+                out[i0 + c // width][j0 + c % width] = [self.tuples[m]
+                                                        for m in boxes[lo_end:hi_end]]
+                lo_end = hi_end
         return out
 
     def _within(self, m, i, j, reach):
