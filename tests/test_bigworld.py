@@ -39,8 +39,15 @@ def test_planner_cell_tables_equal_the_brute_force_ones(name, grid12):
     g = make_navigator(load_domain(), env.physics.world_map()).graph
     args = (g._a, g._ab, g._len2, g.nodes)
     fast, reference = navigation._edge_cells(*args), navigation._edge_cells_reference(*args)
-    assert fast["_cell_grid"] == reference["_cell_grid"]
+    assert fast["_cell_grid"] == reference["_cell_grid"] == g._cell_grid
     assert fast["_edge_cells"] == reference["_edge_cells"]
+    # The graph's tiles, built as looked up: in any order, the same lists.
+    lazy = navigation._EdgeTiles(*args)
+    nx, ny = lazy.count
+    rng = np.random.default_rng(0)
+    for i, j in zip(rng.integers(nx, size=50), rng.integers(ny, size=50)):
+        assert lazy.cell(int(i), int(j)) == reference["_edge_cells"][i][j]
+    assert lazy.all() == reference["_edge_cells"]
 
 
 def _block_lengths(g) -> np.ndarray:

@@ -48,7 +48,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from hdca_mj.agent import kernels
-from hdca_mj.util.geometry import RADIUS_GROWTH, grown_search, tiles
+from hdca_mj.util.geometry import TILE, grown_search, tiles
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,7 +136,9 @@ def _shortest_paths_reference(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple) -> dict:
     """`HallwayGraph`'s tables for a map (hashable arguments): nodes, edges, all-pairs
     distances and next hops (`_shortest_paths`), the boxes, and `locate`'s per-cell candidate
-    blocks. Arrays are read-only and cells tuples: graphs share them, no run can change them."""
+    blocks (`_EdgeTiles`: a tile's squares are built when one of them is first looked up).
+    Arrays are read-only and a square's list a tuple: graphs share them, no run can change
+    them (filling a tile in adds the lists every graph of the map would build)."""
     names = [name for name, _ in intersections]
     nodes = np.array([xy for _, xy in intersections], dtype=float)
     n = len(names)
@@ -164,7 +166,9 @@ def _graph_tables(intersections: tuple, segments: "tuple | float", boxes: tuple)
     tables = {"names": names, "nodes": nodes, "edges": edges, "dist": dist, "_next": nxt,
               "_boxes": [(cx - hx, cy - hy, cx + hx, cy + hy) for (cx, cy), (hx, hy) in boxes],
               "_a": a_end, "_ab": ab, "_len2": np.einsum("ij,ij->i", ab, ab)}
-    tables.update(_edge_cells(a_end, ab, tables["_len2"], nodes))
+    edge_tiles = _EdgeTiles(a_end, ab, tables["_len2"], nodes)   # built as looked up
+    tables["_cell_grid"], tables["_edge_cell"] = edge_tiles.grid(), edge_tiles.cell
+    tables["_edge_rows_of"] = edge_tiles.cells
     tables.update(_route_tables(nodes, edges, dist, nxt))
     for value in tables.values():
         if isinstance(value, np.ndarray):
@@ -229,6 +233,63 @@ def _edge_rows(a_end, ab, len2):
     return [(e, *a_end[e].tolist(), *ab[e].tolist(), float(len2[e])) for e in range(len(ab))]
 
 
+class _EdgeTiles:
+    """`_edge_cells`' lists built tile by tile (util.geometry.tiles), each on the first
+    look-up of one of its squares (`cell`) or all at once (`all`). A courier's runs look
+    up a few hundred of a large world's tiles, and a tile's lists cost about a millisecond:
+    a 32 x 32 world's 2,000 tiles (2.5 s) are not built at setup. The lists do not depend
+    on which tiles were built before, nor in which order (tests/test_bigworld.py)."""
+
+    def __init__(self, a_end, ab, len2, nodes):
+        self.lo, count, self.corner = _edge_grid(nodes)
+        self.count = (int(count[0]), int(count[1]))
+        self.a_end, self.ab, self.len2 = a_end, ab, len2
+        self.rows = _edge_rows(a_end, ab, len2)
+        self.seg_lo = np.minimum(a_end, a_end + ab)
+        self.seg_hi = np.maximum(a_end, a_end + ab)
+        # cells[i][j]: the tuple of rows, None until its tile is built.
+        self.cells = [[None] * self.count[1] for _ in range(self.count[0])]
+
+    def cell(self, i: int, j: int) -> tuple:
+        """Square (i, j)'s rows, building its tile first if it is not built."""
+        if self.cells[i][j] is None:
+            i0, j0 = i - i % TILE, j - j % TILE
+            self._build(i0, min(i0 + TILE, self.count[0]), j0, min(j0 + TILE, self.count[1]))
+        return self.cells[i][j]
+
+    def all(self) -> tuple:
+        """Every square's rows (tuples of tuples), every tile built."""
+        for i0, i1, j0, j1 in tiles(*self.count):
+            if self.cells[i0][j0] is None:
+                self._build(i0, i1, j0, j1)
+        return tuple(tuple(column) for column in self.cells)
+
+    def _build(self, i0, i1, j0, j1) -> None:
+        a_end, ab, len2 = self.a_end, self.ab, self.len2
+        tile = self.corner[i0:i1, j0:j1]
+        g = np.maximum(0.0, np.maximum(self.seg_lo - (tile[-1, -1] + _EDGE_CELL),
+                                       tile[0, 0] - self.seg_hi))
+        gap = np.hypot(g[:, 0], g[:, 1])
+        h = _EDGE_CELL / 2 * math.sqrt(2.0)
+        sub, keep, _ = grown_search(
+            gap, _EDGE_RHO, h + 1e-6, 1, lambda: _edge_keep(tile, a_end, ab, len2),
+            lambda s: _edge_keep(tile, a_end[s], ab[s], len2[s], True))
+        # Every square's kept blocks at once: nonzero runs square by square, blocks ascending.
+        cell_a, cell_b, kept = np.nonzero(keep)
+        width = j1 - j0
+        ends = np.cumsum(np.bincount(cell_a * width + cell_b,
+                                     minlength=(i1 - i0) * width)).tolist()
+        blocks = sub[kept].tolist()
+        rows, cells, lo_end = self.rows, self.cells, 0
+        for c, hi_end in enumerate(ends):
+            cells[i0 + c // width][j0 + c % width] = tuple(
+                [rows[e] for e in blocks[lo_end:hi_end]])
+            lo_end = hi_end
+
+    def grid(self) -> tuple:
+        return (float(self.lo[0]), float(self.lo[1]), self.count[0], self.count[1])
+
+
 def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.ndarray) -> dict:
     """Per _EDGE_CELL square over the graph's extent (1 m beyond it), the blocks that can
     be nearest to some point of the square, in block order: for a square of centre c and
@@ -236,39 +297,14 @@ def _edge_cells(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray, nodes: np.n
     than its largest corner distance (distance to a segment is convex); a block whose
     least exceeds the smallest largest is never nearest there.
 
-    Built per tile (util.geometry.tiles) against the blocks whose bounding box
-    comes within rho + h of the tile (no other block can be kept, nor be the nearest, in a
-    square whose smallest largest distance is within rho; rho grows until every square's
-    is): the same lists as `_edge_cells_reference`, at a cost that grows with the floor,
-    not with floor x blocks."""
-    lo, count, corner = _edge_grid(nodes)
-    rows = _edge_rows(a_end, ab, len2)
-    seg_lo = np.minimum(a_end, a_end + ab)
-    seg_hi = np.maximum(a_end, a_end + ab)
-    h = _EDGE_CELL / 2 * math.sqrt(2.0)
-    cells = [[None] * int(count[1]) for _ in range(int(count[0]))]
-    start = _EDGE_RHO
-    for i0, i1, j0, j1 in tiles(int(count[0]), int(count[1])):
-        tile = corner[i0:i1, j0:j1]
-        g = np.maximum(0.0, np.maximum(seg_lo - (tile[-1, -1] + _EDGE_CELL),
-                                       tile[0, 0] - seg_hi))
-        gap = np.hypot(g[:, 0], g[:, 1])
-        sub, keep, rho = grown_search(
-            gap, start, h + 1e-6, 1, lambda: _edge_keep(tile, a_end, ab, len2),
-            lambda s: _edge_keep(tile, a_end[s], ab[s], len2[s], True))
-        start = max(_EDGE_RHO, rho / RADIUS_GROWTH)
-        # Every cell's kept blocks at once: nonzero runs cell by cell, blocks ascending.
-        cell_a, cell_b, kept = np.nonzero(keep)
-        ends = np.cumsum(np.bincount(cell_a * (j1 - j0) + cell_b,
-                                     minlength=(i1 - i0) * (j1 - j0))).tolist()
-        blocks = sub[kept].tolist()
-        lo_end = 0
-        for c, hi_end in enumerate(ends):
-            cells[i0 + c // (j1 - j0)][j0 + c % (j1 - j0)] = tuple(
-                [rows[e] for e in blocks[lo_end:hi_end]])
-            lo_end = hi_end
-    return {"_cell_grid": (float(lo[0]), float(lo[1]), int(count[0]), int(count[1])),
-            "_edge_cells": tuple(tuple(column) for column in cells)}
+    Built per tile (`_EdgeTiles`, util.geometry.tiles) against the blocks whose bounding
+    box comes within rho + h of the tile (no other block can be kept, nor be the nearest,
+    in a square whose smallest largest distance is within rho; rho grows until every
+    square's is): the same lists as `_edge_cells_reference`, at a cost that grows with the
+    floor, not with floor x blocks. Every tile at once here; the planner's graph builds a
+    tile when it first looks up one of its squares (`_EdgeTiles.cell`)."""
+    built = _EdgeTiles(a_end, ab, len2, nodes)
+    return {"_cell_grid": built.grid(), "_edge_cells": built.all()}
 
 
 def _edge_cells_reference(a_end: np.ndarray, ab: np.ndarray, len2: np.ndarray,
@@ -311,7 +347,8 @@ class HallwayGraph:
                tuple((tuple(float(v) for v in b["center"]), tuple(float(v) for v in b["half_size"]))
                      for b in boxes))
         # Shortest paths and the per-cell candidate blocks cost more than a twentieth of a
-        # run to build: built once per process for each map, read-only, shared.
+        # run to build: built once per process for each map (the blocks' tiles as looked
+        # up), read-only, shared.
         self.__dict__.update(_graph_tables(*key))
         self._goals: dict = {}
 
@@ -373,7 +410,11 @@ class HallwayGraph:
             e, proj = self.locate_all(np.array([x, y]))
             return e, tuple(proj.tolist())
         best = best_e = best_p = None
-        for e, ax, ay, abx, aby, len2 in self._edge_cells[int(fx)][int(fy)]:
+        i, j = int(fx), int(fy)
+        cell = self._edge_rows_of[i][j]
+        if cell is None:                                    # its tile not built yet
+            cell = self._edge_cell(i, j)
+        for e, ax, ay, abx, aby, len2 in cell:
             t = ((x - ax) * abx + (y - ay) * aby) / len2
             t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
             px, py = ax + t * abx, ay + t * aby
