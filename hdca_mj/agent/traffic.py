@@ -23,6 +23,9 @@ brakes for a courier in the way as for a wall). On that:
   the centre line (`navigation.Navigator.wheels`' `lane`); and the oncoming courier is
   perceived `passing_offset` m to this courier's left, so its repeller turns this courier
   right as well. The other, by the same rules, keeps to its right: they pass.
+* **Braking for a courier that comes.** The free distance ahead is shortened, for a
+  courier in this one's way that comes toward it, by how far it comes in
+  `anticipation_time`: the speed law brakes for where it will be.
 * **Yielding** (right of way to the lower courier index): a courier yields (its free
   distance ahead is taken as at most `yield_free`, so the speed law brakes to a stop as for a
   wall) while a courier of lower index that is not oncoming is within `yield_distance`
@@ -117,6 +120,20 @@ def oncoming(offsets, headings, seen, at_rest, p: TrafficParams) -> bool:
     static obstacle is)."""
     return any(s and not rest and x > 0.0 and abs(h) > math.pi - p.oncoming_angle
                for (x, _), h, s, rest in zip(offsets, headings, seen, at_rest))
+
+
+def closing_free(offsets, velocities, seen, footprint: float, p: TrafficParams) -> float:
+    """The free distance ahead (m) left by the couriers in this courier's way that come
+    toward it: each one's distance to touching, less how far it comes in
+    `anticipation_time` (the speed law then brakes for where it will be, not where it is).
+    `velocities`: the others' own, in this courier's frame. inf when none comes."""
+    reach = 2.0 * footprint
+    free = math.inf
+    for (x, y), (vx, _), s in zip(offsets, velocities, seen):
+        if not s or x <= 0.0 or abs(y) >= reach or vx >= 0.0:
+            continue
+        free = min(free, x - math.sqrt(reach * reach - y * y) + vx * p.anticipation_time)
+    return max(0.0, free)
 
 
 def must_yield(k: int, offsets, velocities, headings, seen, footprint: float,
@@ -224,6 +241,10 @@ class Traffic:
                                         np.array(points)])
         hold = False
         free = np.asarray(free, dtype=float)
+        ahead = closing_free(offsets, observation["courier_velocity"][k].tolist(), seen,
+                             self.footprint, self.p)
+        if ahead < free[0]:
+            free = np.array([ahead, free[1]])
         if target_row is not None and observation["target_busy"][k][target_row] > 0.5:
             if math.hypot(approach[0] - pose[0], approach[1] - pose[1]) < self.p.wait_distance:
                 hold = True

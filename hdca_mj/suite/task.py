@@ -297,8 +297,12 @@ class Errands(base.Task):
             self._traffic = traffic.Sensing(self._n, physics.footprint_radius,
                                             traffic.parameter("sensing", "courier_range"),
                                             sensing.FREE_DISTANCE_RANGE)
-            self._holders = (traffic.Holders(len(physics.world.targets))
+            ticks = int(round(traffic.parameter("service", "release_after_rest")
+                              / physics.model.opt.timestep))
+            self._holders = (traffic.Holders(len(physics.world.targets), ticks)
                              if traffic.parameter("service", "one_at_a_time") else None)
+            self._rest_ticks = [0] * self._n     # physics steps at rest, per courier
+        self._last_seen = None                   # the last observation's time (s)
         self._service_radius = check_positive("service_radius", service_radius)
         for name, flag in (("terminate_when_done", terminate_when_done),
                            ("normalized_actions", normalized_actions)):
@@ -423,6 +427,8 @@ class Errands(base.Task):
         self._reset_errands()
         if self._traffic is not None and self._holders is not None:
             self._holders.reset()
+            self._rest_ticks = [0] * self._n
+        self._last_seen = None
         if self._world is not None:
             self._world.reset()
             self._refused[:] = 0.0
@@ -481,7 +487,7 @@ class Errands(base.Task):
         now = physics.step_time()
         holders = self._holders if self._traffic is not None else None
         if holders is not None:
-            holders.release(near.tolist())
+            holders.release(near.tolist(), (self._serviced > 0).tolist(), self._rest_ticks)
         for k, i in zip(*np.nonzero(hits)):
             if self._world is not None:
                 code = self._world.refusal(int(i), now)
@@ -528,14 +534,19 @@ class Errands(base.Task):
         """The observation of n > 1 couriers: every row's values, then what each courier
         senses of the others (`hdca_mj.suite.traffic`), its free distances counting their
         footprints."""
+        velocities = physics.courier_velocities()
         if self._holders is not None:
-            near = self._near(physics).tolist()
-            self._holders.release(near)
+            steps = int(round(self._control_steps(physics)))
+            for k, (vx, vy) in enumerate(velocities):
+                at_rest = vx * vx + vy * vy < traffic.AT_REST_SPEED ** 2
+                self._rest_ticks[k] = self._rest_ticks[k] + steps if at_rest else 0
+            self._holders.release(self._near(physics).tolist(),
+                                  (self._serviced > 0).tolist(), self._rest_ticks)
             busy = self._holders.busy(self._n)
         else:
             busy = [[0.0] * len(self._layout.targets)] * self._n
         poses = physics.courier_poses().tolist()
-        rows, free = self._traffic.sense(poses, physics.courier_velocities())
+        rows, free = self._traffic.sense(poses, velocities)
         extra = self._state.tolist()
         if self._world is not None:
             static = physics.static_boxes()
@@ -552,6 +563,14 @@ class Errands(base.Task):
         observation["free_distance"][:] = np.minimum(observation["free_distance"], free)
         observation["time"] = flat[-1:]
         return observation
+
+    def _control_steps(self, physics):
+        """Physics steps since the last observation (the control step's; 0 at reset)."""
+        now = physics.step_time()
+        last, self._last_seen = self._last_seen, now
+        if last is None or now <= last:
+            return 0
+        return (now - last) / physics.model.opt.timestep
 
     def _near(self, physics):
         """(n, T) bool: each courier's centre within the service radius of each target."""

@@ -26,6 +26,10 @@ from typing import Callable, Sequence
 
 from hdca_mj.util.resources import data_dir
 
+# m/s: a courier slower than this is at rest (a courier at the domain's 1 m/s, or braking,
+# moves faster; one turning in place or nudged by a contact moves less).
+AT_REST_SPEED = 0.02
+
 
 @functools.lru_cache(maxsize=1)
 def _raw() -> dict:
@@ -135,18 +139,25 @@ class Sensing:
 class Holders:
     """Which courier holds each target (`[service] one_at_a_time`): the first courier that
     asks for service within the service radius holds the target until its centre leaves the
-    radius; meanwhile the others are refused there."""
+    radius, or until it has stood at rest there for `[service] release_after_rest` s after
+    being served (a courier parked at a target holds it no longer); meanwhile the others are
+    refused there."""
 
-    def __init__(self, n_targets: int):
+    def __init__(self, n_targets: int, release_ticks: int = 0):
         self.holder = [-1] * n_targets
+        self.release_ticks = release_ticks
 
     def reset(self) -> None:
         self.holder = [-1] * len(self.holder)
 
-    def release(self, near: list[list[bool]]) -> None:
-        """Frees every target whose holder is no longer near it (`near[k][i]`)."""
+    def release(self, near: list[list[bool]], served=None, rest_ticks=None) -> None:
+        """Frees every target whose holder is no longer near it (`near[k][i]`), or has been
+        served there (`served[k][i]`) and at rest for `release_ticks` (`rest_ticks[k]`)."""
         for i, k in enumerate(self.holder):
-            if k >= 0 and not near[k][i]:
+            if k < 0:
+                continue
+            if not near[k][i] or (served is not None and served[k][i]
+                                  and rest_ticks[k] >= self.release_ticks):
                 self.holder[i] = -1
 
     def may_serve(self, k: int, i: int) -> bool:
