@@ -101,6 +101,15 @@ def page(root: Path = ROOT) -> str:
             "`--realizations N --noise numerical|default` runs the other two levels "
             f"(`hdca_mj/harness/robust.py`): {len(rows)} entries.", "",
             report.parameters_markdown(rows)]
+    from hdca_mj.suite import traffic
+    rows = traffic.documented_parameters()
+    out += ["## Several couriers (`assets/traffic.toml`) {#traffic}", "",
+            "The world side of couriers that share the hallways (`hdca_mj/suite/traffic.py`; "
+            "not in the paper, whose courier is alone; none acts with one courier): what a "
+            "courier senses of the others, where several couriers start, which target serves "
+            "whom. The agents' side, their traffic rules, is each domain's `[traffic]` "
+            f"section (above): {len(rows)} entries.", "",
+            report.parameters_markdown(rows)]
     from hdca_mj import time_limit
     rows = time_limit.documented_parameters()
     out += ["## Time limits from the world (`assets/time_limit.toml`) {#time-limit}", "",

@@ -448,7 +448,24 @@ def cmd_video(args) -> int:
     domain = _domain(args)
     agents = _couriers(args, domain)
     world = _world(args)
-    args.start = _start(args, "showcase_start")
+    if args.starts:                      # one start per courier
+        if args.start is not None:
+            raise UsageError("--starts and --start: give one of them")
+        if len(args.starts) != len(agents):
+            raise UsageError(f"--starts {' '.join(args.starts)}: {len(args.starts)} starts "
+                             f"for {len(agents)} agents; valid: one per agent of --agents")
+        from hdca_mj.rollout import check_start
+        for value in args.starts:
+            try:
+                check_start(value, world)
+            except ValueError as e:
+                raise UsageError(f"--starts: {e}") from None
+        args.start = list(args.starts)
+    else:
+        args.start = _start(args, "showcase_start")
+        if len(agents) > 1:
+            _print(f"{len(agents)} couriers from one start: placed apart near it (0.8 m "
+                   "between centres along the hallway; --starts gives each its own)")
     from hdca_mj.rollout import make_env
     events = _video_events(args.events)
     make_env(args.start, len(agents), world=world)   # a bad start fails before any training
@@ -882,6 +899,8 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("video", help="agents as couriers of one scene, with the activation panel")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default=None, help="default: the world's showcase_start")
+    sp.add_argument("--starts", nargs="+", default=None, metavar="START",
+                    help="one start per agent (names or x,y), e.g. --starts I00 I03 I30")
     sp.add_argument("--out", default="errands.mp4", help="MP4 file to write")
     sp.add_argument("--events", default=None, metavar="EXPERIMENT[.CASE]",
                     help="the world events of an experiment's case, e.g. "

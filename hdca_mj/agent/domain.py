@@ -421,6 +421,7 @@ class _Traffic(Strict):
     detour_time: _Positive
     wait_distance: _NonNegative
     park_when_finished: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
+    intersection_radius: _NonNegative
 
 
 class _GradedGround(Strict):

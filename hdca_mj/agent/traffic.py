@@ -31,6 +31,10 @@ brakes for a courier in the way as for a wall). On that:
   wall) while a courier of lower index that is not oncoming is within `yield_distance`
   inside its forward cone of half-angle `yield_angle` and, at the present relative velocity,
   comes within half a footprint of touching in the next `anticipation_time` s.
+* **One at a time through an intersection.** A courier within `yield_distance` +
+  `intersection_radius` of the waypoint its route enters next (an intersection, or its goal)
+  waits (as when yielding) while a courier of lower index, moving, is within
+  `intersection_radius` of that point and nearer to it.
 * **Deadlock exit.** A courier that has moved less than `deadlock_progress` m in
   `deadlock_time` s with another courier within `deadlock_distance` is deadlocked; the one of
   higher index gives way (or, when the other is at rest, `AT_REST_SPEED`, whichever is
@@ -58,7 +62,7 @@ AT_REST_SPEED = 0.02
 
 PARAMS = ("anticipation_time", "passing_offset", "oncoming_angle", "lane_offset",
           "lane_lookahead", "yield_distance", "yield_angle", "yield_free", "deadlock_time", "deadlock_progress", "deadlock_distance",
-          "detour_time", "wait_distance", "park_when_finished")
+          "detour_time", "wait_distance", "park_when_finished", "intersection_radius")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +81,7 @@ class TrafficParams:
     detour_time: float         # s
     wait_distance: float       # m
     park_when_finished: float  # 1: a finished courier returns to its start; 0: it stops
+    intersection_radius: float  # m
 
     @property
     def park(self) -> bool:
@@ -185,6 +190,10 @@ class Traffic:
         obstacles, free, hold, detour, lane = self.apply(
             observation, pose, observation["obstacle_offset"][k],
             observation["free_distance"][k], time, target_row, goal)
+        if navigator.route and self._intersection_taken(observation, pose,
+                                                        navigator.route[0]):
+            free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
+            self.yield_ticks += 1
         if detour is not None and self._graph_before is None:
             point, _ = detour
             graph = navigator.graph
@@ -257,6 +266,30 @@ class Traffic:
                 if oncoming(offsets, headings, seen, at_rest, self.p) else None)
         detour = self._deadlock(pose, offsets, seen, at_rest, time)
         return obstacles, free, hold, detour, lane
+
+    def _intersection_taken(self, observation, pose, waypoint) -> bool:
+        """Whether this courier, within `yield_distance` + `intersection_radius` of the
+        waypoint its route enters next, must wait: a courier of lower index is within
+        `intersection_radius` of it (in the intersection), nearer to it than this one and not
+        at rest."""
+        x, y, yaw = (float(v) for v in pose)
+        wx, wy = float(waypoint[0]), float(waypoint[1])
+        d = math.hypot(wx - x, wy - y)
+        if d > self.p.yield_distance + self.p.intersection_radius:
+            return False
+        k = self.k
+        c, s = math.cos(yaw), math.sin(yaw)
+        seen = observation["courier_seen"][k].tolist()
+        for j, (ox, oy), (vx, vy), sj in zip(others(k, len(seen) + 1),
+                                             observation["courier_offset"][k].tolist(),
+                                             observation["courier_velocity"][k].tolist(), seen):
+            if not sj or j > k or vx * vx + vy * vy < AT_REST_SPEED ** 2:
+                continue          # (a courier at rest there is steered around, not waited for)
+            px, py = x + c * ox - s * oy, y + s * ox + c * oy
+            dj = math.hypot(px - wx, py - wy)
+            if dj < self.p.intersection_radius and dj < d:
+                return True
+        return False
 
     def _turn_toward(self, navigator, pose, goal):
         """(left, right) turning in place toward the route's first waypoint while it is more

@@ -120,8 +120,9 @@ def make_cases(n_couriers: int, n_cases: int, seed: int, domain: Domain,
                 p = along(a, b, FOLLOW_GAP / math.dist(inter[a], inter[b]))
                 starts[0], p = p, starts[0]
             starts.append(p)
-            goals.append(goals[0])
-            goals[0] = inter[beyond(a, b)] if beyond(a, b) != b else inter[b]
+            path = ahead(a, b, 2)                   # the first goes on, the follower to b
+            goals[0] = inter[path[-1]]
+            goals.append(inter[path[0]] if len(path) > 1 else inter[a])
             yaws.append(yaws[0])
         return starts, yaws, goals
 
@@ -148,18 +149,22 @@ def make_cases(n_couriers: int, n_cases: int, seed: int, domain: Domain,
         ends = ends[:n_couriers]
         starts = [inter[e] for e in ends]
         # across to the opposite side; where there is none (a corner), to the other end
-        goals = [inter[beyond(e, c)] if beyond(e, c) != c
-                 else inter[ends[(m + 1) % len(ends)]] for m, e in enumerate(ends)]
+        names: list[str] = []
+        for m, e in enumerate(ends):
+            straight = beyond(e, c)
+            if straight == c or straight in names:
+                straight = next((g for g in ends[m + 1:] + ends[:m] if g not in names), c)
+            names.append(straight)
         yaws = [_heading(inter[e], inter[c]) for e in ends]
-        while len(starts) < n_couriers:               # a corner: the third follows the first
+        while len(starts) < n_couriers:   # a corner: the third follows the first, and goes on
             back = np.subtract(inter[ends[0]], inter[c])
             p = tuple(float(v) for v in np.add(inter[ends[0]], back / np.hypot(*back)
                                                * FOLLOW_GAP))
             starts.append(p if physics.clearance_at([p])[0] >= 0.05
                           else along(ends[0], c, 0.3))
-            goals.append(goals[0])
+            names.append(ahead(c, names[0], 2)[-1])
             yaws.append(yaws[0])
-        return starts, yaws, goals
+        return starts, yaws, [inter[g] for g in names]
 
     def ahead(a, b, count):
         """`count` intersections from b on, straight on where the hallway goes on, else

@@ -1,0 +1,135 @@
+"""Couriers that share the hallways: the traffic rules alone, placement, and the closed loop
+(several couriers meeting, an HDCA team of three from three corners)."""
+import math
+
+import numpy as np
+import pytest
+
+from hdca_mj import rollout
+from hdca_mj.agent import traffic
+from hdca_mj.agent.domain import load_domain
+from hdca_mj.studies import traffic as stress
+from hdca_mj.suite import traffic as world_traffic
+
+DOMAIN = load_domain(None)
+P = traffic.TrafficParams(**{n: DOMAIN.param("traffic", n) for n in traffic.PARAMS})
+R = 0.21            # the couriers' footprint radius, m
+
+
+def test_every_traffic_value_is_documented_with_unit_and_reason():
+    for name in traffic.PARAMS:
+        p = DOMAIN.parameters["traffic"][name]
+        assert p.unit and p.why, name
+    rows = world_traffic.documented_parameters()
+    assert {r.name for r in rows} >= {"sensing.courier_range", "placement.spacing",
+                                      "service.one_at_a_time", "service.release_after_rest"}
+    assert all(r.unit and r.why for r in rows)
+
+
+def test_an_oncoming_courier_is_a_repeller_shifted_left_and_starts_the_lane():
+    # 3 m ahead, coming head-on at 1 m/s (relative 2 m/s with this one's 1 m/s)
+    points = traffic.repeller_points([(3.0, 0.0)], [(-2.0, 0.0)], [math.pi], [1.0], R, P)
+    (x, y), = points
+    # nearest within 1 s: 1 m ahead; perceived passing_offset to the left, at its rim
+    assert y > 0 and math.hypot(x, y) == pytest.approx(math.hypot(1.0, P.passing_offset) - R)
+    assert traffic.oncoming([(3.0, 0.0)], [math.pi], [1.0], [False], P)
+    assert not traffic.oncoming([(3.0, 0.0)], [math.pi], [1.0], [True], P), "at rest"
+    assert not traffic.oncoming([(3.0, 0.0)], [math.pi / 2], [1.0], [False], P), "crossing"
+
+
+def test_a_courier_moving_away_or_out_of_range_is_no_repeller():
+    assert traffic.repeller_points([(1.0, 0.0)], [(0.5, 0.0)], [0.0], [1.0], R, P) == []
+    assert traffic.repeller_points([(1.0, 0.0)], [(-0.5, 0.0)], [0.0], [0.0], R, P) == []
+
+
+def test_the_lower_index_has_the_right_of_way():
+    # courier 1 at 1 m/s sees courier 0 crossing its path 1 m ahead at 1 m/s (relative
+    # velocity (-1, -1)): it yields; courier 0, seeing courier 1 the same way, does not
+    offsets, velocities = [(1.0, 0.5)], [(-1.0, -1.0)]
+    assert traffic.must_yield(1, offsets, velocities, [math.pi / 2], [1.0], R, P)
+    assert not traffic.must_yield(0, offsets, velocities, [math.pi / 2], [1.0], R, P)
+    # far, behind, or passing wide: no
+    assert not traffic.must_yield(1, [(3.0, 0.0)], [(-1.0, 0.0)], [0.0], [1.0], R, P)
+    assert not traffic.must_yield(1, [(-1.0, 0.0)], [(1.0, 0.0)], [0.0], [1.0], R, P)
+    assert not traffic.must_yield(1, [(1.0, 1.2)], [(0.0, 0.0)], [0.0], [1.0], R, P)
+
+
+def test_the_speed_law_brakes_for_where_a_coming_courier_will_be():
+    # 2 m ahead in the way, coming at 1 m/s: touching after 2 - 0.42 m, less 1 m in 1 s
+    assert traffic.closing_free([(2.0, 0.0)], [(-1.0, 0.0)], [1.0], R, P) == pytest.approx(
+        2.0 - 2 * R - 1.0 * P.anticipation_time)
+    assert traffic.closing_free([(2.0, 0.0)], [(1.0, 0.0)], [1.0], R, P) == math.inf
+    assert traffic.closing_free([(2.0, 0.5)], [(-1.0, 0.0)], [1.0], R, P) == math.inf
+
+
+def test_several_couriers_at_one_start_are_placed_apart_or_refused():
+    free = lambda pts: [0.0]                                           # noqa: E731
+    assert world_traffic.spread_starts((5.0, 5.0), 3, free, 0.8, R) == [
+        (5.0, 5.0), (5.8, 5.0), (4.2, 5.0)]
+    blocked = lambda pts: [-1.0]                                       # noqa: E731
+    with pytest.raises(ValueError, match="do not fit apart near it"):
+        world_traffic.spread_starts((5.0, 5.0), 2, blocked, 0.8, R)
+
+
+def test_a_domain_without_traffic_parameters_says_so_with_several_couriers(tmp_path):
+    text = DOMAIN.path.read_text()
+    start = text.index("[traffic]")
+    end = text.index("\n[", start + 1)
+    path = tmp_path / "alone.toml"
+    path.write_text(text[:start] + text[end + 1:])
+    domain = load_domain(path)
+    env = rollout.make_env(["I00", "I03"], 2, 5.0, start_yaw=[0.0, 3.1], domain=domain)
+    agents = [rollout.make_agent(domain, "AR", env.physics.world_map(), courier=k)
+              for k in range(2)]
+    with pytest.raises(ValueError, match=r"needs the domain's \[traffic\] parameters"):
+        rollout.rollout(env, agents)
+
+
+def test_stress_cases_force_encounters_with_distinct_goals():
+    for n in (2, 3):
+        cases = stress.make_cases(n, 60, 0, DOMAIN)
+        assert [c.family for c in cases[:6]] == list(stress.FAMILIES)
+        for c in cases:
+            assert len(c.starts) == len(c.yaws) == len(c.goals) == n
+            points = [g for g in c.goals if not isinstance(g, str)]
+            assert len(set(points)) == len(points), c       # no two couriers to one point
+            for a in range(n):
+                for b in range(a + 1, n):
+                    assert math.dist(c.starts[a], c.starts[b]) >= 2 * R, c
+        head_on = [c for c in cases if c.family == "head_on"]
+        assert all(abs(abs(c.yaws[0] - c.yaws[1]) - math.pi) < 1e-9 for c in head_on)
+    assert stress.make_cases(2, 12, 5, DOMAIN) == stress.make_cases(2, 12, 5, DOMAIN)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n, index", [(2, 0), (2, 1), (2, 2), (3, 0), (3, 4)])
+def test_couriers_meeting_in_a_hallway_pass_without_contact(n, index):
+    # head-on, swap, crossing (2 couriers); head-on with a follower, one target for three
+    case = stress.make_cases(n, index + 1, 0, DOMAIN)[index]
+    r = stress.run_case(DOMAIN, case)
+    assert r["status"] == "arrived", r
+    assert r["courier_contact_steps"] == 0 and r["wall_contact_steps"] == 0
+    assert all(s is not None and s < 3.0 for s in r["slowdown"]), r["slowdown"]
+
+
+@pytest.mark.slow
+def test_three_ar_couriers_from_three_corners_do_their_errands_without_contact():
+    results = rollout.run_together(DOMAIN, ["AR", "AR", "AR"], ["I00", "I03", "I30"],
+                                   start_yaw=[0.0, math.pi, 0.0])
+    for r in results:
+        rec = r.record
+        assert rec["status"] == "completed", rec["reason"]
+        assert rec["courier_contact_steps"] == 0 and rec["wall_contact_steps"] == 0
+        assert rec["errands_done"] and rec["min_courier_gap_m"] > 0.0
+    assert [r.record["start"] for r in results] == ["I00", "I03", "I30"]
+
+
+@pytest.mark.slow
+def test_a_courier_waits_for_a_target_another_holds_and_the_record_says_how_long():
+    # both to the mail room from the same hallway, one behind the other: the second waits
+    case = stress.Case(0, "same_target", ((18.0, 9.0), (18.0, 10.2)), (-math.pi / 2,) * 2,
+                       ("mail_room", "mail_room"))
+    r = stress.run_case(DOMAIN, case)
+    assert r["status"] == "arrived" and r["courier_contact_steps"] == 0, r
+    assert r["waited_s"][1] > 0.0 and r["waited_s"][0] == 0.0
+    assert r["times_s"][1] > r["alone_s"][1]
