@@ -31,10 +31,12 @@ brakes for a courier in the way as for a wall). On that:
   wall) while a courier of lower index that is not oncoming is within `yield_distance`
   inside its forward cone of half-angle `yield_angle` and, at the present relative velocity,
   comes within half a footprint of touching in the next `anticipation_time` s.
-* **One at a time through an intersection.** A courier within `yield_distance` +
+* **One at a time through an intersection** (off with `intersection_radius = 0`, the
+  shipped domains' value: measured worse, see the guide's page). A courier within `yield_distance` +
   `intersection_radius` of the waypoint its route enters next (an intersection, or its goal)
-  waits (as when yielding) while a courier of lower index, moving, is within
-  `intersection_radius` of that point and nearer to it.
+  waits (as when yielding) while a courier of lower index, moving and not the same way
+  (headings more than `oncoming_angle` apart), is within `intersection_radius` of that
+  point and nearer to it.
 * **Deadlock exit.** A courier that has moved less than `deadlock_progress` m in
   `deadlock_time` s with another courier within `deadlock_distance` is deadlocked; the one of
   higher index gives way (or, when the other is at rest, `AT_REST_SPEED`, whichever is
@@ -272,6 +274,8 @@ class Traffic:
         waypoint its route enters next, must wait: a courier of lower index is within
         `intersection_radius` of it (in the intersection), nearer to it than this one and not
         at rest."""
+        if self.p.intersection_radius <= 0.0:
+            return False                                  # the rule is off
         x, y, yaw = (float(v) for v in pose)
         wx, wy = float(waypoint[0]), float(waypoint[1])
         d = math.hypot(wx - x, wy - y)
@@ -280,11 +284,14 @@ class Traffic:
         k = self.k
         c, s = math.cos(yaw), math.sin(yaw)
         seen = observation["courier_seen"][k].tolist()
-        for j, (ox, oy), (vx, vy), sj in zip(others(k, len(seen) + 1),
-                                             observation["courier_offset"][k].tolist(),
-                                             observation["courier_velocity"][k].tolist(), seen):
-            if not sj or j > k or vx * vx + vy * vy < AT_REST_SPEED ** 2:
-                continue          # (a courier at rest there is steered around, not waited for)
+        for j, (ox, oy), (vx, vy), h, sj in zip(others(k, len(seen) + 1),
+                                                observation["courier_offset"][k].tolist(),
+                                                observation["courier_velocity"][k].tolist(),
+                                                observation["courier_heading"][k].tolist(),
+                                                seen):
+            if (not sj or j > k or vx * vx + vy * vy < AT_REST_SPEED ** 2
+                    or abs(h) < self.p.oncoming_angle):
+                continue   # (at rest: steered around; the same way: the speed law follows)
             px, py = x + c * ox - s * oy, y + s * ox + c * oy
             dj = math.hypot(px - wx, py - wy)
             if dj < self.p.intersection_radius and dj < d:

@@ -149,7 +149,7 @@ def observation_values(physics, k_nearest=6, extra=None):
 
 
 class Errands(base.Task):
-    """n couriers (1..3) running errands in a world. No courier interacts with another.
+    """n couriers (1..3) running errands in a world; several see and touch each other.
 
     Every courier starts at `start` with heading `start_yaw`, at rest, carrying what the
     world's manifest says (`[carrying]`; in the office: one letter). With `start="random"`
@@ -227,6 +227,18 @@ class Errands(base.Task):
     standing in the world is a box of `obstacle_offset` and `free_distance`, and touching it
     is a contact. Without events the observation is as above.
 
+    With several couriers (n > 1) five more entries follow (`hdca_mj.suite.traffic`, values
+    in assets/traffic.toml), each row about the n - 1 others in courier order:
+    `courier_seen` (n, n-1: 1.0 within the sensing range), `courier_offset` (n, n-1, 2: the
+    other's centre in this courier's frame, m), `courier_heading` (n, n-1: the other's heading
+    minus this one's, rad), `courier_velocity` (n, n-1, 2: the other's velocity in this
+    courier's frame, m/s) and `target_busy` (n, T: 1.0 where another courier holds the
+    target, which then refuses this one's service); `free_distance` counts the other
+    couriers' footprints. Couriers collide with each other (contacts counted apart from
+    the office's, `Physics.courier_contacts`); several couriers given one start are placed
+    apart near it (`start_points`), and `start` and `start_yaw` may be lists, one per
+    courier. With one courier none of this exists: the observation is the paper's.
+
     ## Cameras
 
         | name            | kind                                                              |
@@ -254,7 +266,8 @@ class Errands(base.Task):
     the action bounds are [-1, 1] only with `normalized_actions=True` (so the task is not
     tagged "benchmarking"); and `serviced`, `errands_done` and `carrying` are constant under
     random actions (they change only when a courier asks for service at a target), so the
-    constant-elements check skips them.
+    constant-elements check skips them (and, with several couriers, `courier_seen` and
+    `target_busy`, constant while the couriers stay in range and ask for no service).
     """
 
     def __init__(self, physics, start=None, start_yaw=None,
