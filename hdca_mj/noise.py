@@ -23,10 +23,11 @@ import dataclasses
 import functools
 import math
 import zlib
-from typing import Any, Mapping, NamedTuple
+from typing import Any, Mapping
 
 import numpy as np
 
+from hdca_mj.util.documented import DocumentedParameter, documented  # noqa: F401
 from hdca_mj.util.resources import data_dir
 
 PARAMETERS = ("proximity_sd", "pose_xy_sd", "pose_yaw_sd", "wheel_sd", "start_xy_sd",
@@ -37,15 +38,6 @@ SECTIONS = ("noise",) + LEVELS           # [noise]: the levels in effect by defa
 
 class NoiseError(ValueError):
     """A noise file or level that is not valid (one line)."""
-
-
-class DocumentedParameter(NamedTuple):
-    """One entry of assets/noise.toml: `section.key`, its value, unit and the reason."""
-
-    name: str
-    value: float
-    unit: str
-    why: str
 
 
 def noise_file():
@@ -90,8 +82,7 @@ def levels(level: str) -> dict[str, float]:
 
 def documented_parameters() -> list[DocumentedParameter]:
     """assets/noise.toml's entries in file order, with unit and why."""
-    return [DocumentedParameter(f"{s}.{k}", float(v["value"]), str(v["unit"]), str(v["why"]))
-            for s, table in _raw().items() for k, v in table.items()]
+    return documented(_raw())
 
 
 def _start_id(start: Any) -> int:

@@ -13,6 +13,7 @@ import functools
 import math
 from typing import Any, Mapping, NamedTuple
 
+from hdca_mj.util.documented import DocumentedParameter, documented  # noqa: F401
 from hdca_mj.util.resources import data_dir
 
 PARAMETERS = {"factor": "1", "margin": "s"}      # name -> unit
@@ -21,15 +22,6 @@ AUTO = "auto"
 
 class TimeLimitError(ValueError):
     """assets/time_limit.toml is not valid, or no route exists (one line)."""
-
-
-class DocumentedParameter(NamedTuple):
-    """One entry of assets/time_limit.toml: `section.key`, its value, unit and the reason."""
-
-    name: str
-    value: float
-    unit: str
-    why: str
 
 
 def time_limit_file():
@@ -71,8 +63,7 @@ def parameters() -> dict[str, float]:
 
 def documented_parameters() -> list[DocumentedParameter]:
     """assets/time_limit.toml's entries in file order, with unit and why."""
-    return [DocumentedParameter(f"time_limit.{k}", float(v["value"]), str(v["unit"]),
-                                str(v["why"])) for k, v in _raw()["time_limit"].items()]
+    return documented({"time_limit": _raw()["time_limit"]})
 
 
 def errand_route(domain, world_map: Mapping, start: tuple[float, float]) -> float:

@@ -328,7 +328,8 @@ class HDCAAgent:
     def _traffic(self) -> traffic.Traffic:
         """This courier's traffic rules (made on the first tick with other couriers)."""
         if self.traffic is None:
-            self.traffic = traffic.make(self.domain, self.courier, self._footprint)
+            self.traffic = traffic.make(self.domain, self.courier, self._footprint,
+                                        self.navigator.heading.robot_radius)
         return self.traffic
 
     def _target_row(self) -> int | None:

@@ -409,6 +409,7 @@ class _Perception(Strict):
 class _Traffic(Strict):
     anticipation_time: _NonNegative
     passing_offset: _NonNegative
+    passing_clearance: _NonNegative
     oncoming_angle: _param(lambda v: 0 <= v <= math.pi / 2, "{:g}: valid range is 0..pi/2 rad")
     lane_offset: _NonNegative
     lane_lookahead: _Positive

@@ -16,7 +16,9 @@ brakes for a courier in the way as for a wall). On that:
   (`navigation.turn_rate`, the same repeller R_i W_i D_i as a wall's nearest point), placed
   where it will be nearest to this courier within `anticipation_time` s at the present
   relative velocity (a courier coming head-on repels before it is near), and at the near rim
-  of its footprint (the obstacle points of the static boxes are their nearest points too).
+  of its footprint grown by this courier's wheels and `passing_clearance` (the heading
+  dynamics know the courier as its chassis, radius `robot_radius`; the footprint holds its
+  wheels too; the obstacle points of the static boxes are their nearest points).
 * **Passing side: keep right.** While a courier comes head-on (ahead, its heading within
   `oncoming_angle` of the opposite of this one's), this courier's attractor moves into the
   right lane: the point `lane_lookahead` m ahead along its hallway, `lane_offset` m right of
@@ -62,7 +64,7 @@ import numpy as np
 # pushed by a contact moves less.
 AT_REST_SPEED = 0.02
 
-PARAMS = ("anticipation_time", "passing_offset", "oncoming_angle", "lane_offset",
+PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_angle", "lane_offset",
           "lane_lookahead", "yield_distance", "yield_angle", "yield_free", "deadlock_time", "deadlock_progress", "deadlock_distance",
           "detour_time", "wait_distance", "park_when_finished", "intersection_radius")
 
@@ -71,6 +73,7 @@ PARAMS = ("anticipation_time", "passing_offset", "oncoming_angle", "lane_offset"
 class TrafficParams:
     anticipation_time: float   # s
     passing_offset: float      # m
+    passing_clearance: float   # m
     oncoming_angle: float      # rad
     lane_offset: float         # m
     lane_lookahead: float      # m
@@ -96,10 +99,15 @@ def others(k: int, n: int) -> list[int]:
 
 
 def repeller_points(offsets, velocities, headings, seen, footprint: float,
-                    p: TrafficParams) -> list[tuple[float, float]]:
+                    p: TrafficParams, robot_radius: float | None = None
+                    ) -> list[tuple[float, float]]:
     """The obstacle points (courier frame, m) of the other couriers in range: each where it
     will be nearest within `anticipation_time` at the present relative velocity, moved to
-    the near rim of its footprint, and `passing_offset` to the left when it comes head-on."""
+    the near rim of its footprint (grown by this courier's wheels beyond the radius the
+    heading dynamics know, `robot_radius`, and by `passing_clearance`), and `passing_offset`
+    to the left when it comes head-on."""
+    rim = footprint if robot_radius is None else (
+        2.0 * footprint - robot_radius + p.passing_clearance)
     points = []
     for (x, y), (vx, vy), h, s in zip(offsets, velocities, headings, seen):
         if not s or x * vx + y * vy > 0.0:
@@ -113,8 +121,8 @@ def repeller_points(offsets, velocities, headings, seen, footprint: float,
         if x > 0.0 and abs(h) > math.pi - p.oncoming_angle:      # oncoming: keep right
             py += p.passing_offset
         d = math.hypot(px, py)
-        if d > footprint:
-            px, py = px * (1.0 - footprint / d), py * (1.0 - footprint / d)
+        if d > rim:
+            px, py = px * (1.0 - rim / d), py * (1.0 - rim / d)
         else:
             px, py = px * 1e-3, py * 1e-3                        # overlapping: at the centre
         points.append((px, py))
@@ -166,8 +174,10 @@ def must_yield(k: int, offsets, velocities, headings, seen, footprint: float,
 class Traffic:
     """One courier's traffic rules over a run (the module docstring)."""
 
-    def __init__(self, params: TrafficParams, courier: int, footprint: float, dt: float):
+    def __init__(self, params: TrafficParams, courier: int, footprint: float, dt: float,
+                 robot_radius: float | None = None):
         self.p, self.k, self.footprint, self.dt = params, courier, footprint, dt
+        self.robot_radius = robot_radius     # the heading dynamics' own radius (m)
         self.reset()
 
     def reset(self) -> None:
@@ -246,7 +256,7 @@ class Traffic:
         # (a courier at rest is no head-on courier: no passing offset for it)
         points = repeller_points(offsets, velocities,
                                  [0.0 if r else h for h, r in zip(headings, at_rest)], seen,
-                                 self.footprint, self.p)
+                                 self.footprint, self.p, self.robot_radius)
         if points:
             obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
                                         np.array(points)])
@@ -347,11 +357,12 @@ class Traffic:
         return None
 
 
-def make(domain, courier: int, footprint: float) -> Traffic:
+def make(domain, courier: int, footprint: float, robot_radius: float | None = None
+         ) -> Traffic:
     """Courier `courier`'s traffic rules from the domain's `[traffic]` parameters (a one-line
     ValueError when the domain has none)."""
     if "traffic" not in domain.parameters:
         raise ValueError(f"domain {domain.name!r}: several couriers share the world, which "
                          f"needs the domain's [traffic] parameters ({', '.join(PARAMS)})")
     params = TrafficParams(**{n: domain.param("traffic", n) for n in PARAMS})
-    return Traffic(params, courier, footprint, domain.param("cognition", "dt"))
+    return Traffic(params, courier, footprint, domain.param("cognition", "dt"), robot_radius)

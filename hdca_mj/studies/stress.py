@@ -161,11 +161,14 @@ def _case_job(args: tuple) -> dict:
     return run_case(_domain(path), case, world)
 
 
-def run_stress(cases: list[Case], domain_path: str | None = None, workers: int = 1,
+def run_stress(cases: list, domain_path: str | None = None, workers: int = 1,
                progress: Callable[[int, int], None] = lambda done, total: None,
-               world: str | None = None) -> list[dict]:
+               world: str | None = None, job: Callable = None) -> list[dict]:
     """Runs every case (on the experiments' worker pool when `workers` > 1: workers only
-    compute, interrupts are the main process's); results in case order. Writes nothing."""
+    compute, interrupts are the main process's); results in case order. Writes nothing.
+    `job`: the case runner, a module-level function of (domain path, case, world) (default
+    this module's; the multi-courier stress passes its own)."""
+    job = job or _case_job
     from hdca_mj.harness import jobs
     results: list[Any] = [None] * len(cases)
     engine = jobs.local_engine(workers)
@@ -179,7 +182,7 @@ def run_stress(cases: list[Case], domain_path: str | None = None, workers: int =
         progress(done, len(cases))
     with jobs.running(engine):
         for i, case in enumerate(cases):
-            runner.submit(_case_job, (domain_path, case, world), lambda r, i=i: store(r, i))
+            runner.submit(job, (domain_path, case, world), lambda r, i=i: store(r, i))
         runner.drain()
     return results
 

@@ -230,7 +230,8 @@ class Errand:
     def __init__(self, domain: Domain, world_map: Mapping, k: int, start, goal):
         self.navigator = make_navigator(domain, world_map)
         self.k = k
-        self.rules = (rules.make(domain, k, float(world_map["footprint_radius"])))
+        self.rules = rules.make(domain, k, float(world_map["footprint_radius"]),
+                                self.navigator.heading.robot_radius)
         self._radius = domain.param("navigation", "waypoint_radius")
         self._request = domain.param("navigation", "service_request_radius")
         self._start = np.array(start, dtype=float)
@@ -341,23 +342,10 @@ def _case_job(args: tuple) -> dict:
 def run_stress(cases: list[Case], domain_path: str | None = None, workers: int = 1,
                progress: Callable[[int, int], None] = lambda done, total: None,
                world: Any = None) -> list[dict]:
-    """Runs every case (on the worker pool when `workers` > 1); results in case order."""
-    from hdca_mj.harness import jobs
-    results: list[Any] = [None] * len(cases)
-    engine = jobs.local_engine(workers)
-    runner = jobs.Dispatcher(engine)
-    done = 0
-
-    def store(result, i):
-        nonlocal done
-        results[i] = result
-        done += 1
-        progress(done, len(cases))
-    with jobs.running(engine):
-        for i, case in enumerate(cases):
-            runner.submit(_case_job, (domain_path, case, world), lambda r, i=i: store(r, i))
-        runner.drain()
-    return results
+    """Runs every case (`hdca_mj.studies.stress.run_stress`'s pool); results in case
+    order."""
+    from hdca_mj.studies import stress
+    return stress.run_stress(cases, domain_path, workers, progress, world, job=_case_job)
 
 
 def summarise(results: list[dict]) -> dict:

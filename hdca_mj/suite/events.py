@@ -43,11 +43,12 @@ import dataclasses
 import functools
 import math
 import xml.etree.ElementTree as ET
-from typing import Annotated, Any, ClassVar, Literal, Mapping, NamedTuple, Sequence, Union
+from typing import Annotated, Any, ClassVar, Literal, Mapping, Sequence, Union
 
 from pydantic import Field, ValidationError, field_validator
 
 from hdca_mj.util.geometry import segment_clear
+from hdca_mj.util.documented import DocumentedParameter, documented  # noqa: F401
 from hdca_mj.util.resources import data_dir
 from hdca_mj.util.schema import (FiniteFloat, Strict, WholeNumber, describe, field_path,
                                  problem, rule)
@@ -106,22 +107,12 @@ def parameters() -> dict:
     return {s: {k: float(v["value"]) for k, v in table.items()} for s, table in raw.items()}
 
 
-class DocumentedParameter(NamedTuple):
-    """One entry of assets/events.toml: `section.key`, its value, unit and the reason."""
-
-    name: str
-    value: float
-    unit: str
-    why: str
-
-
 def documented_parameters() -> list[DocumentedParameter]:
     """assets/events.toml's entries in file order, with unit and why (the documentation's
     parameters page lists them as `hdca params` lists the domain's)."""
     import tomllib
     raw = tomllib.loads((data_dir("assets") / "events.toml").read_text())
-    return [DocumentedParameter(f"{s}.{k}", float(v["value"]), str(v["unit"]), str(v["why"]))
-            for s, table in raw.items() for k, v in table.items()]
+    return documented(raw)
 
 
 # ------------------------------------------------------------------------------ the schema

@@ -24,6 +24,7 @@ import functools
 import math
 from typing import Callable, Sequence
 
+from hdca_mj.util.documented import documented
 from hdca_mj.util.resources import data_dir
 
 # m/s: a courier slower than this is at rest (a courier at the domain's 1 m/s, or braking,
@@ -44,9 +45,7 @@ def parameter(section: str, name: str) -> float:
 
 def documented_parameters():
     """assets/traffic.toml's entries in file order, with unit and why."""
-    from hdca_mj.suite.events import DocumentedParameter
-    return [DocumentedParameter(f"{s}.{k}", float(v["value"]), str(v["unit"]), str(v["why"]))
-            for s, table in _raw().items() for k, v in table.items()]
+    return documented(_raw())
 
 
 # ---------------------------------------------------------------------------- placement
