@@ -89,6 +89,29 @@ def _start(args, which: str = "default_start"):
     return getattr(load_world(args.world), which)
 
 
+def _starts(args, agents, world):
+    """The couriers' starts of video and view: --starts (one per agent, each checked), or
+    --start (or the world's showcase start) for all, placed apart near it (said so)."""
+    if not getattr(args, "starts", None):
+        start = _start(args, "showcase_start")
+        if len(agents) > 1:
+            _print(f"{len(agents)} couriers from one start: placed apart near it (0.8 m "
+                   "between centres along the hallway; --starts gives each its own)")
+        return start
+    if args.start is not None:
+        raise UsageError("--starts and --start: give one of them")
+    if len(args.starts) != len(agents):
+        raise UsageError(f"--starts {' '.join(args.starts)}: {len(args.starts)} starts "
+                         f"for {len(agents)} agents; valid: one per agent of --agents")
+    from hdca_mj.rollout import check_start, start_value
+    for value in args.starts:
+        try:
+            check_start(value, world)
+        except ValueError as e:
+            raise UsageError(f"--starts: {e}") from None
+    return [start_value(v) for v in args.starts]
+
+
 def _learned(args, domain):
     """--coefficients, validated (a file whose coefficients no longer match its content_hash
     is refused); one without a content_hash (written before files carried one, or by hand)
@@ -448,24 +471,7 @@ def cmd_video(args) -> int:
     domain = _domain(args)
     agents = _couriers(args, domain)
     world = _world(args)
-    if args.starts:                      # one start per courier
-        if args.start is not None:
-            raise UsageError("--starts and --start: give one of them")
-        if len(args.starts) != len(agents):
-            raise UsageError(f"--starts {' '.join(args.starts)}: {len(args.starts)} starts "
-                             f"for {len(agents)} agents; valid: one per agent of --agents")
-        from hdca_mj.rollout import check_start
-        for value in args.starts:
-            try:
-                check_start(value, world)
-            except ValueError as e:
-                raise UsageError(f"--starts: {e}") from None
-        args.start = list(args.starts)
-    else:
-        args.start = _start(args, "showcase_start")
-        if len(agents) > 1:
-            _print(f"{len(agents)} couriers from one start: placed apart near it (0.8 m "
-                   "between centres along the hallway; --starts gives each its own)")
+    args.start = _starts(args, agents, world)
     from hdca_mj.rollout import make_env
     events = _video_events(args.events)
     make_env(args.start, len(agents), world=world)   # a bad start fails before any training
@@ -590,7 +596,7 @@ def cmd_view(args) -> None:
     domain = _domain(args)
     agents = _couriers(args, domain)
     world = _world(args)
-    args.start = _start(args, "showcase_start")
+    args.start = _starts(args, agents, world)
     view.check_display()                             # before MuJoCo reaches for the display
     make_env(args.start, len(agents), world=world)   # a bad start fails before any training
     _time_limit(args, domain, world)
@@ -930,6 +936,8 @@ def parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("view", help="interactive viewer with the agents (needs a display)")
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default=None, help="default: the world's showcase_start")
+    sp.add_argument("--starts", nargs="+", default=None, metavar="START",
+                    help="one start per agent (names or x,y), e.g. --starts I00 I03 I30")
     common(sp)
     sp.add_argument("--width", type=_even_size, default=1024)
     sp.add_argument("--height", type=_even_size, default=768)

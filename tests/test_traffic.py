@@ -133,3 +133,30 @@ def test_a_courier_waits_for_a_target_another_holds_and_the_record_says_how_long
     assert r["status"] == "arrived" and r["courier_contact_steps"] == 0, r
     assert r["waited_s"][1] > 0.0 and r["waited_s"][0] == 0.0
     assert r["times_s"][1] > r["alone_s"][1]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--agents", "AR,AR", "--starts", "I00"], "1 starts for 2 agents"),
+    (["--agents", "AR,AR", "--starts", "I00", "I99"], "--starts: start 'I99': valid choices"),
+    (["--agents", "AR,AR", "--starts", "I00", "I03", "--start", "I12"],
+     "--starts and --start: give one of them"),
+])
+def test_bad_starts_are_one_line_errors(argv, message, tmp_path, capsys):
+    from hdca_mj import cli
+    code = cli.main(["video", *argv, "--out", str(tmp_path / "v.mp4")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "v.mp4").exists()
+
+
+def test_stress_couriers_writes_its_tables(tmp_path, capsys):
+    from hdca_mj import cli
+    code = cli.main(["stress", "--couriers", "2", "--cases", "2", "--workers", "1",
+                     "--out", str(tmp_path / "s")])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    import json
+    data = json.loads((tmp_path / "s" / "stress.json").read_text())
+    assert data["couriers"] == 2 and len(data["cases"]) == 2
+    assert [c["case"]["family"] for c in data["cases"]] == ["head_on", "swap"]
+    assert "| all | 2 | arrived 2 |" in (tmp_path / "s" / "stress.md").read_text()
