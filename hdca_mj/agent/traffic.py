@@ -30,7 +30,8 @@ brakes for a courier in the way as for a wall). On that:
   `anticipation_time`: the speed law brakes for where it will be.
 * **Yielding** (right of way to the lower courier index): a courier yields (its free
   distance ahead is taken as at most `yield_free`, so the speed law brakes to a stop as for a
-  wall) while a courier of lower index that is not oncoming is within `yield_distance`
+  wall) while a courier of lower index that is not oncoming nor at rest is within
+  `yield_distance`
   inside its forward cone of half-angle `yield_angle` and, at the present relative velocity,
   comes within half a footprint of touching in the next `anticipation_time` s.
 * **One at a time through an intersection** (off with `intersection_radius = 0`, the
@@ -152,15 +153,16 @@ def closing_free(offsets, velocities, seen, footprint: float, p: TrafficParams) 
 
 
 def must_yield(k: int, offsets, velocities, headings, seen, footprint: float,
-               p: TrafficParams) -> bool:
+               p: TrafficParams, at_rest=None) -> bool:
     """Whether courier k yields: a courier of lower index, not oncoming (oncoming couriers
     pass in their lanes), within `yield_distance` in its forward cone of half-angle
     `yield_angle`, whose nearest approach within `anticipation_time` (at the present
     relative velocity) brings the two footprints within half a footprint of touching."""
-    for j, (x, y), (vx, vy), h, s in zip(others(k, len(seen) + 1), offsets, velocities,
-                                         headings, seen):
-        if not s or j > k or abs(h) > math.pi - p.oncoming_angle:
-            continue
+    rest = at_rest if at_rest is not None else [False] * len(seen)
+    for j, (x, y), (vx, vy), h, s, r in zip(others(k, len(seen) + 1), offsets, velocities,
+                                            headings, seen, rest):
+        if not s or r or j > k or abs(h) > math.pi - p.oncoming_angle:
+            continue              # (a courier at rest is steered around, not yielded to)
         d = math.hypot(x, y)
         if d > p.yield_distance or x <= 0.0 or abs(math.atan2(y, x)) > p.yield_angle:
             continue
@@ -271,7 +273,7 @@ class Traffic:
                 hold = True
                 self.waited_ticks += 1
         if not hold and must_yield(k, offsets, velocities, headings, seen, self.footprint,
-                                   self.p):
+                                   self.p, at_rest):
             free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
             self.yield_ticks += 1
         lane = ((self.p.lane_offset, self.p.lane_lookahead)
