@@ -12,10 +12,10 @@ brakes for a courier in the way as for a wall). On that:
 
 * **Moving repellers.** Each courier in range that is not moving away (relative velocity
   away from this courier: following one is the speed law's) is one more obstacle of the
-  heading dynamics
-  (`navigation.turn_rate`, the same repeller R_i W_i D_i as a wall's nearest point), placed
-  where it will be nearest to this courier within `anticipation_time` s at the present
-  relative velocity (a courier coming head-on repels before it is near), and at the near rim
+  heading dynamics (`navigation.turn_rate`, the same repeller R_i W_i D_i as a wall's
+  nearest point), placed where it will be nearest to this courier within
+  `anticipation_time` s at the present relative velocity (a courier coming head-on repels
+  before it is near), and at the near rim
   of its footprint grown by this courier's wheels and `passing_clearance` (the heading
   dynamics know the courier as its chassis, radius `robot_radius`; the footprint holds its
   wheels too; the obstacle points of the static boxes are their nearest points).
@@ -31,15 +31,15 @@ brakes for a courier in the way as for a wall). On that:
 * **Yielding** (right of way to the lower courier index): a courier yields (its free
   distance ahead is taken as at most `yield_free`, so the speed law brakes to a stop as for a
   wall) while a courier of lower index that is not oncoming nor at rest is within
-  `yield_distance`
-  inside its forward cone of half-angle `yield_angle` and, at the present relative velocity,
-  comes within half a footprint of touching in the next `anticipation_time` s.
+  `yield_distance` inside its forward cone of half-angle `yield_angle` and, at the present
+  relative velocity, comes within half a footprint of touching in the next
+  `anticipation_time` s.
 * **One at a time through an intersection** (off with `intersection_radius = 0`, the
-  shipped domains' value: measured worse, see the guide's page). A courier within `yield_distance` +
-  `intersection_radius` of the waypoint its route enters next (an intersection, or its goal)
-  waits (as when yielding) while a courier of lower index, moving and not the same way
-  (headings more than `oncoming_angle` apart), is within `intersection_radius` of that
-  point and nearer to it.
+  shipped domains' value: measured worse, see the guide's page). A courier within
+  `yield_distance` + `intersection_radius` of the waypoint its route enters next (an
+  intersection, or its goal) waits (as when yielding) while a courier of lower index,
+  moving and not the same way (headings more than `oncoming_angle` apart), is within
+  `intersection_radius` of that point and nearer to it.
 * **Deadlock exit.** A courier that has moved less than `deadlock_progress` m in
   `deadlock_time` s with another courier within `deadlock_distance` is deadlocked; the one of
   higher index gives way (or, when the other is at rest, `AT_REST_SPEED`, whichever is
@@ -65,9 +65,10 @@ import numpy as np
 # pushed by a contact moves less.
 AT_REST_SPEED = 0.02
 
-PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_angle", "lane_offset",
-          "lane_lookahead", "yield_distance", "yield_angle", "yield_free", "deadlock_time", "deadlock_progress", "deadlock_distance",
-          "detour_time", "wait_distance", "park_when_finished", "intersection_radius")
+PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_angle",
+          "lane_offset", "lane_lookahead", "yield_distance", "yield_angle", "yield_free",
+          "deadlock_time", "deadlock_progress", "deadlock_distance", "detour_time",
+          "wait_distance", "park_when_finished", "intersection_radius")
 
 
 @dataclasses.dataclass(frozen=True)
