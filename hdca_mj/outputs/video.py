@@ -603,7 +603,8 @@ def record(domain, agent_kinds: list[str], start, path, learned: Mapping | None 
     Args:
       domain: the loaded domain.
       agent_kinds: agent kind names, courier order (courier0 red, courier1 blue, courier2 green).
-      start: an intersection name or an (x, y) hallway point.
+      start: an intersection name or an (x, y) hallway point (several couriers are placed
+        apart near it), or a list of one per courier.
       path: the MP4 to write (atomically: a temp file in the same folder, then os.replace).
       learned: learned coefficients (AH, ABI, AL need them).
       time_limit: simulated seconds before a run times out.
