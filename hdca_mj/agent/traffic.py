@@ -44,7 +44,8 @@ brakes for a courier in the way as for a wall). On that:
   `deadlock_time` s with another courier within `deadlock_distance` is deadlocked; the one of
   higher index gives way (or, when the other is at rest, `AT_REST_SPEED`, whichever is
   stuck): it plans around the hallway block the other stands on (a cut block of the planner,
-  as a blocked hallway is) for `detour_time` s.
+  as a blocked hallway is; every block into an intersection the other stands in,
+  `blocked_by`) for `detour_time` s.
 * **Parking.** A courier that has finished goes back to where it started
   (`park_when_finished`), so that it does not stand at its last target, in another's way.
 * **Waiting at a busy target.** A courier whose current target is held by another courier
@@ -212,8 +213,7 @@ class Traffic:
         if detour is not None and self._graph_before is None:
             point, _ = detour
             graph = navigator.graph
-            e, _ = graph.locate(np.asarray(point, dtype=float))
-            around = graph.without({e: point})
+            around = graph.without(blocked_by(graph, point, self.p.deadlock_distance))
             if np.isfinite(around.route(pose[:2].tolist(), goal)[0]):
                 self._graph_before = graph
                 navigator.graph = around
@@ -358,6 +358,26 @@ class Traffic:
                 self.detours += 1
                 return (x + c * ox - s * oy, y + s * ox + c * oy), self._detour_until
         return None
+
+
+def blocked_by(graph, point, near: float) -> dict:
+    """The planner's cut blocks (block index -> cut point) for a courier standing at
+    `point`: its hallway block, and, when it stands within `near` of an intersection, every
+    block into that intersection (cut half a metre in from it): a courier in an
+    intersection closes it."""
+    point = np.asarray(point, dtype=float)
+    e, _ = graph.locate(point)
+    cut = {int(e): tuple(point.tolist())}
+    nodes = np.asarray(graph.nodes, dtype=float)
+    d = np.hypot(*(nodes - point).T)
+    i = int(np.argmin(d))
+    if d[i] < near:
+        for b, (u, v) in enumerate(np.asarray(graph.edges).tolist()):
+            if i in (u, v):
+                other = nodes[v if u == i else u]
+                step = other - nodes[i]
+                cut[b] = tuple((nodes[i] + 0.5 * step / np.hypot(*step)).tolist())
+    return cut
 
 
 def make(domain, courier: int, footprint: float, robot_radius: float | None = None
