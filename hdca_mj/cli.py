@@ -522,19 +522,7 @@ def cmd_stress(args) -> int:
         args.cases * limits.NAVIGATION_CASE_S + n_errands * limits.ERRAND_RUN_S,
         args.max_runs))                       # before the cases are drawn
     cases = stress.make_cases(args.cases, args.errand_cases, args.seed, domain, agents, world)
-    from hdca_mj.util.progress import Progress
-    bar = Progress(len(cases), _print, desc="stress", unit="case", lines=True)
-
-    def progress(done, total):
-        bar.update(done - bar.done)
-    from hdca_mj.harness.jobs import worker_count
-    from hdca_mj.harness.spec import domain_file
-    path = domain_file(args.domain)
-    try:
-        results = stress.run_stress(cases, None if path is None else str(path),
-                                    worker_count(args.workers, len(cases)), progress, world)
-    finally:
-        bar.close()
+    results = _run_cases(stress.run_stress, cases, args, world, "stress")
     summary = stress.summarise(results)
     write_json_atomic(out / "stress.json", {"seed": args.seed, "summary": summary,
                                             "cases": results})
@@ -550,14 +538,29 @@ def cmd_stress(args) -> int:
     return 0
 
 
-def _stress_couriers(args, domain, out, world) -> int:
-    """`hdca stress --couriers N`: encounter cases of N couriers (`hdca_mj.studies.traffic`)."""
+def _run_cases(run, cases, args, world, desc: str) -> list:
+    """A stress runner (`run(cases, domain path, workers, progress, world)`) over `cases`,
+    with a progress bar (or lines in a log)."""
     from hdca_mj.harness.jobs import worker_count
     from hdca_mj.harness.spec import domain_file
+    from hdca_mj.util.progress import Progress
+    bar = Progress(len(cases), _print, desc=desc, unit="case", lines=True)
+
+    def progress(done, total):
+        bar.update(done - bar.done)
+    path = domain_file(args.domain)
+    try:
+        return run(cases, None if path is None else str(path),
+                   worker_count(args.workers, len(cases)), progress, world)
+    finally:
+        bar.close()
+
+
+def _stress_couriers(args, domain, out, world) -> int:
+    """`hdca stress --couriers N`: encounter cases of N couriers (`hdca_mj.studies.traffic`)."""
     from hdca_mj.studies import traffic
     from hdca_mj.util import limits
     from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
-    from hdca_mj.util.progress import Progress
     n = args.couriers
     # each case runs the N couriers together, then each alone (its slow-down)
     _print(limits.announce(
@@ -565,16 +568,7 @@ def _stress_couriers(args, domain, out, world) -> int:
         f"{', '.join(traffic.FAMILIES)}), each also run courier by courier alone",
         args.cases * (n + 1), args.cases * 2 * n * limits.NAVIGATION_CASE_S, args.max_runs))
     cases = traffic.make_cases(n, args.cases, args.seed, domain, world)
-    bar = Progress(len(cases), _print, desc=f"stress, {n} couriers", unit="case", lines=True)
-
-    def progress(done, total):
-        bar.update(done - bar.done)
-    path = domain_file(args.domain)
-    try:
-        results = traffic.run_stress(cases, None if path is None else str(path),
-                                     worker_count(args.workers, len(cases)), progress, world)
-    finally:
-        bar.close()
+    results = _run_cases(traffic.run_stress, cases, args, world, f"stress, {n} couriers")
     summary = traffic.summarise(results)
     write_json_atomic(out / "stress.json", {"seed": args.seed, "couriers": n,
                                             "summary": summary, "cases": results})
