@@ -900,7 +900,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default=None, help="default: the world's showcase_start")
     sp.add_argument("--starts", nargs="+", default=None, metavar="START",
-                    help="one start per agent (names or x,y), e.g. --starts I00 I03 I30")
+                    help="one start per agent: intersection names or x,y points")
     sp.add_argument("--out", default="errands.mp4", help="MP4 file to write")
     sp.add_argument("--events", default=None, metavar="EXPERIMENT[.CASE]",
                     help="the world events of an experiment's case, e.g. "
@@ -931,7 +931,7 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--agents", default="AR,ANR,AL", help="comma-separated agent kinds (1-3)")
     sp.add_argument("--start", default=None, help="default: the world's showcase_start")
     sp.add_argument("--starts", nargs="+", default=None, metavar="START",
-                    help="one start per agent (names or x,y), e.g. --starts I00 I03 I30")
+                    help="one start per agent: intersection names or x,y points")
     common(sp)
     sp.add_argument("--width", type=_even_size, default=1024)
     sp.add_argument("--height", type=_even_size, default=768)

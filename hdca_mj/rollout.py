@@ -563,6 +563,8 @@ def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
     agents = [make_agent(domain, name, world_map, per_agent[k], courier=k)
               for k, name in enumerate(kind_names)]
     outcome = rollout(env, agents, on_step)
+    if start is None:                        # the world's default start
+        start = env.physics.world.default_start
     per = per_courier(start, len(agents))
     results = []
     for k, a in enumerate(agents):
