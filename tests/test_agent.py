@@ -29,7 +29,7 @@ def run(domain, kind, world_map, start, interrupt_at=None, t_max=150.0):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("start", ["I00", "I12", "I33"])
+@pytest.mark.parametrize("start", ["I12"])     # every start: the closed loop (test_closed_loop)
 def test_ar_and_anr_alone(world_map, start):
     domain = load_domain()
     ar, _ = run(domain, "AR", world_map, start)

@@ -141,7 +141,7 @@ def check(coefficients: Coefficients, dt: float, tasks: tuple[str, ...],
     m, lam = found
     factor = (f"forward Euler at cognition.dt = {dt:g} s multiplies by |1 + dt*lambda| = "
               f"{_shown(abs(1 + dt * lam))} (must be <= 1, real part >= 0)")
-    link = _culprit(k, dt, tasks, desires)
+    link = _culprit(k, dt, tasks, desires) if len(tasks) <= CULPRIT_MAX_TASKS else None
     if link is not None:
         name, field, value = link
         return (f"the link {name} ({field} = {value:g} /s): in mode {tasks[m]} the linear part has the "
@@ -179,6 +179,14 @@ def _unstable_mode(p: dict, dt: float) -> tuple[int, complex] | None:
     return None
 
 
+# The search for the one link that makes a step unstable takes out each link in turn and
+# checks every mode again: links x tasks eigen-decompositions of a tasks x tasks matrix. Past
+# this many tasks (160 tasks: minutes) it is skipped and the message names the coefficient
+# block; CULPRIT_TRIES bounds it to the largest links otherwise.
+CULPRIT_MAX_TASKS = 24
+CULPRIT_TRIES = 12
+
+
 def _culprit(k: Coefficients, dt: float, tasks: tuple[str, ...],
              desires: tuple[str, ...]) -> tuple[str, str, float] | None:
     """The one link without which the step would be stable (SOURCE -> ROW, the field of the
@@ -196,7 +204,7 @@ def _culprit(k: Coefficients, dt: float, tasks: tuple[str, ...],
                 continue
             links.append((abs(arr[a, b]), key, a, b,
                           f"{col_kind}.{cols[b]} -> {row_kind}.{rows[a]}"))
-    for _, key, a, b, name in sorted(links, key=lambda t: -t[0]):
+    for _, key, a, b, name in sorted(links, key=lambda t: -t[0])[:CULPRIT_TRIES]:
         p = _parts(k)
         value = float(p[key][a, b])
         p[key][a, b] = 0.0
