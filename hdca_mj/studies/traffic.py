@@ -105,8 +105,6 @@ def make_cases(n_couriers: int, n_cases: int, seed: int, domain: Domain,
     def along(a, b, t):
         return tuple(float(v) for v in np.add(inter[a], t * np.subtract(inter[b], inter[a])))
 
-    builders = {}
-
     def head_on(i):
         a, b = segments[i % len(segments)]
         starts = [inter[a], inter[b]]

@@ -493,9 +493,7 @@ class Errands(base.Task):
         return values, service
 
     def _service(self, physics, request):
-        xy = physics.courier_poses()[:, :2]
-        d = xy[:, None, :] - self._target_xy[None]
-        near = (d[..., 0] ** 2 + d[..., 1] ** 2) <= self._service_radius ** 2
+        near = self._near(physics)
         hits = near & request[:, None] & (self._serviced == 0.0)
         now = physics.step_time()
         holders = self._holders if self._traffic is not None else None
