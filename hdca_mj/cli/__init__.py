@@ -133,6 +133,13 @@ def main(argv: list[str] | None = None) -> int:
     except Terminated:
         _SIGNALLED.append(signal.SIGTERM)
         return _signal_exit(args.command)
+    except Exception:
+        # The signal's exception raised inside an extension module's import or a library's
+        # cleanup comes out as another exception (an ImportError "initialization failed"):
+        # a signalled command still ends with its one line.
+        if _SIGNALLED:
+            return _signal_exit(args.command)
+        raise
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
