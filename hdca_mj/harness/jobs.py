@@ -30,6 +30,7 @@ import contextlib
 import dataclasses
 import logging
 import multiprocessing
+import multiprocessing.connection
 import multiprocessing.queues
 import os
 import signal
@@ -160,20 +161,28 @@ class InlineEngine:
 # The pool's queue operations: a worker in one of them may hold the queue's lock.
 _QUEUE_CODES = (multiprocessing.queues.SimpleQueue.get.__code__,
                 multiprocessing.queues.SimpleQueue.put.__code__)
+# The pipe's reads and writes under those locks.
+_CONNECTION_FILE = multiprocessing.connection.__file__
 
 
 def worker_exit(signum, frame):
-    """SIGTERM in a worker. In a queue operation of the pool's worker loop (waiting for a
-    task, or handing back a result) it raises SystemExit, whose unwinding releases the
-    queue's lock the worker may hold: a worker gone with the lock held would leave the
-    pool's terminate waiting for it forever. Anywhere else the worker holds no queue lock
-    and exits at once: an exception raised inside a run could be swallowed where the run's
-    code calls back from C (numba's compiled-code cache does, through ctypes), leaving the
-    worker alive with SIGTERM ignored, and the pool's terminate waiting for it."""
+    """SIGTERM in a worker. Where the worker may hold a queue lock of the pool (in a queue
+    operation of its worker loop, in the pipe's read or write: waiting for a task, or
+    handing back a result) it raises SystemExit, whose unwinding releases the lock: a
+    worker gone with the lock held would leave the pool's terminate waiting for it forever.
+    Anywhere else it exits at once: an exception raised inside a run could be swallowed
+    where the run's code calls back from C (numba's compiled-code cache does, through
+    ctypes), leaving the worker alive with SIGTERM ignored; and one raised while a task is
+    unpickled (after the queue's lock is released; the unpickling imports modules) would
+    come out as another exception, a traceback on the terminal."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    inner = []
     while frame is not None:
         if frame.f_code in _QUEUE_CODES:
-            raise SystemExit(128 + signum)
+            if all(f.f_code.co_filename == _CONNECTION_FILE for f in inner):
+                raise SystemExit(128 + signum)
+            break
+        inner.append(frame)
         frame = frame.f_back
     os._exit(128 + signum)
 
