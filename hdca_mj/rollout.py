@@ -280,6 +280,7 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     min_gap = [math.inf] * n   # least distance between this courier's footprint and another's
     action = np.zeros(3 * n)
     failure = None
+    book = getattr(env.task, "requests", None)     # requests over time (None: none)
     if on_step:
         on_step(env, timestep, agents)
     while True:
@@ -294,7 +295,7 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
             failure = (f"non-finite activation, action or pose at t = "
                        f"{float(obs['time'][0]):.2f} s")
             break
-        if all(map(_is_finished, agents)):
+        if all(map(_is_finished, agents)) and (book is None or not book.pending()):
             break
         try:
             timestep = env.step(action)
@@ -330,8 +331,14 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     pinned = np.array(in_contact) >= PINNED_CONTACT_TICKS
     if together:
         pinned |= np.array(between_in_contact) >= PINNED_CONTACT_TICKS
-    return {"timeout": failure is None and not all(a.finished for a in agents)
-            and not pinned.any(),
+    requests = None
+    if book is not None:
+        from hdca_mj import request_records
+        requests = request_records.table(book, [getattr(a, "agent", a) for a in agents],
+                                         float(timestep.observation["time"][0]))
+    return {"timeout": failure is None and not pinned.any() and (
+                not all(a.finished for a in agents) or bool(book and book.pending())),
+            **({} if requests is None else {"requests": requests}),
             "pinned": pinned,
             "min_clearance_m": np.array(min_clearance), "wall_contacts": np.array(contacts),
             "contact_intervals": intervals,
@@ -441,6 +448,12 @@ def run_record(agent: HDCAAgent, start: Any, outcome: Mapping, k: int = 0) -> di
             record["status"] = "failed"
             record["reason"] = (f"touched another courier on "
                                 f"{record['courier_contact_steps']} control ticks")
+    if "requests" in outcome:                 # requests over time (hdca_mj.request_records)
+        from hdca_mj import request_records
+        record["requests"] = outcome["requests"]
+        record["request_perceptions"] = ([] if agent.requests is None
+                                         else agent.requests.record())
+        request_records.status(record, outcome["requests"])
     if getattr(agent, "perception", None) is not None:       # a world with events
         record["perceived"] = agent.perception.record()
         record["interruptions"] = sum(t.cause not in ("start", "completed", "dropped",

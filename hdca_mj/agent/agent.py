@@ -23,7 +23,7 @@ from typing import Mapping
 import numpy as np
 
 from hdca_mj.agent import (automaton, cognition, deliberation, kernels, learning, mechanisms,
-                           navigation, perception, traffic)
+                           navigation, perception, requests, traffic)
 from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode_name
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
@@ -134,6 +134,9 @@ class HDCAAgent:
         # World events' perception (`hdca_mj.agent.perception`): made on the first
         # observation that has them; None in a world without events.
         self.perception: perception.Perception | None = None
+        # Requests over time (`hdca_mj.agent.requests`): made on the first observation that
+        # has them; None in a run without requests.
+        self.requests: requests.RequestBeliefs | None = None
         self.state = cognition.CognitiveState.initial(self.domain)
         self._remaining = np.arange(len(self.domain.tasks))
         self.cognition = cognition.CognitiveSystem(self.coefficients, self.dt, self._eps)
@@ -194,7 +197,13 @@ class HDCAAgent:
         serviced = observation["serviced"][k]
         if self.target_rows is not None:
             serviced = serviced[self.target_rows]
-        newly = automaton.completed_guard(serviced, self.state.beliefs, len(self.completed))
+        if "request_open" in observation:     # requests: a target serves again
+            if self.requests is None:
+                self.requests = requests.RequestBeliefs(self)
+            newly = self.requests.completed(observation)
+        else:
+            newly = automaton.completed_guard(serviced, self.state.beliefs,
+                                              len(self.completed))
         if len(newly):
             for task in newly:
                 completion_reset(self.state, task)
@@ -206,6 +215,10 @@ class HDCAAgent:
             event = self.perception.update(observation, self.time)
             if event is not None and self.mode is not None and not self.finished:
                 self.interrupt(event)
+        if self.requests is not None:
+            event = self.requests.update(observation, self.time)
+            if event is not None and self.mode is not None:   # finished too: a new errand
+                self.interrupt(event)
         cause = automaton.discrete_guard(self.mode, newly, self._interrupted)
         if (cause == "start" and self._graded_on
                 and self.time < self._graded_params[1] - 1e-9):
@@ -215,14 +228,16 @@ class HDCAAgent:
                 self._interrupted = None
             self._select(cause, force_deliberation=cause not in ("start", "completed"))
 
-        if not self.finished:
+        if not self.finished or self.requests is not None:   # requests: cognition goes on
             if self._graded_on and self.mode is None:   # graded input while settling
                 self.cognition.step(self.state, self.mode, self._gt)
             else:
                 self.cognition.step(self.state, self.mode)
             if self.perception is not None:
                 self.perception.feed(self.state)
-            if self.mode is not None:      # (None: settling at the start, graded_ground)
+            if self.requests is not None:
+                self.requests.feed(self.state)
+            if self.mode is not None and not self.finished:   # (None: settling, graded)
                 cause = automaton.continuous_guard(self.state.intentions, self.mode,
                                                    self._remaining)
                 if cause is not None:
@@ -309,6 +324,8 @@ class HDCAAgent:
             self.mode = new
             if new == FINISHED:
                 self.finish_time = self.time
+            elif self.mode == FINISHED:       # a request brought a finished agent back
+                self.finish_time = None
             self.navigator.forget_route()  # planned on the next drive
 
     def drive_to(self, observation: Mapping[str, np.ndarray], goal: np.ndarray,

@@ -425,6 +425,10 @@ class _Traffic(Strict):
     intersection_radius: _NonNegative
 
 
+class _Requests(Strict):
+    intention: _Positive
+
+
 class _GradedGround(Strict):
     length_scale: _Positive
     settle_time: _Positive
@@ -478,6 +482,8 @@ class _DomainFile(Strict):
     graded_ground: _GradedGround | None = None
     # Optional: several couriers in one world need it (hdca_mj/agent/traffic.py).
     traffic: _Traffic | None = None
+    # Optional: requests over time need it (hdca_mj/agent/requests.py).
+    requests: _Requests | None = None
 
 
 def _parameter(p: _Param, name: str) -> Parameter:
@@ -504,7 +510,7 @@ def _build(raw: Mapping, path: Path) -> Domain:
                                  parameters["coefficients"])
     parameters["links"] = _links(m.links, coefficients, tasks, desires, tuple(targets),
                                  task_desire, redundancy)
-    for section in (*_SECTIONS, "graded_ground", "traffic"):
+    for section in (*_SECTIONS, "graded_ground", "traffic", "requests"):
         if getattr(m, section) is not None:
             parameters[section] = {n: _parameter(p, f"{section}.{n}")
                                    for n, p in getattr(m, section)}

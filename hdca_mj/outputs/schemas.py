@@ -83,7 +83,7 @@ class TransitionRecord(Output):
     source: str = Field(alias="from", description="the mode left (\"start\" first)")
     to: str = Field(description="the mode entered (a task, or \"finished\")")
     cause: str = Field(description="start, completed, dropped, overtaken, refused:TARGET:"
-                       "REASON or blocked:HALLWAY")
+                       "REASON, blocked:HALLWAY, request:TARGET or request_gone:TARGET")
     deliberated: bool = Field(description="whether the minimal-effort rule deliberated")
     sequence: list[str] | None = Field(
         None, description="deliberated: the task order decided (absent otherwise)")
@@ -138,6 +138,58 @@ Perceived = Annotated[Union[Annotated[BeliefEnded, Tag("belief ended")],
                             Annotated[HallwayBlocked, Tag("hallway blocked")],
                             Annotated[HallwayClear, Tag("hallway clear")]],
                       Discriminator("event")]
+
+
+class RequestRecord(Output):
+    """One request of a run with requests over time (`hdca_mj.request_records`)."""
+
+    target: str = Field(description="the target it arrived at")
+    arrival_s: Seconds
+    start_s: FiniteFloat | None = Field(description="when the serving courier began it (its "
+                                        "transition into the target's task; the arrival if "
+                                        "already on it); not served: the first courier's; "
+                                        "null: none began it")
+    service_s: FiniteFloat | None = Field(description="when it was served; null: not served")
+    served_by: WholeNumber | None = Field(description="the serving courier's index")
+    wait_s: FiniteFloat | None = Field(description="service_s - arrival_s; null: not served")
+    also_began: list[WholeNumber] = Field(description="other couriers on the target's task "
+                                          "between the arrival and the service")
+
+
+class RequestSeen(Output):
+    """The agent perceived new open requests at a target."""
+
+    time: Seconds
+    event: Literal["request"]
+    target: str
+    task: str
+    open: WholeNumber = Field(description="the open requests perceived there")
+    reopened: bool = Field(description="whether the task was believed done (now reopened)")
+
+
+class RequestInterrupted(Output):
+    """A request's task became a candidate and interrupted the current task."""
+
+    time: Seconds
+    event: Literal["request interrupted"]
+    target: str
+    task: str
+
+
+class RequestGone(Output):
+    """The agent perceived a request it believed open served (by another courier)."""
+
+    time: Seconds
+    event: Literal["request gone"]
+    target: str
+    task: str
+    interrupted: bool = Field(description="whether it was the current task")
+
+
+RequestPerceived = Annotated[Union[Annotated[RequestSeen, Tag("request")],
+                                   Annotated[RequestInterrupted, Tag("request interrupted")],
+                                   Annotated[RequestGone, Tag("request gone")]],
+                             Discriminator("event")]
 
 
 class RunNoise(Output):
@@ -206,6 +258,11 @@ class RunRecord(Output):
         None, description="a world with events: what the agent perceived")
     interruptions: WholeNumber | None = Field(
         None, description="a world with events: transitions caused by an event")
+    requests: list[RequestRecord] | None = Field(
+        None, description="requests over time: every request of the run (the same list in "
+        "every courier's record)")
+    request_perceptions: list[RequestPerceived] | None = Field(
+        None, description="requests over time: what the agent perceived of them")
     courier_contact_steps: WholeNumber | None = Field(
         None, description="several couriers: control ticks ending in a contact with another "
         "courier (a contact fails the run)")

@@ -15,6 +15,8 @@ each a table with a `type`:
   target_stock     {target = "T", items = 0}
                    The target holds `items` items (a whole number >= 0), shared by every
                    courier: once they are given out it refuses service (reason `empty`).
+  requests         {target = "T", at = [30.0]} or a seeded Poisson process: errands that
+                   arrive during the run (`hdca_mj.suite.requests` documents them).
 
 Hallway blocks are named by their two intersections (a segment of the world's `[hallways]`),
 targets by the names of `Physics.world_map()`, so that a world file can declare the same
@@ -47,13 +49,14 @@ from typing import Annotated, Any, ClassVar, Literal, Mapping, Sequence, Union
 
 from pydantic import Field, ValidationError, field_validator
 
+from hdca_mj.suite import requests as _requests
 from hdca_mj.util.geometry import segment_clear
 from hdca_mj.util.documented import DocumentedParameter, documented  # noqa: F401
 from hdca_mj.util.resources import data_dir
 from hdca_mj.util.schema import (FiniteFloat, Strict, WholeNumber, describe, field_path,
                                  problem, rule)
 
-EVENT_TYPES = ("hallway_blocked", "target_closed", "target_stock")
+EVENT_TYPES = ("hallway_blocked", "target_closed", "target_stock", "requests")
 REFUSAL_REASONS = ("closed", "empty")          # codes 1, 2 of the `refused` observation
 PARK = (-50.0, -50.0)    # m: where a blocker waits outside the office (beyond every wall)
 
@@ -157,7 +160,8 @@ class _TargetStockEvent(Strict):
                                        lambda v: f"{v!r}: valid range is a whole number >= 0")]
 
 
-_Event = Annotated[Union[_HallwayBlockedEvent, _TargetClosedEvent, _TargetStockEvent],
+_Event = Annotated[Union[_HallwayBlockedEvent, _TargetClosedEvent, _TargetStockEvent,
+                         _requests.RequestsEvent],
                    Field(discriminator="type")]
 
 
@@ -202,7 +206,7 @@ def _one_per_target(out: Sequence, source: str) -> None:
     seen: dict = {}
     for i, e in enumerate(out):
         key = (type(e).__name__, getattr(e, "target", None))
-        if not isinstance(e, HallwayBlocked) and key in seen:
+        if not isinstance(e, (HallwayBlocked, _requests.Requests)) and key in seen:
             raise ValueError(f"{source}[{i}]: a second {e.to_dict()['type']} event at "
                              f"{e.target} (also {source}[{seen[key]}]): one per target")
         seen[key] = i
@@ -221,7 +225,8 @@ def parse(events: Sequence[Any] | None, intersections: Mapping[str, Sequence[flo
     if isinstance(events, (str, bytes, Mapping)) or not isinstance(events, Sequence):
         raise ValueError(f"{source}: {events!r}: a list of event tables "
                          f"(type {', '.join(EVENT_TYPES)})")
-    tables = [e.to_dict() if isinstance(e, (HallwayBlocked, TargetClosed, TargetStock)) else e
+    tables = [e.to_dict() if isinstance(e, (HallwayBlocked, TargetClosed, TargetStock,
+                                            _requests.Requests)) else e
               for e in events]
     for i, e in enumerate(tables):
         if not isinstance(e, Mapping):
@@ -237,6 +242,8 @@ def parse(events: Sequence[Any] | None, intersections: Mapping[str, Sequence[flo
         field = f"{source}[{i}]"
         if isinstance(e, _HallwayBlockedEvent):
             out.append(_hallway(e, field, intersections, pitch, hallways, hallway_width))
+        elif isinstance(e, _requests.RequestsEvent):       # requests over time
+            out.append(_requests.build(e, field, targets, tables[i]))
         else:
             out.append(_target(e, field, targets))
     _one_per_target(out, source)

@@ -17,6 +17,7 @@ from dm_env import specs
 
 from hdca_mj.suite import events as world_events
 from hdca_mj.suite import kernels
+from hdca_mj.suite import requests as world_requests
 from hdca_mj.suite import sensing
 from hdca_mj.suite import traffic
 from hdca_mj.suite.physics import MAX_ROBOTS, quat_yaw
@@ -279,6 +280,13 @@ class Errands(base.Task):
         if start is None:                                 # the world's default start
             start = physics.world.default_start
         events = parse_events(events, world=physics.world)
+        self._events = events
+        # Requests over time (hdca_mj.suite.requests): None without any.
+        requests = world_requests.requests_of(events)
+        events = tuple(e for e in events if not isinstance(e, world_requests.Requests))
+        self._requests = (world_requests.Book(requests, list(physics.world.targets),
+                                              physics.target_positions(), self._n)
+                          if requests else None)
         # World events (hdca_mj.suite.events): None without any, and then nothing of them
         # is computed or observed.
         self._world = (world_events.World(events, list(physics.world.targets)) if events
@@ -360,6 +368,10 @@ class Errands(base.Task):
             ("refused", np.float64, (nt,)),
             ("blocked_seen", np.float64, (len(self._world.blockers),)),
             ("blocked_offset", np.float64, (len(self._world.blockers), 2)),
+        ]) + ([] if self._requests is None else [
+            ("request_seen", np.float64, (nt,)),
+            ("request_open", np.float64, (nt,)),
+            ("requests_served", np.float64, (nt,)),
         ]) + ([] if self._traffic is None else [
             ("courier_seen", np.float64, (n - 1,)),
             ("courier_offset", np.float64, (n - 1, 2)),
@@ -446,6 +458,8 @@ class Errands(base.Task):
             self._world.reset()
             self._refused[:] = 0.0
             self._world.update_blockers(physics, 0.0)
+        if self._requests is not None:
+            self._requests.reset()
         super().initialize_episode(physics)
 
     def _bad_action(self, action):
@@ -494,7 +508,11 @@ class Errands(base.Task):
 
     def _service(self, physics, request):
         near = self._near(physics)
-        hits = near & request[:, None] & (self._serviced == 0.0)
+        unserved = self._serviced == 0.0
+        if self._requests is not None:        # a target with an open request serves again
+            unserved = unserved | np.array([self._requests.has_open(i) for i in
+                                            range(unserved.shape[1])])[None, :]
+        hits = near & request[:, None] & unserved
         now = physics.step_time()
         holders = self._holders if self._traffic is not None else None
         if holders is not None:
@@ -507,6 +525,10 @@ class Errands(base.Task):
                     continue
             if holders is not None and not holders.may_serve(int(k), int(i)):
                 continue
+            if self._requests is not None:
+                self._requests.serve(int(k), int(i), now)
+                if self._serviced[k, i]:
+                    continue                  # the courier's own errand here is done
             self._serviced[k, i] = 1.0
             errand = self._layout.target_errand[i]
             self._errands_done[k, errand] = 1.0
@@ -525,15 +547,10 @@ class Errands(base.Task):
         # calls: each costs a microsecond or two (see `observation_values`).
         if self._traffic is not None:
             return self._observation_together(physics)
-        if self._world is None:
+        if self._world is None and self._requests is None:
             flat = self.observation_flat(physics, _K_NEAREST, self._state)
         else:
-            extra = self._state.tolist()
-            static = physics.static_boxes()
-            refused = self._refused.tolist()
-            for k, (x, y, yaw) in enumerate(physics.courier_poses().tolist()):
-                extra[k] += refused[k] + self._world.perceived(x, y, math.cos(yaw),
-                                                               math.sin(yaw), static)
+            extra = self._extra(physics, physics.courier_poses().tolist())
             flat = np.array(observation_values(physics, _K_NEAREST, extra=extra))
         rows = np.frombuffer(flat, self._row_dtype, self._n)
         names = self._row_dtype.names     # pose, wheel_speed, target_offset, ..., carrying
@@ -558,13 +575,7 @@ class Errands(base.Task):
             busy = [[0.0] * len(self._layout.targets)] * self._n
         poses = physics.courier_poses().tolist()
         rows, free = self._traffic.sense(poses, velocities)
-        extra = self._state.tolist()
-        if self._world is not None:
-            static = physics.static_boxes()
-            refused = self._refused.tolist()
-            for k, (x, y, yaw) in enumerate(poses):
-                extra[k] += refused[k] + self._world.perceived(x, y, math.cos(yaw),
-                                                               math.sin(yaw), static)
+        extra = self._extra(physics, poses)
         for k in range(self._n):
             extra[k] += rows[k] + busy[k]
         flat = np.array(observation_values(physics, _K_NEAREST, extra=extra))
@@ -574,6 +585,22 @@ class Errands(base.Task):
         observation["free_distance"][:] = np.minimum(observation["free_distance"], free)
         observation["time"] = flat[-1:]
         return observation
+
+    def _extra(self, physics, poses):
+        """Each courier's observation values after the world's (n lists): its errand state,
+        then what it perceives of world events and of requests, where declared."""
+        extra = self._state.tolist()
+        if self._world is not None:
+            static = physics.static_boxes()
+            refused = self._refused.tolist()
+            for k, (x, y, yaw) in enumerate(poses):
+                extra[k] += refused[k] + self._world.perceived(x, y, math.cos(yaw),
+                                                               math.sin(yaw), static)
+        if self._requests is not None:
+            self._requests.update(physics.step_time())
+            for k, (x, y, _) in enumerate(poses):
+                extra[k] += self._requests.perceived(k, x, y)
+        return extra
 
     def _control_steps(self, physics):
         """Physics steps since the last observation (the control step's; 0 at reset)."""
@@ -616,13 +643,19 @@ class Errands(base.Task):
 
     @property
     def world_events(self):
-        """The declared world events (a tuple; empty without events)."""
-        return () if self._world is None else self._world.events
+        """The declared world events (a tuple; empty without events), requests included."""
+        return tuple(self._events)
+
+    @property
+    def requests(self):
+        """The episode's requests (`hdca_mj.suite.requests.Book`; None without any)."""
+        return self._requests
 
     def get_reward(self, physics):
         return self._reward
 
     def get_termination(self, physics):
-        if self._terminate_when_done and self._all_done:
+        if self._terminate_when_done and self._all_done and (
+                self._requests is None or not self._requests.pending()):
             return 0.0
         return None
