@@ -288,7 +288,7 @@ class HDCAAgent:
                 world = {"deferred": self.perception.believed("defer"),
                          "unavailable": self.perception.believed("preclude")}
             plan = deliberation.deliberate(
-                state.intentions, remaining, self.done, self.coefficients.redundancy,
+                state.intentions, remaining, self.done, self._redundancy(),
                 distances, kind.distance_bias, kind.minimal_effort, self.deliberation,
                 self._priorities, **world)
             options = deliberation.candidates(state.intentions, remaining)
@@ -305,7 +305,7 @@ class HDCAAgent:
         if plan is None and kind.minimal_effort and kind.mechanisms.minimal_effort_always:
             # The minimal-effort rule without deliberation (mechanisms.py): preclude first.
             effort = deliberation.effort_precluded(remaining, self.done,
-                                                   self.coefficients.redundancy)
+                                                   self._redundancy())
             for a in effort:
                 state.intentions[a] = self.deliberation.precluded_level
             options = deliberation.candidates(state.intentions, remaining)
@@ -327,6 +327,12 @@ class HDCAAgent:
             elif self.mode == FINISHED:       # a request brought a finished agent back
                 self.finish_time = None
             self.navigator.forget_route()  # planned on the next drive
+
+    def _redundancy(self) -> np.ndarray:
+        """The redundancy terms of deliberation's minimal-effort rule (requests: a requested
+        task is redundant with none, `hdca_mj.agent.requests`)."""
+        r = self.coefficients.redundancy
+        return r if self.requests is None else self.requests.redundancy(r)
 
     def drive_to(self, observation: Mapping[str, np.ndarray], goal: np.ndarray,
                  service: bool) -> np.ndarray:

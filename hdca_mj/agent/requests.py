@@ -8,8 +8,10 @@ perceives the target's requests now (`request_seen`), how many are open there
 last count it perceived at each target. Each tick, before the automaton's discrete guards:
 
   * completion: a task is completed when the world reports it newly serviced (`serviced`
-    rising) or a request served at its target (`requests_served` rising): a target serves
-    again, so completion is an edge, not a level;
+    rising) or a request served at its target (`requests_served` rising), and no request
+    is left open there: a target serves again, so completion is an edge, not a level; a
+    courier with requests left at its target stays in the task's mode and asks again (one
+    request per service, one service per control tick) until none is left;
   * a request perceived open at a task's target is a belief ("a request is open there"); if
     the task is believed done it is *reopened*: its done belief back to not done (B = -10,
     Bbar = +10), so eq. 5's belief terms and the desire's drive act on it again;
@@ -20,6 +22,9 @@ last count it perceived at each target. Each tick, before the automaton's discre
     > 0): at once for a task not yet done, a few seconds later for a reopened one whose
     intention climbs from the bound; not when the task is the current one, nor at the start
     (the start's own selection sees it);
+  * a task with a believed request is its own errand, redundant with no other: the
+    minimal-effort rule (deliberation) does not preclude it because a task of its
+    redundancy set is done (`redundancy`);
   * a request perceived served by another courier (the target's count back to 0 while the
     agent still believes the task reopened) makes the task done again (the completion reset,
     I = -10, B = +10), and interrupts it (cause `request_gone:TARGET`) if it is the current
@@ -70,11 +75,26 @@ class RequestBeliefs:
         serviced, or a request newly served at their target; not believed done."""
         serviced = [v > 0.5 for v in self._row(observation, "serviced")]
         served = self._row(observation, "requests_served")
+        left = self._row(observation, "request_open")
         done = self.agent.done.tolist()
-        newly = [a for a in range(len(done)) if not done[a] and (
+        newly = [a for a in range(len(done)) if not done[a] and not left[a] > 0 and (
             (serviced[a] and not self._serviced[a]) or served[a] > self._served[a])]
-        self._serviced, self._served = serviced, served
+        for a in range(len(done)):          # (an edge kept until its task completes)
+            if a in newly or not (serviced[a] and not self._serviced[a]
+                                  or served[a] > self._served[a]) or done[a]:
+                self._serviced[a], self._served[a] = serviced[a], served[a]
         return np.array(newly, dtype=int)
+
+    def redundancy(self, r: np.ndarray) -> np.ndarray:
+        """The redundancy terms deliberation reads: a task with a believed request is
+        redundant with no other (its row and column 0)."""
+        on = [a for a, v in enumerate(self.open) if v]
+        if not on or not r[on].any():
+            return r
+        r = r.copy()
+        r[on, :] = 0.0
+        r[:, on] = 0.0
+        return r
 
     def update(self, observation: Mapping[str, np.ndarray], time: float) -> str | None:
         """Reads this tick's request observations; returns an interruption cause or None."""

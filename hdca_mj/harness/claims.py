@@ -22,7 +22,11 @@ Predicates counted over the agent's runs (threshold: the fraction of runs, in [0
                        their task (a refusal, a block on their route; others are not
                        counted), those where each such event is an interruption followed at
                        the same control tick by a deliberated transition with that cause
-                       (agent "*": every agent's)
+                       (agent "*": every agent's); with requests over time also each
+                       request that interrupted (`request interrupted`), by a deliberated
+                       transition with cause request:TARGET
+  requests_served      (requests over time) the run served every request (agent "*": every
+                       agent's)
 Pairwise, against `other`'s run from the same start and seed (threshold: the fraction):
   faster_than          completes strictly earlier than `other`
   slower_than          completes strictly later than `other`
@@ -36,6 +40,10 @@ Values (threshold: the value itself):
   mean_ratio           mean completion time of the agent over that of `other`
   training_runs        the number of training runs (agent: the experiment's learner); a
                        threshold also needs training to have stopped on its criterion
+  mean_wait            (requests over time) the mean wait (s, arrival to service) over every
+                       served request of the agent's runs
+  worst_wait           (requests over time) the longest wait (s) of a served request of the
+                       agent's runs; a request not served fails a thresholded claim
 """
 from __future__ import annotations
 
@@ -46,10 +54,11 @@ from pydantic import Field
 
 from hdca_mj.util.schema import Strict
 
-RUN_PREDICATES = ("completed", "redundant_count", "each_set", "does", "next_tasks", "interrupted")
+RUN_PREDICATES = ("completed", "redundant_count", "each_set", "does", "next_tasks", "interrupted",
+                  "requests_served")
 PAIR_PREDICATES = ("faster_than", "slower_than", "same_sequence_as", "behind_by_less_than",
                    "same_start_as")
-VALUE_PREDICATES = ("mean_ratio", "training_runs")
+VALUE_PREDICATES = ("mean_ratio", "training_runs", "mean_wait", "worst_wait")
 PREDICATES = RUN_PREDICATES + PAIR_PREDICATES + VALUE_PREDICATES
 # Deprecated predicate names that still load (one line of warning): old name -> new name.
 PREDICATE_ALIASES = {"pen_tasks": "redundant_count"}
@@ -86,7 +95,8 @@ def validate(specs: list[ClaimSpec], agents: tuple[str, ...], learner: str,
         if c.id in seen:
             raise ValueError(f"{where}.id: {c.id!r} appears twice: each claim id once")
         seen.add(c.id)
-        valid = agents + (("*",) if c.predicate in ("completed", "interrupted") else ())
+        valid = agents + (("*",) if c.predicate in ("completed", "interrupted",
+                                                    "requests_served") else ())
         if c.predicate == "training_runs":
             if c.agent != learner:
                 raise ValueError(f"{where}.agent: {c.agent!r}: training_runs is the "
@@ -124,8 +134,13 @@ def interruptions_deliberated(r: Mapping) -> bool | None:
     `interrupted`) is followed, at the same time, by a deliberated transition whose cause
     names it (refused:TARGET:REASON, blocked:HALLWAY); None if there was none."""
     events = [e for e in r.get("perceived", []) if e.get("interrupted")]
-    if not events:
+    asked = [e for e in r.get("request_perceptions", []) if e["event"] == "request interrupted"]
+    if not events and not asked:
         return None
+    for e in asked:
+        if not any(t["time"] == e["time"] and t["deliberated"]
+                   and t["cause"] == f"request:{e['target']}" for t in r["transitions"]):
+            return False
     for e in events:
         cause = (f"refused:{e['target']}:{e['reason']}" if e["event"] == "refused"
                  else "blocked:")
@@ -162,6 +177,10 @@ def _run_holds(c: ClaimSpec, r: Mapping, o: Mapping | None, tolerance: float) ->
         return all(n == c.value for n in r["redundant_tasks"])
     if p == "interrupted":
         return interruptions_deliberated(r)
+    if p == "requests_served":
+        if "requests" not in r:
+            return None
+        return all(q["service_s"] is not None for q in r["requests"])
     if p == "does":
         return all(t in seq for t in c.tasks) and not any(t in seq for t in c.without)
     if p == "next_tasks":
@@ -237,6 +256,8 @@ def evaluate(c: ClaimSpec, result: Mapping, tolerance: float) -> dict:
             return out | {"ours": ours + " (a run did not complete)", "value": None,
                           "holds": None if _within(c, 1.0) is None else False}
         return out | {"ours": ours, "value": round(ratio, 6), "holds": _within(c, ratio)}
+    if c.predicate in ("mean_wait", "worst_wait"):
+        return out | _wait(c, runs)
     k, n = _count(c, runs, tolerance)
     ours = f"{k}/{n}"
     seeds = sorted({r.get("seed", 0) for r in runs})
@@ -250,6 +271,23 @@ def evaluate(c: ClaimSpec, result: Mapping, tolerance: float) -> dict:
                                      for t in mine[0]["tasks"][:len(c.tasks)])
     holds = _within(c, k / n) if n else (None if _within(c, 0) is None else False)
     return out | {"ours": ours, "count": k, "of": n, "holds": holds}
+
+
+def _wait(c: ClaimSpec, runs: list[dict]) -> dict:
+    """The mean or worst wait (s) over the served requests of the agent's runs."""
+    mine = [q for r in runs if r["agent"] == c.agent for q in r.get("requests", [])]
+    waits = [q["wait_s"] for q in mine if q["wait_s"] is not None]
+    left = len(mine) - len(waits)
+    if not waits:
+        return {"ours": "no request served", "value": None,
+                "holds": None if _within(c, 0.0) is None else False}
+    v = float(np.mean(waits)) if c.predicate == "mean_wait" else float(max(waits))
+    ours = f"{v:.1f} s over {len(waits)} served requests" + (f" ({left} not served)"
+                                                              if left else "")
+    holds = _within(c, v)
+    if holds is not None and left and c.predicate == "worst_wait":
+        holds = False            # a request never served waited longer than any bound
+    return {"ours": ours, "value": round(v, 6), "holds": holds}
 
 
 def check(result: Mapping, specs: list[ClaimSpec], tolerance: float) -> list[dict]:

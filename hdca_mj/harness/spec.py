@@ -334,6 +334,12 @@ def load_experiment(name_or_path: str | Path, world: str | None = None,
     cases = tuple((name, case.description, _events(case.events, f"cases.{name}.events", path,
                                                    world))
                   for name, case in spec.cases.items())
+    from hdca_mj.suite.requests import requests_of
+    if (requests_of(events) or any(requests_of(c[2]) for c in cases)) and (
+            "requests" not in domain.parameters):
+        raise DomainError(f"{path}: events: requests (type requests) need the domain's "
+                          f"[requests] section (intention = {{value, unit = \"1/s\", why}}); "
+                          f"{domain.path} has none")
     return Experiment(
         events=events, cases=cases,
         name=path.stem, path=path, section=exp.section, description=exp.description,

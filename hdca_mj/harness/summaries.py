@@ -103,6 +103,10 @@ def summarise(records: list[dict], agents: tuple[str, ...], domain: Domain | Non
         }
         if any("perceived" in r for r in rs):          # a world with events
             out[agent].update(_interruption_summary(rs))
+        if any("requests" in r for r in rs):           # requests over time
+            from hdca_mj import request_records
+            out[agent]["requests"] = request_records.summary(
+                [q for r in rs for q in r.get("requests", [])])
     return out
 
 

@@ -363,6 +363,16 @@ class SetSummary(Output):
                                         "initial intention) and no other of the set")
 
 
+class RequestsSummary(Output):
+    """The requests of runs (`hdca_mj.request_records.summary`)."""
+
+    requests: WholeNumber
+    served: WholeNumber
+    mean_wait_s: FiniteFloat | None = Field(description="mean wait of the served (s)")
+    worst_wait_s: FiniteFloat | None = Field(description="longest wait of the served (s)")
+    contested: WholeNumber = Field(description="requests another courier went for too")
+
+
 class AgentSummary(Output):
     """One agent's test runs, summarised."""
 
@@ -387,6 +397,8 @@ class AgentSummary(Output):
     interruptions_deliberated: WholeNumber | None = None
     perceived: dict[str, WholeNumber] | None = None
     sequences: dict[str, WholeNumber] | None = None
+    requests: RequestsSummary | None = Field(None, description="requests over time: over "
+                                             "every request of the agent's runs")
 
 
 class ClaimVerdict(Output):

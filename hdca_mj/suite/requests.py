@@ -12,8 +12,13 @@ Declared as world events (an experiment file's `[[events]]`, or the task kwarg
             why}) from `from` (s, default 0): exponential gaps drawn from a NumPy Generator
             seeded by `seed` (a whole number, default 0), until `count` arrivals or the
             first arrival at or after `until` (s), whichever comes first (one of them is
-            needed). With several `targets` each arrival's target is drawn uniformly from
-            them by the same Generator (with `at` too); `target` names one.
+            needed).
+            {targets = [...], count = 20, until = 600.0, seed = 0}   (no rate)
+            The Poisson process conditioned on exactly `count` arrivals in [from, until):
+            `count` times drawn uniformly there, sorted ("20 arriving over 10 minutes"; its
+            rate is count / (until - from)).
+            With several `targets` each arrival's target is drawn uniformly from them by the
+            same Generator (with `at` too); `target` names one.
 
 A request is *open* from its arrival until it is served. A courier's service request at a
 target with an open request serves the oldest one there (one request per service; the
@@ -41,7 +46,6 @@ from typing import Annotated, Any, ClassVar, Literal, Mapping, Sequence
 
 import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
-from pydantic_core import PydanticCustomError
 
 from hdca_mj.util.documented import DocumentedParameter, documented
 from hdca_mj.util.resources import data_dir
@@ -85,11 +89,11 @@ def _rate(v: Any) -> Any:
     if isinstance(v, Mapping):
         if set(v) != {"value", "unit", "why"} or v.get("unit") != "1/s" or not isinstance(
                 v.get("why"), str):
-            raise PydanticCustomError("rate", "a number (1/s) or a table {value, unit = "
-                                      "\"1/s\", why}")
+            raise problem(f"{dict(v)!r}: a number (1/s) or a table {{value, unit = "
+                          "\"1/s\", why}")
         v = v["value"]
     if not is_finite_real(v) or v <= 0:
-        raise PydanticCustomError("rate", f"{v!r}: valid range is a rate > 0 (1/s)")
+        raise problem(f"{v!r}: valid range is a rate > 0 (1/s)")
     return float(v)
 
 
@@ -116,9 +120,14 @@ class RequestsEvent(Strict):
         if (self.target is None) == (self.targets is None):
             raise problem("name the request's target (target = \"T\") or its targets "
                           "(targets = [...]), not both")
-        if (self.at is None) == (self.rate is None):
-            raise problem("give the arrival times (at = [...], s) or a Poisson rate (rate, "
-                          "1/s), not both")
+        if self.at is not None and self.rate is not None:
+            raise problem("give the arrival times (at = [...], s) or a Poisson process "
+                          "(rate, 1/s; or count and until), not both")
+        if self.at is None and self.rate is None and (self.count is None
+                                                      or self.until is None):
+            raise problem("give the arrival times (at = [...], s), a Poisson rate (rate, "
+                          "1/s) with count or until, or count and until (count arrivals "
+                          "over [from, until))")
         if self.at is not None and (self.count is not None or self.until is not None
                                     or self.start != 0.0):
             raise problem("count, from and until belong to a Poisson process (rate); with "
@@ -155,8 +164,12 @@ def build(e: RequestsEvent, field: str, targets: Sequence[str], raw: Mapping) ->
     if len(set(names)) != len(names):
         raise ValueError(f"{field}.targets: {names!r}: each target once")
     rng = np.random.default_rng(e.seed)
-    times = (sorted(e.at) if e.at is not None
-             else draw(e.rate, e.start, e.count, e.until, rng))
+    if e.at is not None:
+        times = sorted(e.at)
+    elif e.rate is None:                     # conditioned on `count` arrivals by `until`
+        times = sorted(float(t) for t in rng.uniform(e.start, e.until, e.count))
+    else:
+        times = draw(e.rate, e.start, e.count, e.until, rng)
     which = [int(rng.integers(len(names))) if len(names) > 1 else 0 for _ in times]
     declared = tuple((k, tuple(v) if isinstance(v, list) else v)
                      for k, v in dict(raw).items())
