@@ -92,6 +92,13 @@ def page(root: Path = ROOT) -> str:
             "`experiments/interruptions.toml`; not in the paper, none in its three "
             f"experiments): {len(rows)} parameters.", "",
             report.parameters_markdown(rows)]
+    from hdca_mj.suite import requests
+    rows = requests.documented_parameters()
+    out += ["## Requests over time (`assets/requests.toml`) {#requests}", "",
+            "The world side of requests that arrive during a run (`hdca_mj/suite/requests.py`, "
+            "the experiment `experiments/requests.toml`; not in the paper): "
+            f"{len(rows)} parameter. The agents' side is each domain's `[requests]`.", "",
+            report.parameters_markdown(rows)]
     from hdca_mj import noise
     rows = noise.documented_parameters()
     out += ["## Noise (`assets/noise.toml`) {#noise}", "",

@@ -83,6 +83,9 @@ def experiment_inputs(exp) -> dict:
               "world": world_file(exp.world)}
     if getattr(exp, "events", ()):
         inputs["world events"] = data_dir("assets") / "events.toml"
+        from hdca_mj.suite.requests import requests_of
+        if requests_of(exp.events):
+            inputs["requests"] = data_dir("assets") / "requests.toml"
     return inputs
 
 

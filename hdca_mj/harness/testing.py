@@ -30,6 +30,9 @@ def run_hash(exp: Experiment, agent: str, start: Any, seed: int, learned: Mappin
     from hdca_mj.suite import events as world_events
     events = ([[e.to_dict() for e in exp.events], world_events.parameters()]
               if exp.events else [])
+    from hdca_mj.suite import requests as world_requests
+    if world_requests.requests_of(exp.events):     # requests: their values too
+        events.append(world_requests.parameters())
     return digest("run", exp.domain.fingerprint, world_version(exp.world), code_version(), agent,
                   jsonable(start), seed, exp.time_limit, learned_hash(learned) if uses else None,
                   *events, *([dict(noise), _noise_fingerprint(noise)] if noise is not None

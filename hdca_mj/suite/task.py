@@ -228,6 +228,13 @@ class Errands(base.Task):
     standing in the world is a box of `obstacle_offset` and `free_distance`, and touching it
     is a contact. Without events the observation is as above.
 
+    With requests over time (events of type `requests`, `hdca_mj.suite.requests`) three
+    more entries follow: `request_seen` (n, T: 1.0 where the courier perceives the target's
+    requests now), `request_open` (n, T: the open requests there, where seen) and
+    `requests_served` (n, T: how many this courier served there). A service at a target with
+    an open request serves the oldest one (one per service), even where the courier's own
+    errand there is done.
+
     With several couriers (n > 1) five more entries follow (`hdca_mj.suite.traffic`, values
     in assets/traffic.toml), each row about the n - 1 others in courier order:
     `courier_seen` (n, n-1: 1.0 within the sensing range), `courier_offset` (n, n-1, 2: the
@@ -257,8 +264,8 @@ class Errands(base.Task):
 
     ## Termination
 
-    Discount 0.0 (episode ends) when every courier has done all its errands, only if
-    `terminate_when_done`; otherwise (and always) the episode ends at the time limit with
+    Discount 0.0 (episode ends) when every courier has done all its errands (and, with
+    requests, every request has arrived and been served), only if `terminate_when_done`; otherwise (and always) the episode ends at the time limit with
     discount 1.0.
 
     ## dm-control's suite checks (tests/test_suite.py runs them)
