@@ -188,3 +188,27 @@ def test_a_lone_courier_serves_requests_at_given_times():
     assert summary["served"] == 2 and summary["worst_wait_s"] >= summary["mean_wait_s"]
     from hdca_mj.outputs import schemas
     schemas.RunRecord.model_validate(r)
+
+
+def test_the_wait_claims_count_every_served_request_and_fail_on_one_left():
+    from hdca_mj.harness import claims
+
+    def run(agent, waits):
+        qs = [{"target": "payroll", "arrival_s": 0.0, "start_s": 0.0,
+               "service_s": None if w is None else w, "served_by": None if w is None else 0,
+               "wait_s": w, "also_began": []} for w in waits]
+        return {"agent": agent, "start": "I12", "seed": 0, "sequence": [], "transitions": [],
+                "requests": qs}
+    result = {"section": "req", "runs": [run("AR", [10.0, 30.0]), run("AR", [20.0]),
+                                         run("ANR", [5.0, None])]}
+
+    def check(**kw):
+        return claims.evaluate(claims.ClaimSpec(id="x", claim="c", **kw), result, 0.1)
+    mean = check(agent="AR", predicate="mean_wait", max=20.0)
+    assert mean["value"] == 20.0 and mean["holds"]
+    worst = check(agent="AR", predicate="worst_wait", max=25.0)
+    assert worst["value"] == 30.0 and worst["holds"] is False
+    left = check(agent="ANR", predicate="worst_wait", max=100.0)
+    assert left["value"] == 5.0 and left["holds"] is False and "1 not served" in left["ours"]
+    served = check(agent="*", predicate="requests_served", min=1.0)
+    assert (served["count"], served["of"], served["holds"]) == (2, 3, False)

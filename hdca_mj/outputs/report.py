@@ -105,6 +105,7 @@ def experiment_markdown(result: dict) -> str:
                    f"{s.get('one_of_each_set', '-')} | "
                    f"{s.get('deliberated_transitions', '-')} | "
                    f"{s.get('tie_break_decided', '-')} |")
+    out += requests_table(result)
     out += ["", "## Claims", "", claims_table(result["claims"]), ""]
     out += pictures_markdown(result)
     out += ["## Runs", "",
@@ -114,6 +115,24 @@ def experiment_markdown(result: dict) -> str:
         out.append(f"| {r['agent']} | {r['start']} | {r.get('seed', 0)} | {r['status']} | "
                    f"{r['completion_time_s']} | {_seq(r, abbreviations)} | {_count(r)} |")
     return "\n".join(out) + "\n"
+
+
+def requests_table(result: dict) -> list[str]:
+    """Requests over time, per agent over its runs: requests, served, mean and worst wait
+    (s), contested (none without requests)."""
+    summary = {a: s["requests"] for a, s in (result.get("summary") or {}).items()
+               if s.get("requests")}
+    if not summary:
+        return []
+    out = ["", "## Requests", "", "Over every test run (wait: arrival to service).", "",
+           "| agent | requests | served | mean wait (s) | worst wait (s) | contested |",
+           "|---|---|---|---|---|---|"]
+    for agent, s in summary.items():
+        out.append(f"| {agent} | {s['requests']} | {s['served']} | "
+                   f"{s['mean_wait_s'] if s['mean_wait_s'] is not None else '-'} | "
+                   f"{s['worst_wait_s'] if s['worst_wait_s'] is not None else '-'} | "
+                   f"{s['contested']} |")
+    return out
 
 
 def decided_table(result: dict) -> list[str]:
