@@ -78,6 +78,7 @@ nav:
       - Worlds and domains as data: guide/worlds-and-domains.md
       - The clinic: guide/clinic.md
       - World events and interruptions: guide/events.md
+      - Requests over time: guide/requests.md
       - Couriers together: guide/couriers.md
       - Sweeps and the atlas: guide/sweeps.md
       - Reliability, bad input, resume, provenance: guide/reliability.md
