@@ -212,3 +212,16 @@ def test_the_wait_claims_count_every_served_request_and_fail_on_one_left():
     assert left["value"] == 5.0 and left["holds"] is False and "1 not served" in left["ours"]
     served = check(agent="*", predicate="requests_served", min=1.0)
     assert (served["count"], served["of"], served["holds"]) == (2, 3, False)
+
+
+@pytest.mark.slow
+def test_a_request_brings_a_finished_courier_back_and_a_time_limit_leaves_it_open():
+    events = [{"type": "requests", "target": "mail_room", "at": [70.0]}]
+    result, agent = rollout.run_errands(load_domain(), "AR", "I12", time_limit=85.0,
+                                        events=events)
+    r = result.record
+    back = [t for t in r["transitions"] if t["from"] == "finished"]
+    assert back and back[0]["cause"] == "request:mail_room" and back[0]["time"] > 70.0
+    assert r["status"] == "timeout" and r["reason"].endswith("(0 of 1 requests served)")
+    assert r["completion_time_s"] is None            # it had left the finished mode
+    assert r["requests"][0]["service_s"] is None and r["requests"][0]["start_s"] is not None

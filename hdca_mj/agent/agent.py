@@ -321,11 +321,11 @@ class HDCAAgent:
                 plan.candidates(tasks) if plan else None,
                 plan.tie_break_decided if plan else None))
         if new != self.mode:
-            self.mode = new
             if new == FINISHED:
                 self.finish_time = self.time
             elif self.mode == FINISHED:       # a request brought a finished agent back
                 self.finish_time = None
+            self.mode = new
             self.navigator.forget_route()  # planned on the next drive
 
     def _redundancy(self) -> np.ndarray:
