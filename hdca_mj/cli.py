@@ -308,6 +308,9 @@ def _realizations(args, names: list[str], what: str) -> int | None:
 
 def cmd_experiment(args) -> int:
     from hdca_mj.harness import experiments
+    from hdca_mj.harness import team
+    if team.is_team_experiment(args.name):        # several couriers, one errand list
+        return _team_experiment(args, team)
     code = _realizations(args, [args.name], "experiment")
     if code is not None:
         return code
@@ -330,6 +333,21 @@ def cmd_experiment(args) -> int:
         write_text_atomic(out / f"{name}.md", report.cases_markdown(name, results))
         _print(f"wrote {out / (name + '.md')} (the cases side by side)")
     return _outcome(results, "experiment")
+
+
+def _team_experiment(args, team) -> int:
+    """`hdca experiment` of a team experiment (`hdca_mj.harness.team`)."""
+    if args.realizations or args.resume or args.world or args.domain:
+        raise UsageError(f"{args.name}: a team experiment takes --out and --workers only "
+                         "(its world and domain are in its [team] table; no --realizations, "
+                         "--resume, --world, --domain)")
+    out = Path(args.out)
+    result = team.run(args.name, out, workers=args.workers, progress=_print)
+    for c in result["claims"]:
+        _print_claim(c)
+    _print(f"{len(result['runs'])} team runs in {result['wall_s']:.0f} s; wrote "
+           f"{out / (result['experiment'] + '.json')}, {out / (result['experiment'] + '.md')}")
+    return _outcome([result], "experiment")
 
 
 def cmd_reproduce(args) -> int:

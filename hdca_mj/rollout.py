@@ -71,7 +71,8 @@ def check_control_step(env, domain: Domain) -> None:
 
 def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIMIT,
              start_yaw: float = 0.0, control_timestep: float | None = None,
-             domain: Domain | None = None, world: Any = None, events=None):
+             domain: Domain | None = None, world: Any = None, events=None,
+             team_errands: bool = False):
     """The errands environment for agent rollouts (the agent decides when it is done), in
     `world` (a name or path of a world manifest or MJCF; None: the paper's office), with
     world `events` (`hdca_mj.suite.events`; none by default).
@@ -79,7 +80,8 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
     `control_timestep` must equal the agent's cognitive step (domain `cognition.dt`); by
     default it is the domain's (with `domain`) or the suite's (the same 0.1 s). With `domain`,
     another control step is a ValueError. `events`: world events (`hdca_mj.suite.events`),
-    none by default."""
+    none by default. `team_errands`: the errands are the team's (several couriers; each
+    errand served once: `hdca_mj.suite.task.Errands`)."""
     if control_timestep is None:
         control_timestep = (domain.param("cognition", "dt") if domain is not None
                             else suite.courier.DEFAULT_CONTROL_TIMESTEP)
@@ -91,7 +93,8 @@ def make_env(start: Any, n_robots: int = 1, time_limit: float = DEFAULT_TIME_LIM
                                    "time_limit": time_limit, "start_yaw": start_yaw,
                                    "control_timestep": control_timestep,
                                    "terminate_when_done": False, "world": world,
-                                   **({"events": list(events)} if events else {})})
+                                   **({"events": list(events)} if events else {}),
+                                   **({"team_errands": True} if team_errands else {})})
     if domain is not None:
         check_control_step(env, domain)
     return env

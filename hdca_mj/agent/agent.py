@@ -23,7 +23,7 @@ from typing import Mapping
 import numpy as np
 
 from hdca_mj.agent import (automaton, cognition, deliberation, kernels, learning, mechanisms,
-                           navigation, perception, traffic)
+                           navigation, perception, team, traffic)
 from hdca_mj.agent.automaton import FINISHED, Transition, completion_reset, mode_name
 from hdca_mj.agent.domain import AgentKind, Coefficients, Domain
 
@@ -147,12 +147,24 @@ class HDCAAgent:
         # other couriers; None alone.
         self.traffic: traffic.Traffic | None = None
         self._interrupted: str | None = None
+        # Team errands (`hdca_mj.agent.team`): beliefs about teammates; None alone.
+        self.team: team.TeamBeliefs | None = (team.TeamBeliefs(self)
+                                              if getattr(self, "in_team", False) else None)
         self._position = [0.0, 0.0]
         self._home: tuple[float, float] | None = None   # the first observed position
         self._trace_t: list[float] = []
         self._trace_x: list[float] = []          # every tick's state vector, one after another
         self._trace_mode: list[int] = []
         self._trace_pos: list[list[float]] = []
+
+    def join_team(self) -> None:
+        """The errands are the team's: this agent keeps beliefs about its teammates
+        (`hdca_mj.agent.team`; the domain's `[team]`)."""
+        if "team" not in self.domain.parameters:
+            raise ValueError(f"team errands need the domain's [team] parameters "
+                             f"({self.domain.path})")
+        self.in_team = True
+        self.team = team.TeamBeliefs(self)
 
     @property
     def finished(self) -> bool:
@@ -206,6 +218,10 @@ class HDCAAgent:
             event = self.perception.update(observation, self.time)
             if event is not None and self.mode is not None and not self.finished:
                 self.interrupt(event)
+        if self.team is not None:             # team errands: what the teammates say
+            event = self.team.update(observation, self.time)
+            if event is not None and self.mode is not None and not self.finished:
+                self.interrupt(event)
         cause = automaton.discrete_guard(self.mode, newly, self._interrupted)
         if (cause == "start" and self._graded_on
                 and self.time < self._graded_params[1] - 1e-9):
@@ -222,6 +238,8 @@ class HDCAAgent:
                 self.cognition.step(self.state, self.mode)
             if self.perception is not None:
                 self.perception.feed(self.state)
+            if self.team is not None:
+                self.team.feed(self.state)
             if self.mode is not None:      # (None: settling at the start, graded_ground)
                 cause = automaton.continuous_guard(self.state.intentions, self.mode,
                                                    self._remaining)
@@ -239,6 +257,11 @@ class HDCAAgent:
             return np.zeros(3)
         if self.finished or self.mode is None:
             return np.zeros(3)
+        if self.team is not None:       # a teammate's claim comes first: stand, idle
+            standing = self.team.yields()
+            self.team.count(not standing)
+            if standing:
+                return np.zeros(3)
         return self.drive_to(observation, self.approach_xy[self.mode],
                              service=distances[self.mode] < self._service_radius
                              and (self.perception is None
@@ -272,6 +295,9 @@ class HDCAAgent:
             if self.perception is not None:
                 world = {"deferred": self.perception.believed("defer"),
                          "unavailable": self.perception.believed("preclude")}
+            if self.team is not None:          # tasks a teammate has taken: after the rest
+                world["deferred"] = sorted(set(world.get("deferred", ()))
+                                           | set(self.team.deferred()))
             plan = deliberation.deliberate(
                 state.intentions, remaining, self.done, self.coefficients.redundancy,
                 distances, kind.distance_bias, kind.minimal_effort, self.deliberation,
@@ -294,6 +320,8 @@ class HDCAAgent:
             for a in effort:
                 state.intentions[a] = self.deliberation.precluded_level
             options = deliberation.candidates(state.intentions, remaining)
+        if self.team is not None:
+            options = self.team.unclaimed(options)
         new = automaton.next_mode(state.intentions, options)
         if new != self.mode or plan is not None or force_deliberation:
             tasks = self.domain.tasks
@@ -307,6 +335,8 @@ class HDCAAgent:
                 plan.tie_break_decided if plan else None))
         if new != self.mode:
             self.mode = new
+            if self.team is not None:
+                self.team.committed(new, self.time)
             if new == FINISHED:
                 self.finish_time = self.time
             self.navigator.forget_route()  # planned on the next drive

@@ -425,6 +425,22 @@ class _Traffic(Strict):
     intersection_radius: _NonNegative
 
 
+class _RangeParam(Strict):
+    """A range in m (> 0), or "always"."""
+
+    value: Literal["always"] | Annotated[FiniteFloat, rule(lambda v: v > 0, lambda v: (
+        f"{v!r}: a range in m > 0, or \"always\""))]
+    unit: str
+    why: str
+
+
+class _Team(Strict):
+    communication: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0 (off), 1 (on)")
+    communication_range: _RangeParam
+    claimed_intention: _param(lambda v: v <= 0, "{:g}: must be <= 0 (a task a teammate "
+                              "has taken is not driven up by it)")
+
+
 class _GradedGround(Strict):
     length_scale: _Positive
     settle_time: _Positive
@@ -478,6 +494,8 @@ class _DomainFile(Strict):
     graded_ground: _GradedGround | None = None
     # Optional: several couriers in one world need it (hdca_mj/agent/traffic.py).
     traffic: _Traffic | None = None
+    # Optional: team errands need it (hdca_mj/agent/team.py).
+    team: _Team | None = None
 
 
 def _parameter(p: _Param, name: str) -> Parameter:
@@ -504,10 +522,15 @@ def _build(raw: Mapping, path: Path) -> Domain:
                                  parameters["coefficients"])
     parameters["links"] = _links(m.links, coefficients, tasks, desires, tuple(targets),
                                  task_desire, redundancy)
-    for section in (*_SECTIONS, "graded_ground", "traffic"):
+    for section in (*_SECTIONS, "graded_ground", "traffic", "team"):
         if getattr(m, section) is not None:
             parameters[section] = {n: _parameter(p, f"{section}.{n}")
                                    for n, p in getattr(m, section)}
+    if m.team is not None:        # "always" is an infinite range
+        r = m.team.communication_range
+        parameters["team"]["communication_range"] = Parameter(
+            "team.communication_range", math.inf if r.value == "always" else r.value,
+            r.unit, r.why)
     from hdca_mj.agent import stability
     problem_ = stability.check(coefficients, parameters["cognition"]["dt"].value, tasks,
                                desires)

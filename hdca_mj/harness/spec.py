@@ -71,7 +71,11 @@ def experiment_path(name_or_path: str | Path) -> Path:
 
 
 def available_experiments() -> list[str]:
-    return sorted(p.stem for p in data_dir("experiments").glob("*.toml"))
+    """The shipped experiments of one courier (team experiments, with a `[team]` table,
+    are `hdca_mj.harness.team`'s)."""
+    from hdca_mj.harness.team import is_team_experiment
+    return sorted(p.stem for p in data_dir("experiments").glob("*.toml")
+                  if not is_team_experiment(p))
 
 
 class _ExperimentTable(Strict):

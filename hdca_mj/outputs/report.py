@@ -1,6 +1,7 @@
 """Markdown reports of experiments and of `hdca reproduce`; atomic text writes."""
 from __future__ import annotations
 
+import math
 import re
 
 
@@ -164,7 +165,8 @@ def parameters_markdown(parameters) -> str:
     `Domain.all_parameters()` or `hdca_mj.suite.events.documented_parameters()`; the
     documentation's parameters page (docgen/gen_parameters.py) uses it too."""
     lines = ["| parameter | value | unit | why |", "|---|---|---|---|"]
-    lines += [f"| `{p.name}` | {p.value:g} | {p.unit} | {p.why} |" for p in parameters]
+    lines += [f"| `{p.name}` | {'always' if p.value == math.inf else format(p.value, 'g')} "
+              f"| {p.unit} | {p.why} |" for p in parameters]
     return "\n".join(lines) + "\n"
 
 

@@ -36,7 +36,8 @@ _DEFAULT_TIME_LIMIT = DEFAULT_TIME_LIMIT
 # so that an agent's cognition runs at world time (tests/test_policy.py checks they agree).
 DEFAULT_CONTROL_TIMESTEP = 0.1
 _TASK_KWARGS = ("start", "n_robots", "start_yaw", "control_timestep", "service_radius",
-                "terminate_when_done", "normalized_actions", "world", "events")
+                "terminate_when_done", "normalized_actions", "world", "events",
+                "team_errands")
 
 __all__ = ["DEFAULT_CONTROL_TIMESTEP", "DEFAULT_TIME_LIMIT", "Errands", "MAX_ROBOTS", "Physics", "SUITE",
            "check_start", "errands", "get_model_and_assets", "parse_events"]
@@ -109,7 +110,9 @@ def errands(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None
     episode), control_timestep (s, default 0.1 = the HDCA domain's cognition.dt, a whole
     multiple of 0.005), service_radius (m, default 1.2), terminate_when_done (default True),
     normalized_actions (default False: wheel speeds; True: (v, omega, service) in [-1, 1]),
-    events (default none: a list of world events, see `hdca_mj.suite.events`).
+    events (default none: a list of world events, see `hdca_mj.suite.events`),
+    team_errands (default False; with several couriers, True: each errand is served once,
+    for the team: `Errands`).
     `random`: a seed or `np.random.RandomState` for the random start heading and point.
     """
     unknown = sorted(set(task_kwargs) - set(_TASK_KWARGS))

@@ -239,6 +239,14 @@ class Errands(base.Task):
     apart near it (`start_points`), and `start` and `start_yaw` may be lists, one per
     courier. With one courier none of this exists: the observation is the paper's.
 
+    Team errands (`team_errands=True`, several couriers): the errands are the team's. Each
+    errand is served once, by whichever courier serves it first: `errands_done` is the
+    team's (every row the same) and a courier asking at a target whose errand another
+    courier has served gets no service; it is told so by one more entry, `team_served`
+    (n, T: 1.0 where this courier asked at a target whose errand a teammate has served).
+    The task lists every service (`served`) and every refused visit (`duplicates`). A
+    courier may still serve its own errand twice (the paper's redundant tasks).
+
     ## Cameras
 
         | name            | kind                                                              |
@@ -273,9 +281,13 @@ class Errands(base.Task):
     def __init__(self, physics, start=None, start_yaw=None,
                  service_radius=_DEFAULT_SERVICE_RADIUS,
                  terminate_when_done=True, normalized_actions=False, random=None,
-                 events=()):
+                 events=(), team_errands=False):
         """Checks the settings against the world in `physics` (ValueError when bad)."""
         self._n = physics.n_couriers()
+        if not isinstance(team_errands, (bool, np.bool_)):
+            raise ValueError(f"team_errands {team_errands!r}: valid choices are True, False")
+        # Team errands (several couriers): each errand is served once, for the team.
+        self._team = bool(team_errands) and self._n > 1
         if start is None:                                 # the world's default start
             start = physics.world.default_start
         events = parse_events(events, world=physics.world)
@@ -366,6 +378,8 @@ class Errands(base.Task):
             ("courier_heading", np.float64, (n - 1,)),
             ("courier_velocity", np.float64, (n - 1, 2)),
             ("target_busy", np.float64, (nt,)),
+        ]) + ([] if not self._team else [
+            ("team_served", np.float64, (nt,)),
         ]))
         self._refused = np.zeros((n, nt))
         self._flat = {}                   # `observation_flat`'s bound arguments, per (K, E)
@@ -378,6 +392,11 @@ class Errands(base.Task):
         self._carrying[:] = self._layout.initial_carrying
         self._reward = 0.0          # cached: errands change only when serviced
         self._all_done = False
+        if self._team:
+            self._done_by = [-1] * len(self._layout.errands)   # the courier that served it
+            self._team_served = [[0.0] * len(self._layout.targets) for _ in range(self._n)]
+            self.served = []        # every service: {errand, target, courier, time}
+            self.duplicates = []    # every refused visit: {errand, target, courier, time}
 
     @property
     def n_robots(self):
@@ -500,6 +519,13 @@ class Errands(base.Task):
         if holders is not None:
             holders.release(near.tolist(), (self._serviced > 0).tolist(), self._rest_ticks)
         for k, i in zip(*np.nonzero(hits)):
+            errand = self._layout.target_errand[i]
+            if self._team and self._done_by[errand] not in (-1, k):
+                # A teammate has served this errand: no service, and the courier is told so.
+                if not self._team_served[k][i]:
+                    self._team_served[k][i] = 1.0
+                    self.duplicates.append(self._service_entry(errand, i, k, now))
+                continue
             if self._world is not None:
                 code = self._world.refusal(int(i), now)
                 if code:
@@ -508,8 +534,13 @@ class Errands(base.Task):
             if holders is not None and not holders.may_serve(int(k), int(i)):
                 continue
             self._serviced[k, i] = 1.0
-            errand = self._layout.target_errand[i]
-            self._errands_done[k, errand] = 1.0
+            if self._team:        # the team's errand: done for every courier's row
+                self._errands_done[:, errand] = 1.0
+                if self._done_by[errand] == -1:
+                    self._done_by[errand] = int(k)
+                self.served.append(self._service_entry(errand, i, k, now))
+            else:
+                self._errands_done[k, errand] = 1.0
             item = self._layout.errand_item[errand]
             effect, amount = self._layout.errand_effect[errand]
             if effect == "set":
@@ -518,6 +549,16 @@ class Errands(base.Task):
                 self._carrying[k, item] += amount
         self._reward = float(self._errands_done.mean())
         self._all_done = bool(self._errands_done.all())
+
+    def _service_entry(self, errand, target, courier, now):
+        return {"errand": self._layout.errands[errand],
+                "target": list(self._layout.targets)[target], "courier": int(courier),
+                "time": round(float(now), 6)}
+
+    @property
+    def team_errands(self):
+        """True when the errands are the team's (several couriers, `team_errands`)."""
+        return self._team
 
     def get_observation(self, physics):
         # One fresh array holds the whole observation: one record per courier (a structured
@@ -567,6 +608,8 @@ class Errands(base.Task):
                                                                math.sin(yaw), static)
         for k in range(self._n):
             extra[k] += rows[k] + busy[k]
+            if self._team:
+                extra[k] += self._team_served[k]
         flat = np.array(observation_values(physics, _K_NEAREST, extra=extra))
         rows_ = np.frombuffer(flat, self._row_dtype, self._n)
         names = self._row_dtype.names
