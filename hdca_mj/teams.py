@@ -135,6 +135,9 @@ def team_record(domain: Domain, kind: str, starts, env, agents, results, communi
         "tasks_done_twice": len(twice), "done_twice": twice,
         "duplicate_visits": duplicates,
         "redundant_count": sum(r.record["redundant_count"] for r in results),
+        # A second task of one errand served by the courier that served the first (the
+        # paper's redundant pen task; the suite serves a courier's own errand again).
+        "served_twice_by_one": len(served) - len(first),
         "idle_s": idle,
         "served_by": {e: {"courier": s["courier"], "target": s["target"], "time": s["time"]}
                       for e, s in sorted(first.items())},

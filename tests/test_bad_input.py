@@ -85,6 +85,22 @@ route = [[0.0, 6.0]]
 starts = [[0.0, 4.0]]
 time_limit = 3.0
 """
+# A team experiment (hdca_mj.harness.team), for its bad-input rows (all fail on validation).
+TEAM = """
+[team]
+agents = ["AR"]
+sizes = [1, 2]
+start_sets = 1
+time_limit = 3.0
+
+[[claims]]
+id = "none"
+claim = "no errand twice"
+predicate = "no_task_twice"
+agent = "AR"
+size = 2
+at_least = 1.0
+"""
 # A longer experiment, for signals to arrive while workers run.
 SLOW = TINY.replace('starts = ["I12"]', 'starts = "intersections"').replace(
     "time_limit = 3.0", "time_limit = 40.0")
@@ -327,6 +343,23 @@ CASES = [
     Case("resumed run file without status", EXP_E + ["--resume"], exp(), code=1,
          before=EXP_E, after={"o/e.runs/ABI__I12__seed0.json": '{"agent": "ABI"}'},
          words=("1 test runs (1 reused, 1 discarded",), absent=()),
+    # ---- team errands (tasks/*.toml [team], experiments/team_*.toml)
+    Case("team communication not 0 or 1", RUN_D,
+         dom(('communication = { value = 1, unit = "1"', 'communication = { value = 2, unit = "1"')),
+         words=("d.toml", "team.communication", "valid choices are 0 (off), 1 (on)")),
+    Case("team claim that excites", RUN_D,
+         dom(('claimed_intention = { value = -0.2', 'claimed_intention = { value = 0.1')),
+         words=("d.toml", "team.claimed_intention", "must be <= 0")),
+    Case("team range neither metres nor always", RUN_D,
+         dom(('communication_range = { value = "always"', 'communication_range = { value = -3')),
+         words=("d.toml", "team.communication_range", "a range in m > 0, or \"always\"")),
+    Case("team experiment with an unknown agent", EXP_E, {"e.toml": TEAM.replace('"AR"', '"AX"')},
+         words=("e.toml", "team.agents[0]", "'AX'", "valid choices are")),
+    Case("team experiment with an unknown predicate", EXP_E,
+         {"e.toml": TEAM.replace('"no_task_twice"', '"fastest"')},
+         words=("e.toml", "claims[0].predicate", "no_task_twice")),
+    Case("team experiment with --world", EXP_E + ["--world", "clinic"], {"e.toml": TEAM},
+         words=("e.toml", "takes --out and --workers only")),
     # ---- signals: one line, 130/143, no temp files, no worker tracebacks
     Case("SIGINT with 2 workers", EXP_E + ["--workers", "2"], exp(base=SLOW), code=130,
          mode="sigint", words=("interrupted",), absent=("o/e.json",)),

@@ -27,7 +27,7 @@ from pydantic import Discriminator, Field, Tag, create_model, model_validator
 
 from hdca_mj.agent.mechanisms import Mechanisms, Switches
 from hdca_mj.util.resources import data_dir
-from hdca_mj.util.schema import FiniteFloat, Strict, parse, problem, rule
+from hdca_mj.util.schema import FiniteFloat, Strict, is_finite_real, parse, problem, rule
 
 ACTIVATION_BOUND = 10.0
 LEARNING_KINDS = ("hebbian", "bi")
@@ -428,8 +428,8 @@ class _Traffic(Strict):
 class _RangeParam(Strict):
     """A range in m (> 0), or "always"."""
 
-    value: Literal["always"] | Annotated[FiniteFloat, rule(lambda v: v > 0, lambda v: (
-        f"{v!r}: a range in m > 0, or \"always\""))]
+    value: Annotated[Any, rule(lambda v: v == "always" or (is_finite_real(v) and v > 0),
+                               lambda v: f"{v!r}: a range in m > 0, or \"always\"")]
     unit: str
     why: str
 

@@ -17,7 +17,9 @@ served. Two beliefs per task, both BDI elements of this agent:
   * B_a, "task a done": a teammate's report that it has done task a sets this courier's
     own done belief (the completion reset, without a completion of its own), and so does
     the suite's `team_served` (the courier asked at a target whose errand a teammate has
-    served: it is told so at the desk). A done belief of the current task interrupts it.
+    served: it is told so at the desk). A done belief of the current task, or of a task
+    redundant with it, interrupts it (deliberation then decides, AR's minimal-effort rule
+    precluding the redundant one; eq. 5's redundant links act on it too).
 
 What a courier says (`message`) reaches its teammates through a `Channel` (the domain's
 `[team]`: `communication` on or off, `communication_range` in m or "always"), once per
@@ -59,6 +61,7 @@ class TeamBeliefs:
         self.standing_ticks = 0                            # ticks idle, yielding a task
         self.working_ticks = 0                             # ticks driving for a task
         self.log: list[dict] = []
+        self._yielded_for: int | None = None     # the task this courier yields (once)
 
     # ---------------------------------------------------------------- communication
     def message(self) -> dict:
@@ -96,7 +99,8 @@ class TeamBeliefs:
             self.done_by[t] = who
             self.log.append({"time": round(time, 6), "event": "done by teammate",
                              "task": tasks[t], "by": who})
-            if agent.mode == t:
+            if agent.mode is not None and agent.mode in self.errand[t]:
+                # the current task, or one of its errand (deliberation may preclude it)
                 cause = f"done by teammate:{tasks[t]}"
         if newly:
             agent._remaining = np.flatnonzero(~agent.done)
@@ -108,9 +112,12 @@ class TeamBeliefs:
             self.log.append({"time": round(time, 6), "event": "claimed by teammate",
                              "task": tasks[t], "by": self.claimant(t)})
         self.claimed = claimed
-        if (cause is None and agent.mode is not None and agent.mode >= 0
-                and self.yields() and self._others_left()):
+        yielding = self.yields()
+        if (cause is None and yielding and self._yielded_for != agent.mode
+                and self._others_left()):
             cause = f"claimed by teammate:{tasks[agent.mode]}"
+        # (once per task yielded: a re-selection that keeps it stands, not loops)
+        self._yielded_for = agent.mode if yielding else None
         return cause
 
     def claimant(self, task: int) -> int | None:

@@ -200,7 +200,8 @@ def groups(runs: list[dict]) -> list[dict]:
             "tasks_done_twice_mean": _round(_mean([r["tasks_done_twice"] for r in rs])),
             "runs_without_twice": sum(r["tasks_done_twice"] == 0 for r in rs),
             "idle_mean_s": _round(_mean([_mean(r["idle_s"]) for r in rs])),
-            "redundant_mean": _round(_mean([r["redundant_count"] for r in rs]))})
+            "served_twice_by_one_mean": _round(_mean([r["served_twice_by_one"]
+                                                      for r in rs]))})
     return out
 
 

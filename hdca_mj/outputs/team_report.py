@@ -13,7 +13,7 @@ def groups_table(result: dict) -> str:
     """One row per (agent, couriers, communication): the means over the start sets."""
     lines = ["| agent | couriers | communication | completed | makespan (s) | "
              "total distance (m) | tasks done twice | runs with none twice | "
-             "idle per courier (s) | redundant tasks |",
+             "idle per courier (s) | served twice by one |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for g in result["groups"]:
         comm = ("-" if g["agent"] == "greedy" or g["couriers"] == 1
@@ -23,7 +23,7 @@ def groups_table(result: dict) -> str:
             f"| {g['agent']} | {g['couriers']} | {comm} | {g['completed']}/{g['runs']} | "
             f"{_f(g['makespan_mean_s'])}{sd} | {_f(g['total_distance_mean_m'])} | "
             f"{_f(g['tasks_done_twice_mean'], 2)} | {g['runs_without_twice']}/{g['runs']} | "
-            f"{_f(g['idle_mean_s'])} | {_f(g['redundant_mean'], 2)} |")
+            f"{_f(g['idle_mean_s'])} | {_f(g['served_twice_by_one_mean'], 2)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -52,8 +52,8 @@ def markdown(result: dict) -> str:
              "excluded). Tasks done twice: errands a second courier went to serve after a "
              "teammate had served them (the suite served each once). Idle: time a courier "
              "stood yielding a teammate's task, plus the time from its finish to the "
-             "makespan. Redundant tasks: a courier serving a second task of one errand "
-             "itself (the paper's redundant pen task).", "",
+             "makespan. Served twice by one: a courier serving a second task of one errand "
+             "itself (the paper's redundant pen task; the suite serves it).", "",
              "## Figures", "", groups_table(result), "## Claims", "",
              claims_table(result)]
     prov = result.get("provenance")
