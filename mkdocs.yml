@@ -79,6 +79,7 @@ nav:
       - The clinic: guide/clinic.md
       - World events and interruptions: guide/events.md
       - Couriers together: guide/couriers.md
+      - A team of couriers: guide/team.md
       - Sweeps and the atlas: guide/sweeps.md
       - Reliability, bad input, resume, provenance: guide/reliability.md
       - The viewer: guide/viewer.md
@@ -100,6 +101,7 @@ nav:
       - Geography: results/geography.md
       - Interruptions: results/interruptions.md
       - The clinic: results/clinic.md
+      - A team of couriers: results/team.md
       - Sweeps and the atlas: results/atlas.md
       - Speed: results/speed.md
   - API reference: reference/

@@ -22,7 +22,7 @@ REGENERABLE = {
     "ablations": {"ablations": "ablations.md (`hdca ablate --out OUT_DIR`)"},
     "atlas": {"atlas": "atlas.md (`hdca sensitivity --out OUT_DIR`)"},
 }
-ORDER = ("results", "robust", "ablations", "geography", "interruptions", "clinic", "atlas",
+ORDER = ("results", "robust", "ablations", "geography", "interruptions", "clinic", "team", "atlas",
          "speed")
 
 
