@@ -41,13 +41,18 @@ def random_starts(n: int, seed: int, world: Any = None) -> list[str]:
 
 def run_team(domain: Domain, kind: str, starts: Sequence[Any], *, world: Any = None,
              communication: bool | None = None, time_limit: float = 600.0,
-             start_yaw: Any = 0.0) -> tuple[dict, list[rollout.RunResult]]:
+             start_yaw: Any = 0.0, coefficients=None, hebbian_c1: float | None = None,
+             agents_out: list | None = None) -> tuple[dict, list[rollout.RunResult]]:
     """One team run: len(starts) couriers of `kind` (an agent kind of the domain, or
     "greedy": the centralised baseline) sharing the domain's errands in `world`.
 
     `communication`: the team beliefs' messages on or off (None: the domain's
     `team.communication`; the baseline has none). One courier runs alone (its record is
-    the lone courier's). Returns (the team record, each courier's RunResult)."""
+    the lone courier's). Returns (the team record, each courier's RunResult).
+
+    `coefficients` (every HDCA courier's, copied; None: its kind's) and `hebbian_c1`
+    (Hebbian learning at every tick, as in HBI training) are for team training;
+    `agents_out`, a list, receives the agents (their learned coefficients)."""
     n = len(starts)
     if communication is None:
         communication = bool(domain.param("team", "communication"))
@@ -62,13 +67,19 @@ def run_team(domain: Domain, kind: str, starts: Sequence[Any], *, world: Any = N
                   for k in range(n)]
         on_step = None
     else:
-        agents = [rollout.make_agent(domain, kind, world_map, courier=k) for k in range(n)]
+        agents = [rollout.make_agent(domain, kind, world_map, courier=k,
+                                     hebbian_c1=hebbian_c1,
+                                     coefficients=(None if coefficients is None
+                                                   else coefficients.copy()))
+                  for k in range(n)]
         if n > 1:
             for a in agents:
                 a.join_team()
         on_step = (team.Channel(agents, domain.param("team", "communication_range"))
                    if n > 1 and communication else None)
     outcome = rollout.rollout(env, agents, on_step)
+    if agents_out is not None:
+        agents_out.extend(agents)
     results = []
     for k, a in enumerate(agents):
         record = rollout.run_record(a, starts[k], outcome, k)

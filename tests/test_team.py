@@ -160,3 +160,13 @@ def test_the_channel_reaches_only_teammates_in_range(domain):
     assert a.team.heard == {}                         # 12 m apart: out of range
     Channel([a, b], range_m=math.inf).exchange([[0.0, 0.0, 0.0], [12.0, 0.0, 0.0]])
     assert a.team.heard[1]["task"] == domain.tasks.index("GetChild")
+
+
+@pytest.mark.slow
+def test_team_hbi_training_sums_the_teams_hebbian_increments():
+    from hdca_mj.studies import team_learning
+    coefficients, log, domain = team_learning.train_team(max_runs=1, progress=lambda s: None)
+    assert len(log) == 1 and log[0]["status"] == "completed"
+    assert not (coefficients.sigma == domain.coefficients.sigma).all()   # Hebbian learned
+    if not log[0]["criterion_met"]:                                       # BI strengthened
+        assert (abs(coefficients.belief) >= abs(domain.coefficients.belief)).all()

@@ -280,7 +280,8 @@ def run(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
         "groups": groups(runs),
         "claims": [evaluate(c, runs, exp.spec.baseline) for c in exp.claims],
         "runs": runs,
-        "provenance": provenance.record({"experiment": exp.path, "domain": exp.domain.path}),
+        "provenance": provenance.record({"experiment": exp.path, "domain": exp.domain.path,
+                                         "world": provenance.world_file(exp.spec.world)}),
     }
     write_json_atomic(out / f"{exp.name}.json", result)
     write_text_atomic(out / f"{exp.name}.md", team_report.markdown(result))
