@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from hdca_mj.agent.domain import load_domain
+from hdca_mj.outputs.report import parameter_value
 from hdca_mj.suite import events
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +40,7 @@ def test_parameters_page_lists_every_parameter_of_every_domain(parameters_page):
         d = load_domain(path)
         section = parameters_page.split(f"## Domain `{d.name}`", 1)[1].split("\n## ", 1)[0]
         for p in d.all_parameters():
-            row = f"| `{p.name}` | {p.value:g} | {p.unit} | {p.why} |"
+            row = f"| `{p.name}` | {parameter_value(p.value)} | {p.unit} | {p.why} |"
             assert row in section, f"parameters page, {d.name}: missing or stale row {p.name}"
 
 

@@ -159,14 +159,20 @@ def reproduce_markdown(results: list[dict], extras: dict) -> str:
     return "\n".join(out)
 
 
+def parameter_value(value) -> str:
+    """A parameter's value as the tables print it: `g` format, an infinite range (a
+    `[team]` communication_range of "always") as "always"."""
+    return "always" if value == math.inf else format(value, "g")
+
+
 def parameters_markdown(parameters) -> str:
     """Reconstructed parameters as the Markdown table `hdca params` prints (one row each:
     name, value, unit, why). `parameters`: anything with those four attributes, such as
     `Domain.all_parameters()` or `hdca_mj.suite.events.documented_parameters()`; the
     documentation's parameters page (docgen/gen_parameters.py) uses it too."""
     lines = ["| parameter | value | unit | why |", "|---|---|---|---|"]
-    lines += [f"| `{p.name}` | {'always' if p.value == math.inf else format(p.value, 'g')} "
-              f"| {p.unit} | {p.why} |" for p in parameters]
+    lines += [f"| `{p.name}` | {parameter_value(p.value)} | {p.unit} | {p.why} |"
+              for p in parameters]
     return "\n".join(lines) + "\n"
 
 
