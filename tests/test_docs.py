@@ -75,7 +75,8 @@ def test_every_measured_page_says_which_command_and_commit():
     pages = gen.pages()
     expected = {"results/index.md", "results/robust.md", "results/ablations.md",
                 "results/geography.md",
-                "results/interruptions.md", "results/clinic.md", "results/atlas.md",
+                "results/interruptions.md", "results/clinic.md", "results/team.md",
+                "results/atlas.md",
                 "results/speed.md"}
     assert set(pages) == expected
     nav = (ROOT / "mkdocs.yml").read_text()

@@ -26,8 +26,8 @@ from hdca_mj.harness.spec import load_experiment
 from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
 
 # The team's training starts: section 5.3's [0, 4] and the intersection farthest from it
-# (the office's opposite corner), so the two couriers' demonstrations differ.
-TRAIN_STARTS = ("0,4", "I03")
+# (the office's north-east corner, [18, 18]), so the two couriers' demonstrations differ.
+TRAIN_STARTS = ("0,4", "18,18")
 
 
 def _set_counts(record: dict, domain) -> list[int]:
