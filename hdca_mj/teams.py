@@ -42,7 +42,8 @@ def random_starts(n: int, seed: int, world: Any = None) -> list[str]:
 def run_team(domain: Domain, kind: str, starts: Sequence[Any], *, world: Any = None,
              communication: bool | None = None, time_limit: float = 600.0,
              start_yaw: Any = 0.0, coefficients=None, hebbian_c1: float | None = None,
-             agents_out: list | None = None) -> tuple[dict, list[rollout.RunResult]]:
+             agents_out: list | None = None, done_errand: bool = False
+             ) -> tuple[dict, list[rollout.RunResult]]:
     """One team run: len(starts) couriers of `kind` (an agent kind of the domain, or
     "greedy": the centralised baseline) sharing the domain's errands in `world`.
 
@@ -52,7 +53,9 @@ def run_team(domain: Domain, kind: str, starts: Sequence[Any], *, world: Any = N
 
     `coefficients` (every HDCA courier's, copied; None: its kind's) and `hebbian_c1`
     (Hebbian learning at every tick, as in HBI training) are for team training;
-    `agents_out`, a list, receives the agents (their learned coefficients)."""
+    `agents_out`, a list, receives the agents (their learned coefficients).
+    `done_errand`: a teammate's done report covers its task's errand (every task of the
+    redundancy set; `hdca_mj.agent.team`)."""
     n = len(starts)
     if communication is None:
         communication = bool(domain.param("team", "communication"))
@@ -74,7 +77,7 @@ def run_team(domain: Domain, kind: str, starts: Sequence[Any], *, world: Any = N
                   for k in range(n)]
         if n > 1:
             for a in agents:
-                a.join_team()
+                a.join_team(done_errand)
         on_step = (team.Channel(agents, domain.param("team", "communication_range"))
                    if n > 1 and communication else None)
     outcome = rollout.rollout(env, agents, on_step)

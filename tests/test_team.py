@@ -170,3 +170,14 @@ def test_team_hbi_training_sums_the_teams_hebbian_increments():
     assert not (coefficients.sigma == domain.coefficients.sigma).all()   # Hebbian learned
     if not log[0]["criterion_met"]:                                       # BI strengthened
         assert (abs(coefficients.belief) >= abs(domain.coefficients.belief)).all()
+
+
+def test_done_errand_covers_the_redundancy_set(domain):
+    sc, ao = domain.tasks.index("GetPensFromSC"), domain.tasks.index("GetPensFromAO")
+    task_only, errand = _agent(domain), _agent(domain)
+    errand.join_team(done_errand=True)
+    for a in (task_only, errand):
+        a.team.hear(_message(domain, 1, done=["GetPensFromSC"]))
+        a.team.update({}, 1.0)
+        assert a.state.beliefs[sc] > 0
+    assert not task_only.state.beliefs[ao] > 0 and errand.state.beliefs[ao] > 0

@@ -148,8 +148,9 @@ class HDCAAgent:
         self.traffic: traffic.Traffic | None = None
         self._interrupted: str | None = None
         # Team errands (`hdca_mj.agent.team`): beliefs about teammates; None alone.
-        self.team: team.TeamBeliefs | None = (team.TeamBeliefs(self)
-                                              if getattr(self, "in_team", False) else None)
+        self.team: team.TeamBeliefs | None = (
+            team.TeamBeliefs(self, getattr(self, "_done_errand", False))
+            if getattr(self, "in_team", False) else None)
         self._position = [0.0, 0.0]
         self._home: tuple[float, float] | None = None   # the first observed position
         self._trace_t: list[float] = []
@@ -157,14 +158,14 @@ class HDCAAgent:
         self._trace_mode: list[int] = []
         self._trace_pos: list[list[float]] = []
 
-    def join_team(self) -> None:
+    def join_team(self, done_errand: bool = False) -> None:
         """The errands are the team's: this agent keeps beliefs about its teammates
         (`hdca_mj.agent.team`; the domain's `[team]`)."""
         if "team" not in self.domain.parameters:
             raise ValueError(f"team errands need the domain's [team] parameters "
                              f"({self.domain.path})")
-        self.in_team = True
-        self.team = team.TeamBeliefs(self)
+        self.in_team, self._done_errand = True, bool(done_errand)
+        self.team = team.TeamBeliefs(self, self._done_errand)
 
     @property
     def finished(self) -> bool:

@@ -17,7 +17,9 @@ served. Two beliefs per task, both BDI elements of this agent:
   * B_a, "task a done": a teammate's report that it has done task a sets this courier's
     own done belief (the completion reset, without a completion of its own), and so does
     the suite's `team_served` (the courier asked at a target whose errand a teammate has
-    served: it is told so at the desk). A done belief of the current task, or of a task
+    served: it is told so at the desk); with `done_errand` (a team experiment's switch, off
+    by default) the report covers every task of its redundancy set. A done belief of the
+    current task, or of a task
     redundant with it, interrupts it (deliberation then decides, AR's minimal-effort rule
     precluding the redundant one; eq. 5's redundant links act on it too).
 
@@ -42,8 +44,10 @@ BELIEVED, NOT_BELIEVED = 10.0, -10.0
 class TeamBeliefs:
     """One courier's beliefs about its teammates."""
 
-    def __init__(self, agent):
+    def __init__(self, agent, done_errand: bool = False):
         self.agent = agent
+        # True: a done report covers the task's errand (every task of its redundancy set)
+        self.done_errand = bool(done_errand)
         domain = agent.domain
         n = len(domain.tasks)
         self.coefficient = float(domain.param("team", "claimed_intention"))     # 1/s
@@ -92,6 +96,8 @@ class TeamBeliefs:
                 row = row[agent.target_rows]
             newly += [(int(t), "desk") for t in np.flatnonzero(row > 0.5).tolist()]
         cause = None
+        if self.done_errand:
+            newly = [(u, who) for t, who in newly for u in self.errand[t]]
         for t, who in newly:
             if state.beliefs[t] > 0:
                 continue

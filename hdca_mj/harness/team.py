@@ -55,6 +55,7 @@ class _Team(Strict):
     time_limit: FiniteFloat = Field(600.0, gt=0)
     world: str | None = None
     domain: str | None = None
+    done_errand: bool = False
 
 
 class _Claim(Strict):
@@ -145,7 +146,8 @@ def plan(exp: TeamExperiment) -> list[dict]:
                     out.append({"domain": str(exp.domain.path), "world": t.world,
                                 "kind": kind, "starts": starts[:n],
                                 "communication": bool(comm) if hdca and n > 1 else False,
-                                "time_limit": float(t.time_limit), "start_set": s})
+                                "time_limit": float(t.time_limit), "start_set": s,
+                                "done_errand": t.done_errand})
     return out
 
 
@@ -155,7 +157,8 @@ def run_job(job: dict) -> dict:
     domain = _domain(job["domain"])
     record, _ = teams.run_team(domain, job["kind"], job["starts"], world=job["world"],
                                communication=job["communication"],
-                               time_limit=job["time_limit"])
+                               time_limit=job["time_limit"],
+                               done_errand=job.get("done_errand", False))
     record["start_set"] = job["start_set"]
     return record
 
@@ -273,6 +276,7 @@ def run(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
                      "sizes": exp.spec.sizes, "communication": exp.spec.communication,
                      "start_sets": exp.spec.start_sets, "seed": exp.spec.seed,
                      "time_limit_s": exp.spec.time_limit,
+                     "done_errand": exp.spec.done_errand,
                      "communication_range_m": _range(exp.domain),
                      "claimed_intention_per_s": exp.domain.param("team",
                                                                  "claimed_intention")},
