@@ -80,6 +80,7 @@ nav:
       - World events and interruptions: guide/events.md
       - Requests over time: guide/requests.md
       - Couriers together: guide/couriers.md
+      - A team of couriers: guide/team.md
       - Sweeps and the atlas: guide/sweeps.md
       - Reliability, bad input, resume, provenance: guide/reliability.md
       - The viewer: guide/viewer.md
@@ -101,6 +102,7 @@ nav:
       - Geography: results/geography.md
       - Interruptions: results/interruptions.md
       - The clinic: results/clinic.md
+      - A team of couriers: results/team.md
       - Sweeps and the atlas: results/atlas.md
       - Speed: results/speed.md
   - API reference: reference/
