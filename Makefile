@@ -37,7 +37,7 @@ demo: install-dev
 	$(BIN)/hdca reproduce --out $(OUT)
 
 test: install-dev
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
 
 # The PPO smoke test (tests/test_rl.py, marker rl): stable-baselines3 trains on the Gymnasium
 # environment headless. `make test` runs it too where torch is installed, and skips it (one
@@ -48,7 +48,7 @@ test-rl: install-rl
 # The fast tier for the edit-test loop (about 40 s on 2 cores): every test not marked slow, ray
 # or display (markers: pyproject.toml). `make test` and CI run everything.
 check: install-dev
-	$(BIN)/python -m pytest -m "not slow and not ray and not display"
+	$(BIN)/python -m pytest -n 2 --dist loadgroup -m "not slow and not ray and not display"
 
 docs: install-docs
 	DISABLE_MKDOCS_2_WARNING=true NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict

@@ -20,3 +20,19 @@ def reproduction(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     results = experiments.run_experiments(["hebbian", "bi", "hbi"], out, workers=2)
     return {r["experiment"]: r for r in results} | {"_out": out}
+
+
+# `make test` runs the suite on two pytest-xdist workers (`-n 2 --dist loadgroup`). Each test
+# file is one group, so a file's module fixtures are built once; the files that share the
+# session's reproduction, and every test that starts Ray, are one group, so the reproduction
+# is run once and no two Ray clusters start on the machine at the same time.
+SHARED_GROUP = "reproduction-and-ray"
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        shared = ("reproduction" in getattr(item, "fixturenames", ())
+                  or item.get_closest_marker("ray") is not None)
+        group = SHARED_GROUP if shared else item.nodeid.split("::", 1)[0]
+        item.add_marker(pytest.mark.xdist_group(group))
