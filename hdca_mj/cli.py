@@ -614,7 +614,7 @@ def cmd_world_generate(args) -> None:
     from hdca_mj.suite.world import load_world
     path = grid_world(args.rows, args.cols, pitch=args.pitch, hallway_width=args.hallway_width,
                       closed_fraction=args.closed_fraction, seed=args.seed, out_dir=args.out,
-                      name=args.name)
+                      name=args.name, random_targets=args.random_targets)
     w = load_world(path)
     _print(f"wrote {path} and {w.mjcf.name}: {len(w.intersections)} intersections, "
            f"{len(w.hallways)} hallway segments, start {w.default_start}")
@@ -633,6 +633,18 @@ def cmd_sensitivity(args) -> None:
                     address=args.address, resume=args.resume, serial=args.serial, say=_print,
                     seeds=args.seeds, parameters=args.params,
                     experiment_names=args.experiments)
+
+
+def cmd_scenarios(args) -> int:
+    from hdca_mj.studies import scenarios
+    doc = scenarios.run_scenarios(args.spec, Path(args.out), workers=args.workers,
+                                  engine=args.engine, address=args.address,
+                                  resume=args.resume, max_runs=args.max_runs, say=_print)
+    for c in doc["claims"]:
+        a = c["all"]
+        _print(f"  {c['id']}: holds in {a['holds_in']}/{a['of']} scenarios "
+               f"[{a['ci95'][0]:.2f}, {a['ci95'][1]:.2f}]")
+    return 0
 
 
 def _engine_options(sp) -> None:
@@ -969,7 +981,10 @@ def parser() -> argparse.ArgumentParser:
     sp.add_argument("--pitch", type=_positive_float, default=6.0,
                     help="m between intersections")
     sp.add_argument("--hallway-width", type=_positive_float, default=2.0, help="m")
-    sp.add_argument("--name", default=None, help="file names (default: gridNxM[_sS])")
+    sp.add_argument("--random-targets", action="store_true",
+                    help="the five targets on random hallway segments, drawn from --seed "
+                         "(default: the office's places, scaled)")
+    sp.add_argument("--name", default=None, help="file names (default: gridNxM[_sS][_rt])")
     sp.add_argument("--out", required=True, help="output folder")
     sp.set_defaults(func=cmd_world_generate, command="world generate")
 
@@ -978,6 +993,24 @@ def parser() -> argparse.ArgumentParser:
     _engine_options(sp)
     _max_runs_option(sp)
     sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("scenarios", help="where the claims generalize: a scenario file's "
+                        "worlds x priority profiles x realizations, on one job engine")
+    sp.add_argument("spec", help="a scenario file (TOML), or generalize "
+                    "(experiments/scenarios/)")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--workers", type=_positive_int, default=2,
+                    help="worker processes (local) or CPUs of the local Ray instance")
+    sp.add_argument("--engine", choices=["local", "ray"], default="local",
+                    help="local: this process (1 worker) or a process pool; ray: Ray (the "
+                         "sweep extra); the same results on each")
+    sp.add_argument("--address", default=None,
+                    help="with --engine ray: a Ray cluster ('auto', HOST:PORT; default: "
+                         "RAY_ADDRESS, else a local instance)")
+    sp.add_argument("--resume", action="store_true",
+                    help="reuse trainings and runs already written with the same settings")
+    _max_runs_option(sp)
+    sp.set_defaults(func=cmd_scenarios)
 
     sp = sub.add_parser("sensitivity", help="the atlas: every reconstructed parameter x0.8, "
                         "x1.25 against the claims")
@@ -1054,7 +1087,7 @@ def _join_point_values(argv: list[str]) -> list[str]:
 
 # The commands that write an output folder (--out DIR) and those that write an output file.
 _FOLDER_OUTPUTS = ("run", "experiment", "reproduce", "ablate", "stress", "bench",
-                   "world generate", "sweep", "sensitivity")
+                   "world generate", "sweep", "sensitivity", "scenarios")
 _FILE_OUTPUTS = ("train", "video")
 
 

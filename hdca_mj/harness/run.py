@@ -74,13 +74,13 @@ def _pictures(exp: Experiment, result: dict, paths: Mapping[str, dict],
 
 def _result(exp: Experiment, learned: Mapping, by_key: Mapping[str, dict],
             out_dir: Path, paths: Mapping[str, dict] | None = None,
-            noise: Mapping | None = None) -> dict:
+            noise: Mapping | None = None, pictures: bool = True) -> dict:
     from hdca_mj.outputs import report
     result = experiment_result(exp, learned, by_key)
     if noise is not None:        # one realization (`Noise.to_dict()`)
         result["noise"] = dict(noise)
     result["provenance"] = provenance.record(provenance.experiment_inputs(exp))
-    pictures = _pictures(exp, result, paths or {}, out_dir)
+    pictures = _pictures(exp, result, paths or {}, out_dir) if pictures else {}
     schemas.check("experiment", result, str(out_dir / f"{exp.name}.json"))
     write_json_atomic(out_dir / f"{exp.name}.json", result)
     result["pictures"] = pictures
@@ -154,6 +154,7 @@ class Batch:
     learned_paths: dict = dataclasses.field(default_factory=dict)
     noise: Any = None         # hdca_mj.noise.Noise, or None
     label: str = ""           # prefixed to its progress lines (e.g. "r2")
+    pictures: bool = True     # the PNGs beside NAME.md (False: the JSON and Markdown only)
 
 
 def run_batches(batches: list[Batch], workers: int = 1, resume: bool = False,
@@ -193,7 +194,7 @@ def run_batches(batches: list[Batch], workers: int = 1, resume: bool = False,
         for b, exps, given in plans:
             say = progress if not b.label else (lambda s, p=b.label: progress(f"{p}: {s}"))
             finishers.append(_schedule(exps, given, b.out_dir, b.noise, runner, bar, resume,
-                                       say, world, domain_path))
+                                       say, world, domain_path, b.pictures))
         try:
             runner.drain()
         finally:
@@ -203,7 +204,8 @@ def run_batches(batches: list[Batch], workers: int = 1, resume: bool = False,
 
 def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, noise,
               runner: jobs.Dispatcher, bar: Progress, resume: bool,
-              progress: Callable[[str], None], world, domain_path) -> Callable[[], list]:
+              progress: Callable[[str], None], world, domain_path,
+              pictures: bool = True) -> Callable[[], list]:
     """Submits one batch's trainings (each then submits its test runs) to `runner`; returns
     the function that, once the runner is drained, writes and gives the batch's results."""
     noise_dict = None if noise is None else noise.to_dict()
@@ -294,7 +296,7 @@ def _schedule(exps: list[Experiment], given: Mapping[str, dict], out_dir: Path, 
 
     def finish() -> list[dict]:
         return [_result(exp, trainings[exp.name], records[exp.name], out_dir, paths[exp.name],
-                        noise_dict) for exp in exps]
+                        noise_dict, pictures) for exp in exps]
     return finish
 
 

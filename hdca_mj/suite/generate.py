@@ -15,6 +15,12 @@ hallway away (within the 1.2 m service radius for hallways up to 2.4 m wide).
 clinic's `block_closed`), drawn from `seed`, never one with a target or an obstacle and
 never one whose closing would disconnect the hallway graph; the manifest leaves them out.
 
+With `random_targets` the five targets are placed at random instead, from `seed` (a stream
+of its own: the closed hallways of a seed are the same with or without it): each on its own
+hallway segment, drawn without replacement, at a fraction along it uniform in
+[TARGET_FRACTION, 1 - TARGET_FRACTION] (clear of the intersections: a site on a block face),
+on either side; the obstacles then skip the targets' segments, as they do the office's.
+
 Names: intersections `I{r}{c}` (and blocks `block_{r}{c}`) up to 10 x 10 intersections, as
 the shipped worlds; beyond, `I{r:02d}_{c:02d}` (as many digits as the largest index needs),
 unambiguous at any size. The same arguments write the same files, byte for byte.
@@ -31,6 +37,12 @@ from hdca_mj.util.resources import data_dir
 _WALL = 0.1            # m, half the outer walls' thickness
 _OBSTACLE = 0.2        # m, half an obstacle's side (the office's)
 _SERVICE_RADIUS = 1.2  # m, the default service radius: an approach point lies within it
+# Random targets (`random_targets`): the least fraction of a segment between a target and
+# either intersection. 0.3 of the default 6 m pitch is 1.8 m from an intersection's centre,
+# 0.8 m beyond the 2 m hallway's edge: the site is on a block face, and its approach point on
+# the segment, not in the intersection where turning couriers cross.
+TARGET_FRACTION = 0.3
+_TARGET_STREAM = 1     # the seed's second stream: the closures keep the first
 
 
 def _namer(n_rows: int, n_cols: int):
@@ -77,7 +89,7 @@ def _num(v: float) -> str:
 
 def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: float = 2.0,
                closed_fraction: float = 0.0, seed: int = 0, out_dir: "str | Path" = ".",
-               name: str | None = None) -> Path:
+               name: str | None = None, random_targets: bool = False) -> Path:
     """Writes a generated grid office (NAME.xml and NAME.world.toml in `out_dir`, NAME by
     default `grid{n_rows}x{n_cols}` with `_s{seed}` when hallways are closed) and returns
     the manifest's path (`hdca_mj.suite.world.load_world` takes it; so does every command's
@@ -89,7 +101,9 @@ def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: floa
       hallway_width: m, at most 2.4 (the targets are served from the hallway centre line).
       closed_fraction: in [0, 1), the share of hallway segments to close (as many as keep
         the graph connected and leave the targets' and obstacles' hallways open).
-      seed: draws the closed hallways.
+      seed: draws the closed hallways (and, with `random_targets`, the targets).
+      random_targets: the targets on random hallway segments (see the module docstring)
+        instead of the office's places scaled; the name gains `_rt`.
     Raises ValueError on arguments outside these ranges (one line).
     """
     n_rows, n_cols, seed = int(n_rows), int(n_cols), int(seed)
@@ -103,7 +117,10 @@ def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: floa
                          f"+ 0.5 m ({w + 0.5:g})")
     if not 0.0 <= closed_fraction < 1.0:
         raise ValueError(f"grid world: closed fraction {closed_fraction:g}; in [0, 1)")
-    name = name or f"grid{n_rows}x{n_cols}" + (f"_s{seed}" if closed_fraction > 0 else "")
+    random_targets = bool(random_targets)
+    name = name or (f"grid{n_rows}x{n_cols}"
+                    + (f"_s{seed}" if closed_fraction > 0 or random_targets else "")
+                    + ("_rt" if random_targets else ""))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     tag = _namer(n_rows, n_cols)
@@ -142,6 +159,19 @@ def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: floa
     slots = (on_vertical(sr[2], hc[3], 0.5, -1), on_horizontal(hr[1], sc[0], 0.5, -1),
              on_vertical(sr[1], hc[0], 1 / 3, -1), on_vertical(sr[1], hc[0], 2 / 3, +1),
              on_horizontal(hr[0], sc[2], 0.5, -1))
+    if random_targets:
+        rng = np.random.default_rng([seed, _TARGET_STREAM])
+        picked = rng.permutation(len(segments))[:len(slots)].tolist()
+        if len(picked) < len(slots):
+            raise ValueError(f"grid world: {len(segments)} hallway segments; random targets "
+                             f"need at least {len(slots)}")
+        drawn = []
+        for i in picked:
+            (r, c), (r2, c2) = segments[i]
+            t = round(float(rng.uniform(TARGET_FRACTION, 1 - TARGET_FRACTION)), 3)
+            side = 1 if rng.random() < 0.5 else -1
+            drawn.append(on_horizontal(r, c, t, side) if r == r2 else on_vertical(r, c, t, side))
+        slots = tuple(drawn)
     if len(office["targets"]) != len(slots):
         raise ValueError(f"grid world: the office manifest has {len(office['targets'])} "
                          f"targets; the generator places {len(slots)}")
@@ -233,11 +263,13 @@ def grid_world(n_rows: int, n_cols: int, pitch: float = 6.0, hallway_width: floa
     # ------------------------------------------------------------------ the manifest
     start = f"I{tag(0, 0)}"
     lines = [f"# A generated grid office ({n_rows} x {n_cols} intersections, pitch {pitch:g} m, "
-             f"hallways {w:g} m, {len(closed)} closed, seed {seed}):",
+             f"hallways {w:g} m, {len(closed)} closed, seed {seed}"
+             f"{', targets at random' if random_targets else ''}):",
              "# hdca_mj.suite.generate.grid_world. The format: assets/README.md.", "",
              "[world]", f'name = "{name}"', f'mjcf = "{name}.xml"',
              f'description = "A generated {n_rows}x{n_cols} grid of {w:g} m hallways'
-             f' ({len(closed)} closed) around office blocks; the office\'s 5 targets."',
+             f' ({len(closed)} closed) around office blocks; the office\'s 5 targets'
+             f'{" at random (seed " + str(seed) + ")" if random_targets else ""}."',
              f"interior = [[{-half!r}, {-half!r}], [{right + half!r}, {top + half!r}]]",
              f"hallway_width = {w!r}", f"block_length = {2 * block_half!r}", f"pitch = {pitch!r}",
              f'default_start = "{start}"',
