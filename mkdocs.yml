@@ -80,6 +80,7 @@ nav:
       - World events and interruptions: guide/events.md
       - Couriers together: guide/couriers.md
       - Sweeps and the atlas: guide/sweeps.md
+      - Where the claims generalize: guide/scenarios.md
       - Reliability, bad input, resume, provenance: guide/reliability.md
       - The viewer: guide/viewer.md
       - Gymnasium: guide/gymnasium.md
@@ -101,6 +102,7 @@ nav:
       - Interruptions: results/interruptions.md
       - The clinic: results/clinic.md
       - Sweeps and the atlas: results/atlas.md
+      - Where the claims generalize: results/generalize.md
       - Speed: results/speed.md
   - API reference: reference/
   - Changelog: changelog.md

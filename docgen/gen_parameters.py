@@ -119,6 +119,15 @@ def page(root: Path = ROOT) -> str:
             "shortest-path legs from the start through every task's target in the domain's "
             "list order and speed the domain's `navigation.speed`: "
             f"{len(rows)} entries.", "",
+            report.parameters_markdown(rows)]
+    from hdca_mj.studies.scenarios import spec as scenarios_spec
+    rows = scenarios_spec.documented_parameters()
+    out += ["## Near-equal priority profiles (`experiments/scenarios/generalize.toml`) "
+            "{#scenarios}", "",
+            "The priority profiles of `hdca scenarios` (`hdca_mj/studies/scenarios/`; not in "
+            "the paper, whose experiments have one profile): each initial intention uniform "
+            "within a half width of the mean of the domain file's own, rounded to a "
+            f"resolution: {len(rows)} entries.", "",
             report.parameters_markdown(rows),
             "## Worlds (`assets/*.world.toml`) {#worlds}", "",
             "A world manifest is geometry and the errand catalogue in SI units, not "

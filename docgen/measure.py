@@ -15,6 +15,9 @@ whose inputs are missing is left alone, with one line saying so.
     atlas      OUT_DIR/atlas.md               -> its text without the title (atlas.json
                                                  has no provenance: the commit is the
                                                  checkout's at regeneration time, said so)
+    generalize OUT_DIR/scenarios.json         -> scenarios.md's text without the title
+                                                 (hdca scenarios; its headings one level
+                                                 down)
 """
 from __future__ import annotations
 
@@ -81,7 +84,21 @@ def atlas(out: Path) -> tuple[str, str, str] | None:
             "regenerated: atlas.json records no commit)")
 
 
-BUILDERS = {"results": results, "ablations": ablations, "atlas": atlas}
+def generalize(out: Path) -> tuple[str, str, str] | None:
+    f = out / "scenarios.json"
+    if not f.is_file():
+        return None
+    from hdca_mj.studies.scenarios import scenarios_markdown
+    doc = json.loads(f.read_text())
+    text = scenarios_markdown(doc)
+    text = text.split("\n", 1)[1].lstrip("\n") if text.startswith("# ") else text
+    prov = doc.get("provenance")
+    return (text.rstrip().replace("\n## ", "\n### "),
+            (prov or {}).get("command", "hdca scenarios"), _commit_of(prov))
+
+
+BUILDERS = {"results": results, "ablations": ablations, "atlas": atlas,
+            "generalize": generalize}
 
 
 def regenerate(out: Path, names: list[str], folder: Path = measured.SOURCES,

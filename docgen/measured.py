@@ -21,9 +21,10 @@ REGENERABLE = {
     "results": {"results": "hebbian.json, bi.json, hbi.json (`hdca reproduce --out OUT_DIR`)"},
     "ablations": {"ablations": "ablations.md (`hdca ablate --out OUT_DIR`)"},
     "atlas": {"atlas": "atlas.md (`hdca sensitivity --out OUT_DIR`)"},
+    "generalize": {"generalize": "scenarios.json (`hdca scenarios generalize --out OUT_DIR`)"},
 }
 ORDER = ("results", "robust", "ablations", "geography", "interruptions", "clinic", "atlas",
-         "speed")
+         "generalize", "speed")
 
 
 def read(path: Path) -> tuple[dict, str]:

@@ -117,6 +117,29 @@ def world(*pairs, xml: tuple = ()) -> dict:
     return {"w.world.toml": manifest, "w.xml": edit(office.mjcf.read_text(), *xml)}
 
 
+SCEN = """
+[scenarios]
+profiles = 2
+realizations = 1
+starts = 1
+[profile]
+half_width = { value = 1.0, unit = "activation", why = "t" }
+resolution = { value = 0.01, unit = "activation", why = "t" }
+[worlds.w]
+world = "office"
+[[claims]]
+id = "c"
+claim = "c"
+all = [{ agent = "ANR", predicate = "mean_ratio", other = "AR", min = 1.0 }]
+"""
+SCEN_S = ["scenarios", "s.toml", "--out", "o", "--workers", "1"]
+
+
+def scen(*pairs) -> dict:
+    """Files: s.toml = a small scenario file with edits."""
+    return {"s.toml": edit(SCEN, *pairs)}
+
+
 RUN_D = ["run", "--agent", "AR", "--start", "I12", "--domain", "d.toml", "--out", "o",
          "--time-limit", "2"]
 EXP_E = ["experiment", "e.toml", "--out", "o", "--workers", "1"]   # no pool to start
@@ -207,6 +230,28 @@ CASES = [
           'steps = 1000 } }\n'},
          words=("big.toml", "1,000,000 points (1000 x 1000)", "136,000,000 runs",
                 "over the limit of 20,000 runs", "--max-runs 136000000")),
+    Case("a scenario file over its --max-runs", SCEN_S + ["--max-runs", "5"], scen(),
+         words=("2 scenarios", "86 runs", "over --max-runs 5", "--max-runs 86")),
+    # ---- scenario files (hdca scenarios), before any run
+    Case("a scenario file's typo", SCEN_S, scen(("profiles = 2", "profils = 2")),
+         words=("s.toml", "scenarios.profils", "profiles")),
+    Case("a scenario world both named and generated", SCEN_S,
+         scen(('world = "office"', 'world = "office"\ngenerate = { rows = 3, cols = 3 }')),
+         words=("s.toml", "worlds.w", "either world", "or generate")),
+    Case("a scenario claim of an agent the base has not", SCEN_S,
+         scen(('agent = "ANR"', 'agent = "ABI"')),
+         words=("s.toml", "claims[0].all[0].agent", "'ABI'", "valid choices are AR, ANR, AL")),
+    Case("random targets on a grid of 4 segments", SCEN_S,
+         scen(('world = "office"', 'generate = { rows = 2, cols = 2, random_targets = true }')),
+         words=("s.toml", "worlds.w.generate", "random targets need at least 5")),
+    Case("a scenario profile's unit", SCEN_S,
+         scen(('half_width = { value = 1.0, unit = "activation"',
+               'half_width = { value = 1.0, unit = "s"')),
+         words=("s.toml", "profile.half_width.unit", "'activation'")),
+    Case("more test starts than the world has", SCEN_S, scen(("starts = 1", "starts = 16")),
+         words=("s.toml", "scenarios.starts", "16", "15 intersections besides")),
+    Case("an engine that does not exist", SCEN_S + ["--engine", "spark"], scen(),
+         words=("--engine", "spark", "local", "ray")),
     # ---- nonsense values, before any run
     Case("repeller_range 0", RUN_D, dom(("repeller_range = { value = 0.6,",
                                          "repeller_range = { value = 0,")),

@@ -9,6 +9,7 @@ the share of scenarios in which it holds, and the conditions under which it fail
 """
 from __future__ import annotations
 
+import tempfile
 import time
 from pathlib import Path
 from typing import Callable
@@ -66,6 +67,10 @@ def run_scenarios(name_or_path: str | Path, out_dir: str | Path, workers: int = 
     spec = load_scenarios(name_or_path)
     say(announce(spec, max_runs))
     out_dir = Path(out_dir)
+    # Every world checked before anything is written (generated worlds into a scratch
+    # folder first): a bad world leaves no output folder half-made.
+    with tempfile.TemporaryDirectory() as scratch:
+        plan_worlds(spec, Path(scratch))
     plans = plan_worlds(spec, out_dir / "worlds")
     for plan in plans:
         say(f"world {plan.key}: {Path(plan.manifest).name}, training from "
