@@ -181,7 +181,7 @@ all = [{{ agent = "AL", predicate = "each_set", value = 1, min = 1.0 }}]
 TINY_BASE = """
 base = "hbi"
 [training]
-max_runs = 2
+max_runs = 1
 """
 
 

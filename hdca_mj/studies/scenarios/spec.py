@@ -350,11 +350,13 @@ def plan_worlds(spec: ScenarioSpec, worlds_dir: Path) -> list[WorldPlan]:
         if w.time_limit == AUTO:
             physics = rollout.world_physics(str(world.manifest))
             m = physics.world_map()
+            # Over every intersection (and the training start), not only the drawn test
+            # starts: the world's limit does not change with the number of starts.
             limits = [time_limit.auto_limit(domain, m, rollout.start_xy(s, str(world.manifest)))
-                      for s in (start,) + tests]
+                      for s in (start,) + tuple(world.intersections)]
             worst = max(limits, key=lambda lim: lim.seconds)
             limit = worst.seconds
-            text = "auto, the largest over its starts: " + worst.text().removeprefix(
+            text = "auto, the largest over its intersections: " + worst.text().removeprefix(
                 "time limit auto: ")
         else:
             limit, text = float(w.time_limit), "given"
