@@ -75,7 +75,7 @@ def test_every_measured_page_says_which_command_and_commit():
     expected = {"results/index.md", "results/robust.md", "results/ablations.md",
                 "results/geography.md",
                 "results/interruptions.md", "results/clinic.md", "results/atlas.md",
-                "results/speed.md"}
+                "results/generalize.md", "results/speed.md"}
     assert set(pages) == expected
     nav = (ROOT / "mkdocs.yml").read_text()
     for path, text in pages.items():

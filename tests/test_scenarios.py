@@ -35,6 +35,8 @@ def test_profiles_are_seeded_near_equal_and_shared_by_a_domain():
     assert list(drawn[0]) == list(OFFICE_TASKS)
     assert np.all(np.abs(values - 5.8) <= spec.half_width + 1e-9)
     assert np.allclose(values * 100, np.round(values * 100))                 # 0.01 steps
+    large = load_scenarios("generalize_large")           # the bigger run's file loads
+    assert large.n_scenarios == 640 and large.profile(office, 3) == spec.profile(office, 3)
     # Another seed, other profiles.
     other = scen_spec.ScenarioSpec(**{**spec.__dict__, "seed": spec.seed + 1})
     assert other.profile(office, 0) != drawn[0]

@@ -73,7 +73,10 @@ def scenario_record(spec: ScenarioSpec, plan: WorldPlan, p: int, k: int,
         for j, h in enumerate(held):
             parts[part_id(c.id, j)] = h
         claims[c.id] = all(h is True for h in held)
-    means = {a: result["summary"][a]["mean_completion_s"] for a in agents}
+    # A mean over completed runs only would flatter an agent that timed out: None then.
+    means = {a: (result["summary"][a]["mean_completion_s"]
+                 if result["summary"][a]["completed"] == result["summary"][a]["runs"] else None)
+             for a in agents}
     outcomes: dict[str, Any] = {}
     for i, a in enumerate(agents):
         for b in agents[i + 1:]:       # later agent over earlier: ANR/AR, AL/AR, AL/ANR
