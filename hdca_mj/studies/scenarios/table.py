@@ -15,7 +15,8 @@ least GENERALIZE_LOWER_BOUND: it holds in at least 90% of such scenarios at 95% 
 Conditions of failure, for a claim that holds in some scenarios and fails in others: every
 input feature and every outcome not made of the claim's own figures is tested for a
 difference between the scenarios where it holds and those where it fails (a number:
-Mann-Whitney U, two-sided, with the threshold that best splits failures from holds; a
+Mann-Whitney U, two-sided, with the threshold that best splits failures from holds,
+by the Gini impurity; a
 yes/no or a world: Fisher's exact test of the 2 x 2 table), the p-values adjusted over the
 claim's tests (Benjamini-Hochberg, `scipy.stats.false_discovery_control`); a condition is
 named when its adjusted p is below CONDITION_ALPHA. The other claims' verdicts are reported
@@ -113,16 +114,21 @@ def own_figures(claim) -> set[str]:
 
 
 def _split(xs: np.ndarray, fails: np.ndarray) -> dict | None:
-    """The threshold t of `xs` whose sides (x <= t, x > t) differ most in failure share."""
+    """The threshold t of `xs` whose sides (x <= t, x > t) best separate failures from
+    holds: the largest decrease of the Gini impurity (a decision stump), so that a side of
+    one or two scenarios does not win by its extreme share alone."""
+    def gini(f):
+        q = f.mean()
+        return 2 * q * (1 - q)
     best = None
     levels = np.unique(xs)
     for lo, hi in zip(levels[:-1], levels[1:]):
         t = float((lo + hi) / 2)
         left = xs <= t
         a, b = fails[left], fails[~left]
-        d = abs(a.mean() - b.mean())
-        if best is None or d > best[0] + 1e-12:
-            best = (d, t, int(a.sum()), int(left.sum()), int(b.sum()), int((~left).sum()))
+        rest = (len(a) * gini(a) + len(b) * gini(b)) / len(xs)
+        if best is None or rest < best[0] - 1e-12:
+            best = (rest, t, int(a.sum()), int(left.sum()), int(b.sum()), int((~left).sum()))
     if best is None:
         return None
     _, t, fa, na, fb, nb = best
