@@ -194,17 +194,25 @@ def tiny_spec(tmp_path: Path) -> Path:
     return path
 
 
-@pytest.mark.slow
-def test_a_tiny_scenario_run_is_the_same_serial_and_on_two_workers(tmp_path):
+def _tiny_docs(tmp_path, runs) -> list[str]:
+    """scenarios.json of the tiny file under each (name, workers, engine), without
+    provenance and with the output folder's name replaced."""
     from hdca_mj.studies.scenarios import run_scenarios
     path = tiny_spec(tmp_path)
     docs = []
-    for name, workers in (("serial", 1), ("pool", 2)):
-        doc = run_scenarios(path, tmp_path / name, workers=workers, say=lambda s: None)
+    for name, workers, engine in runs:
+        doc = run_scenarios(path, tmp_path / name, workers=workers, engine=engine,
+                            say=lambda s: None)
         saved = json.loads((tmp_path / name / "scenarios.json").read_text())
         assert saved["claims"] == doc["claims"]
         saved.pop("provenance")
         docs.append(json.dumps(saved, sort_keys=True).replace(str(tmp_path / name), "OUT"))
+    return docs
+
+
+@pytest.mark.slow
+def test_a_tiny_scenario_run_is_the_same_serial_and_on_two_workers(tmp_path):
+    docs = _tiny_docs(tmp_path, [("serial", 1, "local"), ("pool", 2, "local")])
     assert docs[0] == docs[1]
     doc = json.loads(docs[0])
     assert doc["size"]["scenarios"] == 1 and len(doc["scenarios"]) == 1
@@ -212,3 +220,11 @@ def test_a_tiny_scenario_run_is_the_same_serial_and_on_two_workers(tmp_path):
     assert r["scenario"] == "grid.p00.r1" and set(r["claims"]) == {"AR-no-slower", "AL-one-each"}
     assert (tmp_path / "serial" / "realizations" / "r1" / "grid.p00.json").is_file()
     assert not list((tmp_path / "serial" / "realizations" / "r1").glob("*.png"))
+
+
+@pytest.mark.ray
+@pytest.mark.slow
+def test_a_tiny_scenario_run_is_the_same_on_ray(tmp_path):
+    pytest.importorskip("ray")
+    docs = _tiny_docs(tmp_path, [("serial", 1, "local"), ("ray", 2, "ray")])
+    assert docs[0] == docs[1]
