@@ -82,6 +82,7 @@ nav:
       - Couriers together: guide/couriers.md
       - A team of couriers: guide/team.md
       - Sweeps and the atlas: guide/sweeps.md
+      - Where the claims generalize: guide/scenarios.md
       - Reliability, bad input, resume, provenance: guide/reliability.md
       - The viewer: guide/viewer.md
       - Gymnasium: guide/gymnasium.md
@@ -104,6 +105,7 @@ nav:
       - The clinic: results/clinic.md
       - A team of couriers: results/team.md
       - Sweeps and the atlas: results/atlas.md
+      - Where the claims generalize: results/generalize.md
       - Speed: results/speed.md
   - API reference: reference/
   - Changelog: changelog.md

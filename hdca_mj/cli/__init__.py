@@ -11,9 +11,9 @@ thresholded claim does not hold (outputs written, the last line on stderr says w
 
 The package: `common` (what the commands share: arguments, messages, exit codes), one module
 per command family (`runs`: run, train, experiment, reproduce, ablate; `pictures`: video,
-view; `studies`: stress, bench, world generate, sweep, sensitivity; `info`: schema, params),
-each with its commands' options (`register`), `parser` (the parser), and here `main`: the
-exit codes, the output locks and the signals.
+view; `studies`: stress, bench, world generate, sweep, scenarios, sensitivity; `info`:
+schema, params), each with its commands' options (`register`), `parser` (the parser), and
+here `main`: the exit codes, the output locks and the signals.
 """
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ def _join_point_values(argv: list[str]) -> list[str]:
 
 # The commands that write an output folder (--out DIR) and those that write an output file.
 _FOLDER_OUTPUTS = ("run", "experiment", "reproduce", "ablate", "stress", "bench",
-                   "world generate", "sweep", "sensitivity")
+                   "world generate", "sweep", "sensitivity", "scenarios")
 _FILE_OUTPUTS = ("train", "video")
 
 
