@@ -1,5 +1,7 @@
 """Couriers that share the hallways: the traffic rules alone, placement, and the closed loop
 (several couriers meeting, an HDCA team of three from three corners)."""
+import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -160,3 +162,70 @@ def test_stress_couriers_writes_its_tables(tmp_path, capsys):
     assert data["couriers"] == 2 and len(data["cases"]) == 2
     assert [c["case"]["family"] for c in data["cases"]] == ["head_on", "swap"]
     assert "| all | 2 | arrived 2 |" in (tmp_path / "s" / "stress.md").read_text()
+
+
+# ---------------------------------------------------------------- couriers at rest, parking
+@pytest.fixture(scope="module")
+def office_navigator():
+    from hdca_mj.agent.agent import make_navigator
+    return make_navigator(DOMAIN, stress._world(DOMAIN, None).world_map())
+
+
+def _seeing(offset, velocity=(0.0, 0.0)):
+    """Courier 1's observation of courier 0 (the one other courier)."""
+    return {"courier_offset": np.array([[offset]]), "courier_velocity": np.array([[velocity]]),
+            "courier_seen": np.array([[1.0]])}
+
+
+def test_a_park_point_at_a_wall_moves_toward_the_centre_line(office_navigator):
+    from hdca_mj.agent import at_rest
+    graph = office_navigator.graph
+    # 0.12 m from the wall of the hallway x = 12 (walls at 11 and 13): to 0.3 m from it
+    x, y = at_rest.parking_point(graph, (12.67, 14.99), 2.0, R, P.park_clearance)
+    assert (x, y) == pytest.approx((13.0 - R - P.park_clearance, 14.99))
+    assert at_rest.parking_point(graph, (12.2, 14.99), 2.0, R, P.park_clearance) == (12.2, 14.99)
+    assert at_rest.parking_point(graph, (12.67, 14.99), 2.0, R, 0.0) == (12.67, 14.99)
+
+
+def test_the_narrow_gap_beside_a_courier_at_rest_is_closed(office_navigator):
+    from hdca_mj.agent import at_rest
+    graph = office_navigator.graph
+    pose = (0.0, 6.3, math.pi / 2)                  # heading north up the hallway x = 0
+    # at rest 0.41 m west of the centre line: 0.38 m to the wall, less than 2 x (R + 0.1)
+    (gx, gy), = at_rest.gap_points(graph, _seeing((0.97, 0.41)), 0, pose, R, 2.0,
+                                   P.passing_clearance, traffic.AT_REST_SPEED)
+    # the gap's middle, in this courier's frame: 0.97 m ahead, 0.81 m to its left
+    assert (gx, gy) == pytest.approx((0.97, 1.0 - 0.5 * (1.0 - 0.41 - R)))
+    # on the centre line (0.79 m to either wall), or moving: no gap to close
+    assert at_rest.gap_points(graph, _seeing((0.97, 0.0)), 0, pose, R, 2.0,
+                              P.passing_clearance, traffic.AT_REST_SPEED) == []
+    assert at_rest.gap_points(graph, _seeing((0.97, 0.41), (-0.5, 0.0)), 0, pose, R, 2.0,
+                              P.passing_clearance, traffic.AT_REST_SPEED) == []
+
+
+def test_a_courier_at_rest_is_passed_on_its_wider_side(office_navigator):
+    from hdca_mj.agent import at_rest
+    nav = office_navigator
+    nav.forget_route()
+    pose = np.array([0.0, 6.5, math.pi / 2])
+    nav.wheels(pose, np.zeros((1, 2)) + 5.0, np.array([5.0, 5.0]), np.array([0.0, 10.0]))
+    lane = functools.partial(at_rest.rest_lane, nav, k=0, pose=pose, footprint=R,
+                             offset=P.rest_pass_offset, distance=P.rest_pass_distance,
+                             lookahead=P.lane_lookahead, at_rest_speed=traffic.AT_REST_SPEED)
+    # 1 m ahead, 0.3 m left of the line (west): pass on the right, and the other way round
+    assert lane(_seeing((1.0, 0.3))) == (P.rest_pass_offset, P.lane_lookahead)
+    assert lane(_seeing((1.0, -0.3))) == (-P.rest_pass_offset, P.lane_lookahead)
+    assert lane(_seeing((1.0, 0.3), (-1.0, 0.0))) is None          # moving: not at rest
+    assert lane(_seeing((-1.0, 0.3))) is None                     # behind
+
+
+def test_a_courier_that_went_out_and_back_is_not_deadlocked():
+    def stuck(span):
+        rules = traffic.Traffic(dataclasses.replace(P, deadlock_span=span), 1, R, 0.1)
+        window = int(round(P.deadlock_time / 0.1))
+        out = None
+        for i in range(window + 1):       # 1 m out and back in deadlock_time, another near
+            x = 1.0 - abs(1.0 - 2.0 * i / window)
+            out = rules._deadlock((x, 0.0, 0.0), [(1.0, 0.0)], [1.0], [True], 0.1 * i)
+        return out is not None
+    assert not stuck(1) and stuck(0)

@@ -125,6 +125,7 @@ class HDCAAgent:
         self._service_radius = domain.param("navigation", "service_request_radius")
         self._distances = np.zeros(len(domain.targets))     # `perceive`'s, every tick
         self._footprint = float(world_map["footprint_radius"])
+        self._hallway_width = float(world_map["hallway_width"])    # (parking, couriers)
         self.reset()
 
     # ------------------------------------------------------------------ state and record
@@ -234,8 +235,10 @@ class HDCAAgent:
         if self.finished and "courier_seen" in observation and self._traffic().p.park:
             # Several couriers: a finished one goes back to where it started, out of the
             # others' way (`[traffic] park_when_finished`); it stops there.
-            if math.dist(self._position, self._home) > self._waypoint_radius:
-                return self.drive_to(observation, np.array(self._home), service=False)
+            home = self._traffic().park_point(self.graph, self._home,
+                                              float(self._hallway_width))
+            if math.dist(self._position, home) > self._waypoint_radius:
+                return self.drive_to(observation, np.array(home), service=False)
             return np.zeros(3)
         if self.finished or self.mode is None:
             return np.zeros(3)
@@ -329,7 +332,8 @@ class HDCAAgent:
         """This courier's traffic rules (made on the first tick with other couriers)."""
         if self.traffic is None:
             self.traffic = traffic.make(self.domain, self.courier, self._footprint,
-                                        self.navigator.heading.robot_radius)
+                                        self.navigator.heading.robot_radius,
+                                        self._hallway_width)
         return self.traffic
 
     def _target_row(self) -> int | None:

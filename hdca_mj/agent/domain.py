@@ -423,6 +423,11 @@ class _Traffic(Strict):
     wait_distance: _NonNegative
     park_when_finished: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
     intersection_radius: _NonNegative
+    rest_pass_offset: _NonNegative
+    rest_pass_distance: _NonNegative
+    park_clearance: _NonNegative
+    deadlock_span: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
+    close_rest_gap: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
 
 
 class _GradedGround(Strict):

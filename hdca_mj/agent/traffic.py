@@ -40,14 +40,28 @@ brakes for a courier in the way as for a wall). On that:
   intersection, or its goal) waits (as when yielding) while a courier of lower index,
   moving and not the same way (headings more than `oncoming_angle` apart), is within
   `intersection_radius` of that point and nearer to it.
-* **Deadlock exit.** A courier that has moved less than `deadlock_progress` m in
-  `deadlock_time` s with another courier within `deadlock_distance` is deadlocked; the one of
-  higher index gives way (or, when the other is at rest, `AT_REST_SPEED`, whichever is
-  stuck): it plans around the hallway block the other stands on (a cut block of the planner,
-  as a blocked hallway is; every block into an intersection the other stands in,
-  `blocked_by`) for `detour_time` s.
+* **Passing a courier at rest** (`rest_pass_offset`, 0: off). A courier at rest ahead
+  within `rest_pass_distance`, in this courier's way and nearer than its next waypoint, is
+  passed in a lane `rest_pass_offset` m off the line this courier follows, on the side
+  away from it (the wider side).
+* **Closing the gap beside a courier at rest** (`close_rest_gap`). The gap between a
+  courier at rest in a hallway block and the wall on its side, when narrower than a
+  footprint and `passing_clearance` on either side, gets an obstacle point in its middle:
+  the heading dynamics steer to the open side, as at a wall (a target on the narrow side
+  could otherwise pull a courier into the gap, to wedge there).
+* **Deadlock exit.** A courier that has got less than `deadlock_progress` m from where it
+  was `deadlock_time` s ago (`deadlock_span = 1`: the farthest it got within the window;
+  0: its net displacement, by which a courier that went out and back was stuck) with
+  another courier within `deadlock_distance` is deadlocked (waiting at a busy target is
+  not: the window starts anew); the one of higher index gives way (or, when the other is at
+  rest, `AT_REST_SPEED`, whichever is stuck): it plans around the hallway block the other
+  stands on (a cut block of the planner, as a blocked hallway is; every block into an
+  intersection the other stands in, `blocked_by`) for `detour_time` s.
 * **Parking.** A courier that has finished goes back to where it started
-  (`park_when_finished`), so that it does not stand at its last target, in another's way.
+  (`park_when_finished`), so that it does not stand at its last target, in another's way;
+  a start nearer a wall than `park_clearance` (footprint to wall) is moved toward its
+  hallway's centre line for that (`at_rest.parking_point`: a courier cannot settle within the
+  waypoint radius of a point at a wall, it circles it).
 * **Waiting at a busy target.** A courier whose current target is held by another courier
   (`target_busy`) stops when it is within `wait_distance` of the target's approach point, and
   waits there until the target is free; the record says how long (`waited_s`).
@@ -60,6 +74,8 @@ from typing import Mapping
 
 import numpy as np
 
+from hdca_mj.agent import at_rest
+
 # m/s: a courier slower than this is at rest (a deadlock with a courier at rest, one that has
 # finished or waits, is left by whichever courier is stuck, whatever its index). A courier
 # driving at the domain's 1 m/s and braking couriers move faster; one turning in place or
@@ -69,7 +85,8 @@ AT_REST_SPEED = 0.02
 PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_angle",
           "lane_offset", "lane_lookahead", "yield_distance", "yield_angle", "yield_free",
           "deadlock_time", "deadlock_progress", "deadlock_distance", "detour_time",
-          "wait_distance", "park_when_finished", "intersection_radius")
+          "wait_distance", "park_when_finished", "intersection_radius", "rest_pass_offset",
+          "rest_pass_distance", "park_clearance", "deadlock_span", "close_rest_gap")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +107,11 @@ class TrafficParams:
     wait_distance: float       # m
     park_when_finished: float  # 1: a finished courier returns to its start; 0: it stops
     intersection_radius: float  # m
+    rest_pass_offset: float    # m (0: off)
+    rest_pass_distance: float  # m
+    park_clearance: float      # m (0: off)
+    deadlock_span: float       # 1: the farthest the courier got in the window; 0: net
+    close_rest_gap: float      # 1: the narrow gap beside a courier at rest is closed; 0: not
 
     @property
     def park(self) -> bool:
@@ -179,9 +201,10 @@ class Traffic:
     """One courier's traffic rules over a run (the module docstring)."""
 
     def __init__(self, params: TrafficParams, courier: int, footprint: float, dt: float,
-                 robot_radius: float | None = None):
+                 robot_radius: float | None = None, hallway_width: float | None = None):
         self.p, self.k, self.footprint, self.dt = params, courier, footprint, dt
         self.robot_radius = robot_radius     # the heading dynamics' own radius (m)
+        self.hallway_width = hallway_width   # m (parking, closing gaps; None: neither)
         self.reset()
 
     def reset(self) -> None:
@@ -206,6 +229,17 @@ class Traffic:
         obstacles, free, hold, detour, lane = self.apply(
             observation, pose, observation["obstacle_offset"][k],
             observation["free_distance"][k], time, target_row, goal)
+        if self.p.close_rest_gap > 0.5 and self.hallway_width is not None:
+            gaps = at_rest.gap_points(navigator.graph, observation, self.k, pose,
+                                      self.footprint, self.hallway_width,
+                                      self.p.passing_clearance, AT_REST_SPEED)
+            if gaps:
+                obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
+                                            np.array(gaps)])
+        if lane is None and self.p.rest_pass_offset > 0.0:
+            lane = at_rest.rest_lane(navigator, observation, self.k, pose, self.footprint,
+                                     self.p.rest_pass_offset, self.p.rest_pass_distance,
+                                     self.p.lane_lookahead, AT_REST_SPEED)
         if navigator.route and self._intersection_taken(observation, pose,
                                                         navigator.route[0]):
             free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
@@ -279,6 +313,8 @@ class Traffic:
             self.yield_ticks += 1
         lane = ((self.p.lane_offset, self.p.lane_lookahead)
                 if oncoming(offsets, headings, seen, at_rest, self.p) else None)
+        if hold:
+            self._history.clear()      # waiting at a busy target is no deadlock
         detour = self._deadlock(pose, offsets, seen, at_rest, time)
         return obstacles, free, hold, detour, lane
 
@@ -310,6 +346,15 @@ class Traffic:
             if dj < self.p.intersection_radius and dj < d:
                 return True
         return False
+
+    def park_point(self, graph, start, hallway_width: float) -> tuple[float, float]:
+        """Where a finished courier parks (`park_when_finished`): its start, moved toward
+        the centre line of its hallway (`graph.locate`) until its footprint keeps
+        `park_clearance` m from the hallway's walls (a courier cannot settle within the
+        waypoint radius of a point at a wall: it circles it); the start itself with
+        `park_clearance = 0`."""
+        return at_rest.parking_point(graph, start, hallway_width, self.footprint,
+                                     self.p.park_clearance)
 
     def _turn_toward(self, navigator, pose, goal):
         """(left, right) turning in place toward the route's first waypoint while it is more
@@ -347,7 +392,12 @@ class Traffic:
         if len(self._history) <= window:
             return None
         x0, y0 = self._history[0]
-        if math.hypot(x - x0, y - y0) >= self.p.deadlock_progress:
+        if self.p.deadlock_span > 0.5:
+            # the farthest it got from where it was: out and back is progress, not a deadlock
+            moved = max(math.hypot(hx - x0, hy - y0) for hx, hy in self._history)
+        else:
+            moved = math.hypot(x - x0, y - y0)
+        if moved >= self.p.deadlock_progress:
             return None
         c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
         n = len(seen) + 1
@@ -380,12 +430,13 @@ def blocked_by(graph, point, near: float) -> dict:
     return cut
 
 
-def make(domain, courier: int, footprint: float, robot_radius: float | None = None
-         ) -> Traffic:
+def make(domain, courier: int, footprint: float, robot_radius: float | None = None,
+         hallway_width: float | None = None) -> Traffic:
     """Courier `courier`'s traffic rules from the domain's `[traffic]` parameters (a one-line
     ValueError when the domain has none)."""
     if "traffic" not in domain.parameters:
         raise ValueError(f"domain {domain.name!r}: several couriers share the world, which "
                          f"needs the domain's [traffic] parameters ({', '.join(PARAMS)})")
     params = TrafficParams(**{n: domain.param("traffic", n) for n in PARAMS})
-    return Traffic(params, courier, footprint, domain.param("cognition", "dt"), robot_radius)
+    return Traffic(params, courier, footprint, domain.param("cognition", "dt"), robot_radius,
+                   hallway_width)

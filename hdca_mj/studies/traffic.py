@@ -229,10 +229,14 @@ class Errand:
         self.navigator = make_navigator(domain, world_map)
         self.k = k
         self.rules = rules.make(domain, k, float(world_map["footprint_radius"]),
-                                self.navigator.heading.robot_radius)
+                                self.navigator.heading.robot_radius,
+                                float(world_map["hallway_width"]))
         self._radius = domain.param("navigation", "waypoint_radius")
         self._request = domain.param("navigation", "service_request_radius")
-        self._start = np.array(start, dtype=float)
+        # back to where it started, or, near a wall, where it parks (`[traffic]
+        # park_clearance`: the start moved toward its hallway's centre line)
+        self._start = np.array(self.rules.park_point(self.navigator.graph, start,
+                                                     float(world_map["hallway_width"])))
         self.target = goal if isinstance(goal, str) else None
         if self.target is not None:
             spec = world_map["targets"][goal]
@@ -318,6 +322,8 @@ def run_case(domain: Domain, case: Case, world: Any = None) -> dict:
                 for t, a in zip(times, alone)]
     gap = float(np.min(outcome["min_courier_gap_m"]))
     return {"case": case.to_dict(), "status": status,
+            "returns_to": [[round(float(v), 4) for v in d._start] for d in drivers
+                           if d.target is not None],
             "courier_contact_steps": between, "wall_contact_steps": walls,
             "min_courier_gap_m": round(gap, 4),
             "min_clearance_m": round(float(np.min(outcome["min_clearance_m"])), 4),

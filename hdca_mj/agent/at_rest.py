@@ -1,0 +1,104 @@
+"""Couriers at rest among moving ones: passing one on its wider side, closing the narrow gap
+beside one, and where a finished courier parks (`hdca_mj.agent.traffic`'s rules; the
+domain's `[traffic]` section: `rest_pass_offset`, `rest_pass_distance`, `close_rest_gap`,
+`park_clearance`).
+
+Not the paper's (its courier is alone). A courier at rest (one that has finished and parked,
+or waits at a busy target) is steered around as a static obstacle is; but the heading
+dynamics, pulled by a target beyond it, may take the side between it and a wall, too narrow
+to pass, and wedge there (`hdca stress --couriers 3`: a courier parked 0.4 m off a target's
+approach line held two others for the rest of the case). These rules make the wide side the
+one taken. Plain arithmetic on the observation's arrays (MuJoCo-free).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _at_rest_ahead(observation, k: int, pose, at_rest_speed: float):
+    """(distance, world x, world y, offset x, offset y) of each other courier courier k sees
+    at rest."""
+    x, y, yaw = (float(v) for v in pose)
+    c, s = math.cos(yaw), math.sin(yaw)
+    out = []
+    for (ox, oy), (vx, vy), sj in zip(observation["courier_offset"][k].tolist(),
+                                      observation["courier_velocity"][k].tolist(),
+                                      observation["courier_seen"][k].tolist()):
+        if sj and vx * vx + vy * vy < at_rest_speed ** 2:
+            out.append((math.hypot(ox, oy), x + c * ox - s * oy, y + s * ox + c * oy, ox, oy))
+    return out
+
+
+def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: float,
+              distance: float, lookahead: float, at_rest_speed: float):
+    """The lane (`navigation.Navigator.wheels`' `lane`) past the nearest courier at rest in
+    courier k's way: `offset` m off the line it follows, on the side away from the one at
+    rest (the wider side), while that courier is ahead within `distance` m, within a
+    footprint pair and `offset` of this courier's heading line, and nearer than the route's
+    next waypoint (beyond it, the line is another); None when there is none."""
+    if not navigator.route:
+        return None
+    x, y = float(pose[0]), float(pose[1])
+    wx, wy = navigator.route[0]
+    to_waypoint = math.hypot(wx - x, wy - y)
+    reach = 2.0 * footprint + offset
+    best = None
+    for d, px, py, ox, oy in _at_rest_ahead(observation, k, pose, at_rest_speed):
+        if ox <= 0.0 or d > distance or abs(oy) > reach or d >= to_waypoint:
+            continue
+        if best is None or d < best[0]:
+            best = (d, px, py)
+    if best is None:
+        return None
+    side = navigator.lane_offset(best[1], best[2])     # > 0: it is right of the line
+    if side == 0.0:
+        side = -navigator.lane_offset(x, y)            # on the line: pass on this one's side
+    return (-math.copysign(offset, side), lookahead)
+
+
+def gap_points(graph, observation, k: int, pose, footprint: float, hallway_width: float,
+               clearance: float, at_rest_speed: float) -> list[tuple[float, float]]:
+    """Obstacle points (courier k's frame, m) closing the gap between each courier at rest
+    in a hallway block (not within half a hallway width of an intersection's centre) and
+    the wall on its side, where that gap is narrower than a footprint with `clearance` on
+    either side: the middle of the gap. The walls are `hallway_width` / 2 either side of
+    the block's centre line (`graph.locate`)."""
+    half = 0.5 * hallway_width
+    x, y, yaw = (float(v) for v in pose)
+    c, s = math.cos(yaw), math.sin(yaw)
+    need = 2.0 * (footprint + clearance)
+    nodes = np.asarray(graph.nodes, dtype=float)
+    points = []
+    for _, px, py, _, _ in _at_rest_ahead(observation, k, pose, at_rest_speed):
+        if float(np.min(np.hypot(nodes[:, 0] - px, nodes[:, 1] - py))) < half:
+            continue                      # in an intersection: no wall beside it
+        _, proj = graph.locate(np.array([px, py]))
+        lx, ly = px - float(proj[0]), py - float(proj[1])
+        r = math.hypot(lx, ly)
+        gap = half - r - footprint
+        if r < 1e-6 or gap >= need:
+            continue
+        m = footprint + 0.5 * max(0.0, gap)
+        dx, dy = px + lx / r * m - x, py + ly / r * m - y
+        points.append((c * dx + s * dy, -s * dx + c * dy))
+    return points
+
+
+def parking_point(graph, start, hallway_width: float, footprint: float, clearance: float
+                  ) -> tuple[float, float]:
+    """`start` moved toward the centre line of its hallway block (its projection,
+    `graph.locate`) until a footprint of radius `footprint` there keeps `clearance` m from
+    walls `hallway_width` / 2 from that line; `start` itself when it already does or when
+    `clearance` <= 0."""
+    x, y = float(start[0]), float(start[1])
+    if clearance <= 0.0:
+        return x, y
+    _, proj = graph.locate(np.array([x, y]))
+    px, py = float(proj[0]), float(proj[1])
+    r = math.hypot(x - px, y - py)
+    room = max(0.0, 0.5 * hallway_width - footprint - clearance)
+    if r <= room:
+        return x, y
+    return px + (x - px) * room / r, py + (y - py) * room / r
