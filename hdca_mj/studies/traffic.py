@@ -15,7 +15,8 @@ encounter. The families:
               different intersections along it
   same_target every courier asks for service at the same target, from random free starts,
               then drives back to where it started (one at a time: `[service]` in
-              assets/traffic.toml)
+              assets/traffic.toml; a start near a wall moved off it, `[traffic]
+              park_clearance`: the record's `returns_to`)
   random      random free starts (1.5 m apart) and headings, each to a random target
               (served there) and back
 
