@@ -127,12 +127,17 @@ class Noise:
     def from_dict(cls, d: Mapping | None) -> "Noise | None":
         return None if d is None else cls(d["level"], int(d["realization"]))
 
-    def generators(self, start: Any, seed: int, run: int | None = None
+    def generators(self, start: Any, seed: int, run: int | None = None,
+                   courier: int | None = None
                    ) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
         """Three independent Generators (start, sensors, wheels) of one run: from
-        (realization, heading seed, start) and, for a training run, its number (from 1)."""
+        (realization, heading seed, start) and, for a training run, its number (from 1);
+        for courier `courier` of a scene of several (`rollout.run_together`), its index
+        too (each courier its own draws; a lone run's are as without it)."""
         entropy = [self.realization, int(seed), _start_id(start)]
         entropy += [0] if run is None else [1, int(run)]
+        if courier is not None:
+            entropy += [2, int(courier)]
         return tuple(np.random.default_rng(s)
                      for s in np.random.SeedSequence(entropy).spawn(3))
 

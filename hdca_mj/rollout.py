@@ -546,23 +546,40 @@ def run_errands(domain: Domain, kind_name: str, start: Any, learned: Mapping | N
 def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
                  learned: Mapping | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
                  on_step: Callable | None = None, start_yaw: Any = 0.0,
-                 world: Any = None, events=None) -> list[RunResult]:
+                 world: Any = None, events=None, noise=None,
+                 seed: int = 0) -> list[RunResult]:
     """Several agents as couriers of one scene: they see, avoid and wait for each other
     (`hdca_mj.agent.traffic`, `hdca_mj.suite.traffic`).
 
     `start`: one start for all (the couriers are placed apart near it: the task's
     `start_points`, in each record's `placed_at`) or a list of one per courier; `start_yaw`
     one heading or a list of one per courier. `learned`: one learned-coefficients dict for
-    every agent, or a list of them (or None), one per agent."""
-    env = make_env(start, len(kind_names), time_limit, start_yaw=start_yaw,
-                   control_timestep=domain.param("cognition", "dt"), world=world,
-                   events=events)
+    every agent, or a list of them (or None), one per agent.
+
+    `noise` (`hdca_mj.noise.Noise`; None: none, the deterministic scene): one realization
+    of the scene, each courier with its own Generators (`Noise.generators` of its start and
+    its index, with the heading seed `seed`): its start point and heading jittered from
+    where the deterministic scene places it (`placed_at` is the jittered point), its
+    sensors and wheels perturbed (`hdca_mj.noise.NoisyAgent`). Records keep the starts as
+    named."""
+    n, dt = len(kind_names), domain.param("cognition", "dt")
+    named, draws = start, None
+    if noise is not None:
+        start, start_yaw, draws = _noisy_starts(start, start_yaw, n, noise, seed,
+                                                time_limit, dt, world, events)
+    env = make_env(start, n, time_limit, start_yaw=start_yaw, control_timestep=dt,
+                   world=world, events=events)
+    start = named
     world_map = env.physics.world_map()
     per_agent = (list(learned) if isinstance(learned, (list, tuple))
                  else [learned] * len(kind_names))
     agents = [make_agent(domain, name, world_map, per_agent[k], courier=k)
               for k, name in enumerate(kind_names)]
-    outcome = rollout(env, agents, on_step)
+    driven = agents
+    if draws is not None:
+        from hdca_mj import noise as noise_module
+        driven = [noise_module.wrap(a, noise, *draws[k]) for k, a in enumerate(agents)]
+    outcome = rollout(env, driven, on_step)
     if start is None:                        # the world's default start
         start = env.physics.world.default_start
     per = per_courier(start, len(agents))
@@ -573,3 +590,30 @@ def run_together(domain: Domain, kind_names: Sequence[str], start: Any,
             record["placed_at"] = [round(float(v), 6) for v in env.task.start_points[k]]
         results.append(RunResult(record, a.trace()))
     return results
+
+
+def _noisy_starts(start: Any, start_yaw: Any, n: int, noise, seed: int, time_limit: float,
+                  dt: float, world: Any, events) -> tuple[Any, Any, list]:
+    """`run_together`'s realization: each courier's jittered start point and heading (from
+    where the deterministic scene places it) and its (sensor, wheel) Generators, all from
+    `noise.generators(its start, seed, courier=k)`."""
+    from hdca_mj import noise as noise_module
+    placed = make_env(start, n, time_limit, start_yaw=start_yaw, control_timestep=dt,
+                      world=world, events=events)
+    placed.reset()
+    task = placed.task
+    if start is None:                        # the world's default start
+        start = placed.physics.world.default_start
+    per = per_courier(start, n)
+    points, yaws, draws = [], [], []
+    for k in range(n):
+        at, sensors, wheels = noise.generators(start_value(start if per is None else per[k]),
+                                               seed, courier=k)
+        xy, yaw = noise_module.start_placement(task.start_points[k], task.start_headings[k],
+                                               at, noise.parameters)
+        points.append(xy)
+        yaws.append(yaw)
+        draws.append((sensors, wheels))
+    if n == 1:
+        return points[0], yaws[0], draws
+    return points, yaws, draws

@@ -108,6 +108,37 @@ def test_a_realization_is_the_same_run_again_and_differs_from_another():
     assert not np.array_equal(runs[0].trace["position"], runs[2].trace["position"])
 
 
+def _together(**kwargs):
+    return rollout.run_together(load_domain(), ["AR", "ANR"], "I12", time_limit=4.0,
+                                start_yaw=0.5, **kwargs)
+
+
+def test_run_together_takes_a_realization_each_courier_its_own_draws():
+    # Two couriers for 4 s: the same realization twice is the same scene; zero noise through
+    # the noise path is the deterministic scene; each courier's jitter is its own.
+    plain = _together()
+    zero = _together(noise=noise.Noise("noise", 1), seed=3)
+    for a, b in zip(plain, zero):
+        assert json.dumps(a.record) == json.dumps(b.record)
+        assert np.array_equal(a.trace["values"], b.trace["values"])
+    runs = [_together(noise=noise.Noise("default", r), seed=1) for r in (1, 1, 2)]
+    for a, b in zip(runs[0], runs[1]):
+        assert json.dumps(a.record) == json.dumps(b.record)
+        assert np.array_equal(a.trace["position"], b.trace["position"])
+    assert [r.record["start"] for r in runs[0]] == ["I12", "I12"]     # as named
+    jitter = [np.subtract(n.record["placed_at"], p.record["placed_at"])
+              for n, p in zip(runs[0], plain)]
+    assert 0 < np.abs(jitter).max() < 0.3 and not np.allclose(jitter[0], jitter[1])
+    assert runs[0][0].record["placed_at"] != runs[2][0].record["placed_at"]
+    for n, p in zip(runs[0], plain):   # the perceived poses (the trace) are not the same
+        assert not np.array_equal(n.trace["position"], p.trace["position"])
+    # One courier's draws do not depend on the other couriers of the scene.
+    a = noise.Noise("default", 1)
+    assert (a.generators("I12", 1, courier=0)[1].random()
+            != a.generators("I12", 1, courier=1)[1].random()
+            != a.generators("I12", 1)[1].random())
+
+
 def test_share_interval_is_wilsons_and_the_rule_needs_four_realizations():
     assert robust.share_interval(3, 3)[0] < 0.5
     assert robust.share_interval(4, 4)[0] == pytest.approx(0.5101, abs=1e-4)
