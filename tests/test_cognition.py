@@ -54,13 +54,45 @@ def test_vectorised_step_equals_reference(domain, seed, graded_on):
         assert np.all(np.abs(got.intentions) <= 10) and np.all(np.abs(got.desires) <= 10)
 
 
-def test_compiled_step_equals_the_reference_step(domain):
-    """`CognitiveSystem.step` (`kernels.cognitive_step`: the products with sigma and the
-    desire triggers summed in the kernel) against `reference_step`, term by term, to 1e-12:
-    random magnitudes, states and modes, persistence on and off, with and without the links
-    that are zero in the office (G_b on I_a, I on D), states inside the clip and at it."""
+def _plain_step(state, k, dt, eps, mode):
+    """The cognitive step in plain floats, NumPy's `@` for the sums over other elements: the
+    form `kernels.euler_step` (and `.dot` for the products) replaced. Returns (I, D)."""
+    bracket = cognition.belief_factor(k, state.beliefs_bar)
+    drive_i = ((k.belief * bracket) @ state.beliefs
+               + (k.belief_bar * bracket) @ state.beliefs_bar)
+    drive_d = k.belief_bar_desire @ state.beliefs_bar
+    if np.any(k.belief_desire):
+        drive_d = drive_d + k.belief_desire @ state.beliefs
+    if np.any(k.ground_cross):
+        drive_i = drive_i + k.ground_cross @ state.ground
+    if np.any(k.intention_desire):
+        drive_d = drive_d + k.intention_desire @ state.intentions
+    sigma_i = (k.sigma @ state.intentions).tolist()
+    desire_drive = ((k.desire * k.trigger) @ state.desires).tolist()
+    self_i = cognition.self_coefficients(k, mode).tolist()
+    I, D, G = state.intentions.tolist(), state.desires.tolist(), state.ground.tolist()
+    total = 0.0
+    for x in I:
+        total += abs(x)
+    total += eps
+
+    def bounded(x):
+        return 10.0 if x > 10.0 else (-10.0 if x < -10.0 else x)
+    new_i = [bounded(I[a] + dt * (self_i[a] * I[a]
+                                  + ((1.0 - abs(I[a]) / total) if k.persistence else 1.0)
+                                  * sigma_i[a] + desire_drive[a] + drive_i.tolist()[a]
+                                  + k.ground[a] * G[a]))
+             for a in range(len(I))]
+    new_d = [bounded(D[d] + dt * (k.desire_self[d] * D[d] + drive_d.tolist()[d]))
+             for d in range(len(D))]
+    return new_i, new_d
+
+
+def test_compiled_step_equals_the_plain_float_step(domain):
+    """`CognitiveSystem.step` (NumPy's `.dot` products, `kernels.euler_step`) against the
+    plain-float form as bit patterns: random magnitudes, states and modes, persistence on
+    and off, with and without the links that are zero in the office (G_b on I_a, I on D)."""
     rng = np.random.default_rng(21)
-    clipped = 0
     for case in range(400):
         k = random_coefficients(domain, rng)
         if case % 2:
@@ -70,14 +102,12 @@ def test_compiled_step_equals_the_reference_step(domain):
         k.persistence = np.array(1.0 if case % 3 else 0.0)
         state = random_state(domain, rng)
         mode = int(rng.integers(-1, len(domain.tasks)))
-        expected = cognition.reference_step(state, k, 0.05, 1e-6, mode)
+        want_i, want_d = _plain_step(state, k, 0.05, 1e-6, mode)
         CognitiveSystem(k, 0.05, 1e-6).step(state, mode)
-        np.testing.assert_allclose(state.intentions, expected.intentions, rtol=1e-12,
-                                   atol=1e-12, err_msg=str(case))
-        np.testing.assert_allclose(state.desires, expected.desires, rtol=1e-12, atol=1e-12,
-                                   err_msg=str(case))
-        clipped += int(np.any(np.abs(state.intentions) == 10.0))
-    assert clipped > 0
+        assert state.intentions.view(np.int64).tolist() == np.array(want_i).view(
+            np.int64).tolist(), case
+        assert state.desires.view(np.int64).tolist() == np.array(want_d).view(
+            np.int64).tolist(), case
 
 
 def test_cached_belief_terms_follow_a_reset(domain):

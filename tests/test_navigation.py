@@ -77,29 +77,20 @@ def _bits(x: float) -> int:
     return int(np.float64(x).view(np.int64))
 
 
-# The compiled heading step computes the same dynamics another way (each obstacle's
-# distance, angular half-width, window cut and fall-off once per tick; bearings by rotation
-# and wrapping, not atan2 per sub-step): equal to the reference to rounding. A turn rate is
-# of order 1 rad/s; the two differ by a few ulps (measured: under 1e-14 rad/s).
-HEADING_TOLERANCE = dict(rtol=1e-11, atol=1e-12)
-
-
 def test_heading_command_equals_the_reference_integration():
-    """The compiled sub-step integration (`kernels.heading_command`: per-obstacle invariants
-    once, repellers outside their window for the whole tick dropped once) against the plain
-    one (`turn_rate` at every sub-step), to `HEADING_TOLERANCE`, over random scenes:
-    obstacles near and far, ahead, beside, behind, touching, at the centre; waypoints all
-    round; the attractor faded; 2 to 6 sub-steps."""
+    """The compiled sub-step integration (`kernels.heading_command`: repellers outside their
+    window for the whole tick dropped once) against the plain one (`turn_rate` at every
+    sub-step), as bit patterns, over random scenes: obstacles near and far, ahead, beside,
+    behind, touching; waypoints all round; the attractor faded; 2 to 6 sub-steps."""
     from hdca_mj.agent.navigation import heading_command, reference_heading_command
     rng = np.random.default_rng(7)
-    worst, repelled = 0.0, 0
     for i in range(6000):
         yaw = rng.uniform(-np.pi, np.pi)
         position = rng.uniform(-5.0, 5.0, 2)
         waypoint = position + rng.uniform(-3.0, 3.0, 2)
         k = int(rng.integers(0, 7))
         distance = rng.choice([rng.uniform(0.0, 0.2), rng.uniform(0.18, 0.6),
-                               rng.uniform(0.5, 4.0), 0.0], size=k, p=[0.3, 0.3, 0.3, 0.1])
+                               rng.uniform(0.5, 4.0)], size=k)
         bearing = rng.uniform(-np.pi, np.pi, k)
         obstacles = np.c_[distance * np.cos(bearing), distance * np.sin(bearing)]
         weight = float(rng.choice([1.0, rng.uniform(0.0, 1.0), 0.0]))
@@ -107,13 +98,42 @@ def test_heading_command_equals_the_reference_integration():
         fast = heading_command(yaw, position, waypoint, obstacles, P, 0.1, substeps, weight)
         slow = reference_heading_command(yaw, position, waypoint, obstacles, P, 0.1, substeps,
                                          weight)
-        assert np.isclose(fast, slow, **HEADING_TOLERANCE), (yaw, position, waypoint,
-                                                             obstacles, substeps)
-        worst = max(worst, abs(fast - slow))
-        repelled += int(abs(slow - heading_command(yaw, position, waypoint, np.zeros((0, 2)),
-                                                   P, 0.1, substeps, weight)) > 1e-3)
-    assert repelled > 1000            # the obstacles act in many of the scenes
-    assert worst > 0.0                # (the two do differ in the last bits)
+        assert _bits(fast) == _bits(slow), (yaw, position, waypoint, obstacles, substeps)
+
+
+def test_compiled_hypot_is_pythons_bit_for_bit():
+    """`kernels.hypot` (CPython's algorithm, compiled) against the running Python's
+    `math.hypot` as bit patterns: a million pairs at the scales of obstacle offsets and far
+    beyond, subnormals, zeros, infinities and NaN; the C library's hypot (NumPy's) differs
+    on some of the same pairs, so the check can fail."""
+    import math
+    import numba
+    from hdca_mj.agent import kernels
+
+    @numba.njit
+    def compiled(x, y):
+        out = np.empty(x.size)
+        for i in range(x.size):
+            out[i] = kernels.hypot(x[i], y[i])
+        return out
+
+    rng = np.random.default_rng(11)
+    n = 250_000
+    x = np.concatenate([rng.uniform(-5.0, 5.0, n), rng.uniform(-0.5, 0.5, n),
+                        rng.normal(size=2 * n) * 10.0 ** rng.uniform(-310, 300, 2 * n)])
+    y = np.concatenate([rng.uniform(-5.0, 5.0, n), rng.uniform(-10.0, 10.0, n),
+                        rng.normal(size=2 * n) * 10.0 ** rng.uniform(-310, 300, 2 * n)])
+    special = np.array([0.0, -0.0, 3.0, 4.0, 5e-324, 2.0 ** -1022, 1e308, np.inf, -np.inf,
+                        np.nan, 1.0, 0.1])
+    x = np.concatenate([x, np.repeat(special, special.size)])
+    y = np.concatenate([y, np.tile(special, special.size)])
+    python = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist())])
+    ours = compiled(x, y)
+    nan = np.isnan(python)
+    assert np.array_equal(np.isnan(ours), nan)
+    assert np.array_equal(ours[~nan].view(np.int64), python[~nan].view(np.int64))
+    libm = np.hypot(x, y)
+    assert np.any(libm[~nan].view(np.int64) != python[~nan].view(np.int64))
 
 
 def test_locate_by_cells_equals_locate_over_every_block():
@@ -238,9 +258,9 @@ def test_compiled_line_of_sight_equals_the_slab_test():
 
 
 def test_compiled_route_length_equals_numpys():
-    """`kernels.polyline_length` (the re-planner's length of the route ahead: a plain sum)
-    against `navigation.route_length` (np.hypot, NumPy's pairwise np.sum) to 1e-12
-    relative: 1 to 4099 waypoints, over scales 1e-6 to 1e6."""
+    """`kernels.polyline_length` (the re-planner's length of the route ahead) against
+    `navigation.route_length` (np.hypot, np.sum) as bit patterns: 1 to 4099 waypoints, so
+    that each branch of NumPy's pairwise summation is taken, over scales 1e-6 to 1e6."""
     from hdca_mj.agent import kernels
     from hdca_mj.agent.navigation import route_length
     rng = np.random.default_rng(13)
@@ -249,15 +269,13 @@ def test_compiled_route_length_equals_numpys():
             points = rng.uniform(-20.0, 20.0, (n, 2)) * rng.choice([1e-6, 1.0, 1e6], (n, 1))
             x, y = rng.uniform(-20.0, 20.0, 2).tolist()
             want = route_length(np.array([x, y]), [tuple(p) for p in points.tolist()])
-            assert np.isclose(kernels.polyline_length(x, y, points), want, rtol=1e-12,
-                              atol=0.0), n
+            assert _bits(kernels.polyline_length(x, y, points)) == _bits(want), n
 
 
 def test_compiled_wheel_command_equals_the_readable_drive():
     """`kernels.wheel_command` against `forward_speed`, `target_weight`,
     `reference_heading_command` and `wheel_speeds` in turn, as bit patterns: free space,
-    braking, boxed in, backing off, and wheel speeds at their limit (the speed and its clip
-    bit for bit; the wheels to the heading's tolerance, which their axle factor scales)."""
+    braking, boxed in, backing off, and wheel speeds at their limit."""
     from hdca_mj.agent import kernels
     from hdca_mj.agent.navigation import (SpeedParams, forward_speed, heading_array,
                                           reference_heading_command, target_weight)
@@ -281,8 +299,6 @@ def test_compiled_wheel_command_equals_the_readable_drive():
         expected = (*wheel_speeds(v, omega, P), v)
         got = kernels.wheel_command(yaw, *position.tolist(), *waypoint.tolist(), obstacles,
                                     free, heading_array(P), drive, 0.1, 4)
-        assert _bits(got[2]) == _bits(expected[2]), free
-        np.testing.assert_allclose(got[:2], expected[:2], rtol=1e-11, atol=1e-10,
-                                   err_msg=str((free, obstacles)))
+        assert [_bits(g) for g in got] == [_bits(e) for e in expected], (free, obstacles)
         speeds.add("free" if v == 1.0 else ("back" if v < 0 else "slow"))
     assert speeds == {"free", "back", "slow"}

@@ -150,10 +150,10 @@ class CognitiveSystem:
     when the beliefs change. sigma is read at every step (Hebbian learning changes it during
     a run); the other coefficients are read once, at construction.
 
-    Each element's rate (the sums over other elements, sigma I and k t D, included), the
-    Euler step and the clip are one compiled call (`kernels.cognitive_step`); the belief
-    drives and the links that are zero in the office are NumPy matrix products added to
-    its drives. `reference_step` is its test (to 1e-12).
+    The two sums over other elements (sigma I and k t D) are NumPy matrix products (NumPy's
+    BLAS sums differ from a plain sum in the last bit, so they stay NumPy's); the rest of
+    each element's rate, the Euler step and the clip are one compiled call
+    (`kernels.euler_step`), the equation as written per element.
     """
 
     def __init__(self, coefficients: Coefficients, dt: float, eps: float):
@@ -191,8 +191,11 @@ class CognitiveSystem:
 
     def step(self, state: CognitiveState, mode: int | None = None,
              graded: np.ndarray | None = None) -> None:
-        """One forward-Euler step in `mode`, in place, then the clip; `reference_step` to
-        rounding. `graded`: the graded ground concepts (T,) (`graded_ground`; None: none)."""
+        """One forward-Euler step in `mode`, in place, then the clip; equals `reference_step`.
+        `graded`: the graded ground concepts (T,) (`graded_ground`; None: none).
+
+        The sums over other elements are NumPy matrix products here; the rest of each
+        element's rate, the Euler step and the clip are `kernels.euler_step`."""
         drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
         if self._ground_cross is not None:          # G_b of other tasks' targets on I_a
@@ -201,9 +204,10 @@ class CognitiveSystem:
             drive_i = drive_i + self._graded.dot(graded)
         if self._intention_desire is not None:      # eq. 1's a3/a5: intentions on desires
             drive_d = drive_d + self._intention_desire.dot(i)
-        kernels.cognitive_step(
-            i, d, state.ground, self.coefficients.sigma, self._desire_k, drive_i, drive_d,
-            self._self_by_mode[mode if mode is not None and mode >= 0 else None],
+        # (`a.dot(x)` is `a @ x`, the same BLAS matrix-vector product, with less dispatch.)
+        kernels.euler_step(
+            i, d, state.ground, self.coefficients.sigma.dot(i), self._desire_k.dot(d),
+            drive_i, drive_d, self._self_by_mode[mode if mode is not None and mode >= 0 else None],
             self._self_d, self._ground_k, self.dt, ACTIVATION_BOUND, self._pf, self.eps)
 
 

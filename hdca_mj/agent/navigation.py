@@ -498,7 +498,7 @@ class HallwayGraph:
 
 def route_length(position: Sequence[float], waypoints: Sequence[Sequence[float]]) -> float:
     """Length (m) of the polyline from `position` through `waypoints`: the readable form of
-    `kernels.polyline_length`, which the re-planner calls, and its test's reference."""
+    `kernels.polyline_length`, which the re-planner calls, and its test."""
     points = np.array([position, *waypoints], dtype=float)
     step = points[1:] - points[:-1]
     return float(np.hypot(step[:, 0], step[:, 1]).sum())
@@ -533,8 +533,6 @@ def turn_rate(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     h1, margin = p.repeller_window, p.repeller_window_margin
     points = obstacles_local.tolist() if isinstance(obstacles_local, np.ndarray) else obstacles_local
     for x, y in points:
-        if x == 0.0 and y == 0.0:
-            continue      # a point at the centre (inside a box) has no bearing: no repeller
         d = max(math.hypot(x, y), radius * 1.001)
         dpsi = math.asin(radius / d)
         # cos(phi - psi_i) = x / d; far outside the angular window W_i < 3e-4 (skip it).
@@ -560,8 +558,8 @@ def heading_command(yaw: float, position: np.ndarray, waypoint: np.ndarray,
     short one, where a single step of steep repellers would overshoot.
 
     `reference_heading_command` is that integration the plain way (`turn_rate` at every
-    sub-step); this is its compiled form (`kernels.heading_command`), the same dynamics with
-    each obstacle's invariants computed once, equal to rounding (tests/test_navigation.py).
+    sub-step); this is its compiled form (`kernels.heading_command`), the same arithmetic to
+    the last bit (tests/test_navigation.py).
     """
     if substeps <= 1:
         return turn_rate(yaw, position, waypoint, obstacles_local, p, target_weight)
