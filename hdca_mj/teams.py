@@ -42,8 +42,8 @@ def random_starts(n: int, seed: int, world: Any = None) -> list[str]:
 def run_team(domain: Domain, kind: str, starts: Sequence[Any], *, world: Any = None,
              communication: bool | None = None, time_limit: float = 600.0,
              start_yaw: Any = 0.0, coefficients=None, hebbian_c1: float | None = None,
-             agents_out: list | None = None, done_errand: bool = False
-             ) -> tuple[dict, list[rollout.RunResult]]:
+             agents_out: list | None = None, done_errand: bool = False,
+             events=None) -> tuple[dict, list[rollout.RunResult]]:
     """One team run: len(starts) couriers of `kind` (an agent kind of the domain, or
     "greedy": the centralised baseline) sharing the domain's errands in `world`.
 
@@ -55,14 +55,15 @@ def run_team(domain: Domain, kind: str, starts: Sequence[Any], *, world: Any = N
     (Hebbian learning at every tick, as in HBI training) are for team training;
     `agents_out`, a list, receives the agents (their learned coefficients).
     `done_errand`: a teammate's done report covers its task's errand (every task of the
-    redundancy set; `hdca_mj.agent.team`)."""
+    redundancy set; `hdca_mj.agent.team`). `events`: world events (`hdca_mj.suite.events`;
+    requests over time among them: the team's, `request_summary`)."""
     n = len(starts)
     if communication is None:
         communication = bool(domain.param("team", "communication"))
     env = (rollout.make_env(starts[0], 1, time_limit, start_yaw=start_yaw,
-                            domain=domain, world=world) if n == 1 else
+                            domain=domain, world=world, events=events) if n == 1 else
            rollout.make_env(list(starts), n, time_limit, start_yaw=start_yaw, domain=domain,
-                            world=world, team_errands=True))
+                            world=world, team_errands=True, events=events))
     world_map = env.physics.world_map()
     if kind == GREEDY:
         dispatcher = dispatch.Dispatcher(domain)
@@ -158,7 +159,44 @@ def team_record(domain: Domain, kind: str, starts, env, agents, results, communi
         "sequences": [r.record["sequence"] for r in results],
         "courier_contact_steps": sum(r.record.get("courier_contact_steps", 0)
                                      for r in results),
+        **({} if "requests" not in results[0].record else
+           request_summary(results[0].record["requests"], agents)),
     }
+
+
+def _went_for(agent, target: str, t0: float, t1: float) -> float:
+    """The time (s) `agent` was on a task of `target` in [t0, t1) and not standing while
+    it yielded that task to a teammate's claim (`hdca_mj.agent.team`)."""
+    from hdca_mj import request_records
+    mine = {t for t, g in zip(agent.domain.tasks, agent.domain.targets) if g == target}
+    on = request_records._intervals(agent, target, t1)
+    stood = ([(a, b) for task, a, b in agent.team.yielded if agent.domain.tasks[task] in mine]
+             if getattr(agent, "team", None) is not None else [])
+    total = 0.0
+    for a, b in on:
+        a, b = max(a, t0), min(b, t1)
+        if b <= a:
+            continue
+        total += (b - a) - sum(max(0.0, min(b, y) - max(a, x)) for x, y in stood)
+    return max(0.0, total)
+
+
+def request_summary(requests: Sequence[dict], agents) -> dict:
+    """The team's requests of one run (`hdca_mj.request_records`): every request with
+    `went_for` (the other couriers that were on its target's task between its arrival and
+    its service, not standing while they yielded it: they drove for it, s each), and the
+    run's count, served, mean and worst wait, and `contested` (requests another courier
+    went for)."""
+    from hdca_mj import request_records
+    out = []
+    for r in requests:
+        end = r["service_s"] if r["service_s"] is not None else float(agents[0].time)
+        went = {j: round(_went_for(agents[j], r["target"], r["arrival_s"], end), 6)
+                for j in r["also_began"]}
+        out.append({**r, "went_for": {str(j): s for j, s in went.items() if s > 0}})
+    s = request_records.summary(requests)
+    s["contested"] = sum(bool(r["went_for"]) for r in out)
+    return {"requests": out, "request_summary": s}
 
 
 def mean(values: Sequence[float | None]) -> float | None:

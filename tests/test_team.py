@@ -29,7 +29,7 @@ def _agent(domain, kind="AR", courier=0):
 def _message(domain, courier, task=None, since=0.0, distance=10.0, done=()):
     return {"courier": courier, "task": None if task is None else domain.tasks.index(task),
             "since": since, "distance": distance,
-            "done": [domain.tasks.index(t) for t in done]}
+            "done": [(domain.tasks.index(t), 0.0) for t in done]}
 
 
 def test_a_teammates_commitment_inhibits_the_intention(domain):

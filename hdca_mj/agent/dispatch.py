@@ -11,6 +11,13 @@ cognition), so the comparison is of the allocation only. This is the simplest of
 multi-robot task allocation literature's centralised schemes (a sequential single-item
 auction with route length as the bid gives the same assignment at each moment a courier is
 free).
+
+With requests over time (`hdca_mj.suite.requests`) a target's open requests are one more
+thing to give (its task): a courier that becomes free is given the nearest errand or
+target with open requests not given to anyone; a request that arrives while couriers stand
+finished goes to the nearest of them by route (the nearest pair first, when several are
+open). A request's courier serves every request open at its target (one per service, as
+the HDCA courier does) and is free again when none is left open there.
 """
 from __future__ import annotations
 
@@ -44,24 +51,64 @@ class Dispatcher:
         self.assigned: dict[int, int] = {}        # errand group -> courier
         self.log: list[dict] = []
         self.domain = domain
+        self.requests_given = [0] * len(domain.tasks)   # task -> couriers given it (0, 1)
+        self.pending: dict[int, int] = {}                # finished courier -> its request
+        self.couriers: list = []                         # the couriers it dispatches
+        self.given_request = False               # the last `assign` gave a request
 
-    def assign(self, courier: int, routes: np.ndarray, time: float) -> int:
+    def assign(self, courier: int, routes: np.ndarray, time: float,
+               open_requests=None) -> int:
         """The task for a free `courier` (routes: (T,) route length in m from it to each
-        task's target): the nearest target of the nearest errand not yet given to anyone;
-        FINISHED if none is left."""
-        best, best_len = FINISHED, math.inf
+        task's target): the nearest target of the nearest errand not yet given to anyone,
+        or of a target with open requests not yet given (`open_requests`: (T,) open counts,
+        None without requests; `given_request` says which it was); FINISHED if none is
+        left."""
+        best, best_len, request = FINISHED, math.inf, False
         for g, tasks in enumerate(self.groups):
             if g in self.assigned:
                 continue
             for a in tasks:
                 if routes[a] < best_len - 1e-9:
                     best, best_len = a, float(routes[a])
+        if open_requests is not None:
+            for a, count in enumerate(open_requests):
+                if (count > 0 and not self.requests_given[a]
+                        and routes[a] < best_len - 1e-9):
+                    best, best_len, request = a, float(routes[a]), True
+        if request:
+            self.requests_given[best] += 1
+            self.log.append({"time": round(time, 6), "courier": courier,
+                             "task": self.domain.tasks[best], "route_m": round(best_len, 3),
+                             "request": True})
+            self.given_request = True
+            return best
         if best != FINISHED:
             g = next(i for i, ts in enumerate(self.groups) if best in ts)
             self.assigned[g] = courier
             self.log.append({"time": round(time, 6), "courier": courier,
                              "task": self.domain.tasks[best], "route_m": round(best_len, 3)})
+        self.given_request = False
         return best
+
+    def give_requests(self, free: dict[int, np.ndarray], open_requests, time: float) -> None:
+        """Open requests not yet given, to the finished couriers `free` (courier -> its
+        routes, (T,) m): the nearest pair first, until none of either is left."""
+        free = {k: r for k, r in free.items() if k not in self.pending}
+        todo = [a for a, c in enumerate(open_requests) if c > 0 and not self.requests_given[a]]
+        while free and todo:
+            k, a = min(((k, a) for k in sorted(free) for a in todo),
+                       key=lambda p: (free[p[0]][p[1]], p[0], p[1]))
+            self.pending[k] = a
+            self.requests_given[a] = 1
+            self.log.append({"time": round(time, 6), "courier": k,
+                             "task": self.domain.tasks[a],
+                             "route_m": round(float(free[k][a]), 3), "request": True})
+            del free[k]
+            todo.remove(a)
+
+    def release(self, task: int) -> None:
+        """A request given at `task` is served (or gone)."""
+        self.requests_given[task] = max(0, self.requests_given[task] - 1)
 
 
 class DispatchedCourier(HDCAAgent):
@@ -71,6 +118,8 @@ class DispatchedCourier(HDCAAgent):
                  courier: int = 0):
         super().__init__(domain, KIND, world_map, courier=courier)
         self.dispatcher = dispatcher
+        dispatcher.couriers.append(self)
+        self.on_request = False                  # the current task is a request's
 
     def step(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         k = self.courier
@@ -83,14 +132,32 @@ class DispatchedCourier(HDCAAgent):
         if self.target_rows is not None:
             served = served[self.target_rows]
             told = None if told is None else told[self.target_rows]
+        counts = None
+        if "request_open" in observation:            # requests over time
+            counts = observation["request_open"][k].tolist()
+            if self.target_rows is not None:
+                counts = [counts[i] for i in self.target_rows]
         if self.mode is not None and self.mode >= 0:
-            if served[self.mode] > 0.5 or (told is not None and told[self.mode] > 0.5):
+            if self.on_request:
+                if counts[self.mode] < 0.5:          # none left open there
+                    self.dispatcher.release(self.mode)
+                    self.completed.append((self.domain.tasks[self.mode], self.time))
+                    self._choose("completed", counts)
+            elif served[self.mode] > 0.5 or (told is not None and told[self.mode] > 0.5):
                 if served[self.mode] > 0.5:
                     self.completed.append((self.domain.tasks[self.mode], self.time))
                     self.state.set_done(self.mode)
-                self._choose("completed")
+                self._choose("completed", counts)
         if self.mode is None:
-            self._choose("start")
+            self._choose("start", counts)
+        elif self.finished and counts is not None:
+            d = self.dispatcher
+            if any(c > 0 and not g for c, g in zip(counts, d.requests_given)):
+                free = {a.courier: self._routes_from(observation["pose"][a.courier][:2])
+                        for a in d.couriers if a.finished}
+                d.give_requests(free, counts, self.time)
+            if self.courier in d.pending:             # a request given to this courier
+                self._take(d.pending.pop(self.courier), "request")
         self._record()
         if self._home is None:
             self._home = tuple(self._position)
@@ -102,9 +169,17 @@ class DispatchedCourier(HDCAAgent):
         return self.drive_to(observation, self.approach_xy[self.mode],
                              service=distances[self.mode] < self._service_radius)
 
-    def _choose(self, cause: str) -> None:
-        routes = np.array([self.graph.route(self._position, a)[0] for a in self._approach])
-        new = self.dispatcher.assign(self.courier, routes, self.time)
+    def _routes_from(self, xy) -> np.ndarray:
+        xy = [float(xy[0]), float(xy[1])]
+        return np.array([self.graph.route(xy, a)[0] for a in self._approach])
+
+    def _choose(self, cause: str, open_requests=None) -> None:
+        new = self.dispatcher.assign(self.courier, self._routes_from(self._position),
+                                     self.time, open_requests)
+        self._take(new, cause, self.dispatcher.given_request)
+
+    def _take(self, new: int, cause: str, on_request: bool = True) -> None:
+        self.on_request = on_request and new != FINISHED
         tasks = self.domain.tasks
         self.transitions.append(Transition(self.time, mode_name(tasks, self.mode),
                                            mode_name(tasks, new), cause, False, None, None,

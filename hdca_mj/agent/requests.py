@@ -60,6 +60,9 @@ class RequestBeliefs:
         self.open = [False] * n                # believed: a request is open at its target
         self.reopened = [False] * n            # its done belief reopened by a request
         self.pending: set[int] = set()         # believed requests that have not interrupted
+        # when each task was last reopened by a request (s; -inf: never): a teammate's
+        # done report older than that is of an earlier service (`hdca_mj.agent.team`)
+        self.opened_at = [-np.inf] * n
         self._serviced = [False] * n
         self._served = [0.0] * n
         self.log: list[dict] = []
@@ -114,6 +117,7 @@ class RequestBeliefs:
                 self.open[a] = True
                 if done:                    # reopened: the task is not done any more
                     state.beliefs[a], state.beliefs_bar[a] = BELIEF_FALSE, BELIEF_TRUE
+                    self.opened_at[a] = time
                     self.reopened[a] = changed = True
                 if agent.mode != a:
                     self.pending.add(a)

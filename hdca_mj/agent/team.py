@@ -66,15 +66,19 @@ class TeamBeliefs:
         self.working_ticks = 0                             # ticks driving for a task
         self.log: list[dict] = []
         self._yielded_for: int | None = None     # the task this courier yields (once)
+        self._told: dict[int, float] = {}         # task -> when the desk first said done
+        self.yielded: list[list] = []             # [task, from s, to s]: standing, yielding
 
     # ---------------------------------------------------------------- communication
     def message(self) -> dict:
         """What this courier says this tick."""
         a = self.agent
         task = a.mode if a.mode is not None and a.mode >= 0 and not self.yields() else None
+        done: dict[int, float] = {}          # task -> its latest completion (s)
+        for t, when in a.completed:
+            done[a.domain.tasks.index(t)] = when
         return {"courier": a.courier, "task": task, "since": self.since,
-                "distance": self.distance,
-                "done": [a.domain.tasks.index(t) for t, _ in a.completed]}
+                "distance": self.distance, "done": sorted(done.items())}
 
     def hear(self, message: Mapping) -> None:
         """A teammate's message (`message`), delivered by the channel."""
@@ -86,21 +90,26 @@ class TeamBeliefs:
         interruption cause or None."""
         agent = self.agent
         state, tasks = agent.state, agent.domain.tasks
-        newly: list[tuple[int, int | str]] = []
+        newly: list[tuple[int, int | str, float]] = []
         for j, m in sorted(self.heard.items()):
-            for t in m["done"]:
-                newly.append((int(t), j))
+            for t, when in m["done"]:
+                newly.append((int(t), j, float(when)))
         if "team_served" in observation:
             row = observation["team_served"][agent.courier]
             if agent.target_rows is not None:
                 row = row[agent.target_rows]
-            newly += [(int(t), "desk") for t in np.flatnonzero(row > 0.5).tolist()]
+            for t in np.flatnonzero(row > 0.5).tolist():
+                # the desk's word dates from the tick this courier was first told
+                newly.append((int(t), "desk", self._told.setdefault(int(t), time)))
         cause = None
         if self.done_errand:
-            newly = [(u, who) for t, who in newly for u in self.errand[t]]
-        for t, who in newly:
+            newly = [(u, who, when) for t, who, when in newly for u in self.errand[t]]
+        opened = agent.requests.opened_at if agent.requests is not None else None
+        for t, who, when in newly:
             if state.beliefs[t] > 0:
                 continue
+            if opened is not None and when < opened[t] - 1e-9:
+                continue      # a report older than the request that reopened the task
             completion_reset(state, t)
             self.done_by[t] = who
             self.log.append({"time": round(time, 6), "event": "done by teammate",
@@ -175,15 +184,23 @@ class TeamBeliefs:
         np.clip(state.intentions, -10.0, 10.0, out=state.intentions)
 
     def count(self, working: bool) -> None:
+        a = self.agent
         if working:
             self.working_ticks += 1
         else:
             self.standing_ticks += 1
+            if self.yielded and self.yielded[-1][0] == a.mode and (
+                    abs(self.yielded[-1][2] - a.time) < 1.5 * a.dt):
+                self.yielded[-1][2] = a.time + a.dt
+            else:
+                self.yielded.append([a.mode, a.time, a.time + a.dt])
 
     def record(self) -> dict:
         tasks = self.agent.domain.tasks
         return {"done_by_teammates": {tasks[t]: who for t, who in self.done_by.items()},
                 "standing_s": round(self.standing_ticks * self.agent.dt, 6),
+                "yielded": [[tasks[t], round(t0, 6), round(t1, 6)]
+                            for t, t0, t1 in self.yielded],
                 "log": list(self.log)}
 
 

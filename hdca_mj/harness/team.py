@@ -16,6 +16,14 @@ Claim predicates (of the runs of one agent, size and communication):
   no_task_twice    the share of runs in which no errand was gone for twice
   completed        the share of runs in which every courier completed
   done_twice_mean  the mean number of errands gone for twice
+With requests over time (the file's `[[events]]` of type `requests`; the team's, served once
+by whoever serves first), of the requests of those runs pooled:
+  requests_served  the share of runs in which every request was served
+  mean_wait        the mean wait (s, arrival to service) of the served requests
+  worst_wait       the worst wait (s)
+  wait_ratio       mean_wait over one courier's of the same kind
+  baseline_wait_ratio  mean_wait over the baseline's at the same size
+  contested_share  the share of requests another courier went for (`teams.request_summary`)
 Each claim bounds its figure by `at_most` and/or `at_least`.
 """
 from __future__ import annotations
@@ -37,7 +45,10 @@ from hdca_mj.util.atomic import write_json_atomic, write_text_atomic
 from hdca_mj.util.schema import FiniteFloat, Strict, parse
 
 PREDICATES = ("makespan_ratio", "baseline_ratio", "comm_off_ratio", "no_task_twice",
-              "completed", "done_twice_mean")
+              "completed", "done_twice_mean", "requests_served", "mean_wait",
+              "worst_wait", "wait_ratio", "baseline_wait_ratio", "contested_share")
+_WAITS = ("requests_served", "mean_wait", "worst_wait", "wait_ratio", "baseline_wait_ratio",
+          "contested_share")
 
 
 class _Meta(Strict):
@@ -73,6 +84,7 @@ class _TeamFile(Strict):
     experiment: _Meta = _Meta()
     team: _Team
     claims: list[_Claim] = []
+    events: list[dict[str, Any]] = []      # world events: requests over time among them
 
 
 @dataclasses.dataclass
@@ -83,6 +95,7 @@ class TeamExperiment:
     spec: _Team
     claims: list[_Claim]
     domain: Domain
+    events: list[dict] = dataclasses.field(default_factory=list)   # their tables
 
 
 def is_team_experiment(name_or_path: str | Path) -> bool:
@@ -116,6 +129,12 @@ def load(name_or_path: str | Path) -> TeamExperiment:
         if a not in domain.agents:
             raise DomainError(f"{path}: team.agents[{i}]: {a!r}: valid choices are "
                               f"{', '.join(kinds)}")
+    from hdca_mj.harness.spec import _events
+    from hdca_mj.suite.requests import requests_of
+    events = _events(m.events, "events", path, t.world)
+    if requests_of(events) and "requests" not in domain.parameters:
+        raise DomainError(f"{path}: events: requests (type requests) need the domain's "
+                          f"[requests] section; {domain.path} has none")
     known = t.agents + ([t.baseline] if t.baseline else [])
     for i, c in enumerate(m.claims):
         if c.agent not in known:
@@ -123,11 +142,14 @@ def load(name_or_path: str | Path) -> TeamExperiment:
                               f"{', '.join(known)}")
         if c.at_most is None and c.at_least is None:
             raise DomainError(f"{path}: claims[{i}]: needs at_most or at_least")
-        if c.predicate == "baseline_ratio" and not t.baseline:
-            raise DomainError(f"{path}: claims[{i}].predicate: baseline_ratio needs "
+        if c.predicate in ("baseline_ratio", "baseline_wait_ratio") and not t.baseline:
+            raise DomainError(f"{path}: claims[{i}].predicate: {c.predicate} needs "
                               "team.baseline")
+        if c.predicate in _WAITS and not requests_of(events):
+            raise DomainError(f"{path}: claims[{i}].predicate: {c.predicate} needs "
+                              "requests (an [[events]] table of type requests)")
     return TeamExperiment(m.experiment.name or path.stem, path, m.experiment.description,
-                          t, list(m.claims), domain)
+                          t, list(m.claims), domain, [e.to_dict() for e in events])
 
 
 def plan(exp: TeamExperiment) -> list[dict]:
@@ -147,7 +169,7 @@ def plan(exp: TeamExperiment) -> list[dict]:
                                 "kind": kind, "starts": starts[:n],
                                 "communication": bool(comm) if hdca and n > 1 else False,
                                 "time_limit": float(t.time_limit), "start_set": s,
-                                "done_errand": t.done_errand})
+                                "done_errand": t.done_errand, "events": exp.events})
     return out
 
 
@@ -158,7 +180,8 @@ def run_job(job: dict) -> dict:
     record, _ = teams.run_team(domain, job["kind"], job["starts"], world=job["world"],
                                communication=job["communication"],
                                time_limit=job["time_limit"],
-                               done_errand=job.get("done_errand", False))
+                               done_errand=job.get("done_errand", False),
+                               events=job.get("events") or None)
     record["start_set"] = job["start_set"]
     return record
 
@@ -204,8 +227,24 @@ def groups(runs: list[dict]) -> list[dict]:
             "runs_without_twice": sum(r["tasks_done_twice"] == 0 for r in rs),
             "idle_mean_s": _round(_mean([_mean(r["idle_s"]) for r in rs])),
             "served_twice_by_one_mean": _round(_mean([r["served_twice_by_one"]
-                                                      for r in rs]))})
+                                                      for r in rs])),
+            **({} if "request_summary" not in rs[0] else _request_figures(rs))})
     return out
+
+
+def _request_figures(rs: list[dict]) -> dict:
+    """The requests of runs `rs` pooled: runs with all served, count, served, mean and
+    worst wait (s), contested count and share."""
+    qs = [q for r in rs for q in r["requests"]]
+    waits = [q["wait_s"] for q in qs if q["wait_s"] is not None]
+    contested = sum(r["request_summary"]["contested"] for r in rs)
+    return {"runs_all_served": sum(r["request_summary"]["served"]
+                                   == r["request_summary"]["requests"] for r in rs),
+            "requests": len(qs), "requests_served": len(waits),
+            "mean_wait_s": _round(_mean(waits)),
+            "worst_wait_s": _round(max(waits) if waits else None),
+            "contested": contested,
+            "contested_share": _round(contested / len(qs) if qs else None, 4)}
 
 
 def _round(x, nd=3):
@@ -233,6 +272,19 @@ def evaluate(c: _Claim, runs: list[dict], baseline: str | None) -> dict:
         value = sum(r["status"] == "completed" for r in rs) / len(rs)
     elif c.predicate == "done_twice_mean" and rs:
         value = statistics.fmean(r["tasks_done_twice"] for r in rs)
+    elif c.predicate in _WAITS and rs:
+        f = _request_figures(rs)
+        if c.predicate == "requests_served":
+            value = f["runs_all_served"] / len(rs)
+        elif c.predicate in ("mean_wait", "worst_wait", "contested_share"):
+            value = f[{"mean_wait": "mean_wait_s", "worst_wait": "worst_wait_s"}.get(
+                c.predicate, c.predicate)]
+        else:
+            other = (_select(runs, c.agent, 1, True) if c.predicate == "wait_ratio"
+                     else _select(runs, baseline, c.size, True))
+            b = _request_figures(other)["mean_wait_s"] if other else None
+            a = f["mean_wait_s"]
+            value = None if a is None or not b else a / b
     holds = None if value is None else bool(
         (c.at_most is None or value <= c.at_most + 1e-12)
         and (c.at_least is None or value >= c.at_least - 1e-12))
@@ -276,7 +328,7 @@ def run(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
                      "sizes": exp.spec.sizes, "communication": exp.spec.communication,
                      "start_sets": exp.spec.start_sets, "seed": exp.spec.seed,
                      "time_limit_s": exp.spec.time_limit,
-                     "done_errand": exp.spec.done_errand,
+                     "done_errand": exp.spec.done_errand, "events": exp.events,
                      "communication_range_m": _range(exp.domain),
                      "claimed_intention_per_s": exp.domain.param("team",
                                                                  "claimed_intention")},

@@ -27,6 +27,21 @@ def groups_table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def requests_table(result: dict) -> str:
+    """With requests over time: one row per group, its requests pooled."""
+    lines = ["| agent | couriers | communication | runs all served | requests | served | "
+             "mean wait (s) | worst wait (s) | contested | contested share |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for g in result["groups"]:
+        comm = ("-" if g["agent"] == "greedy" or g["couriers"] == 1
+                else "on" if g["communication"] else "off")
+        lines.append(
+            f"| {g['agent']} | {g['couriers']} | {comm} | {g['runs_all_served']}/{g['runs']} "
+            f"| {g['requests']} | {g['requests_served']} | {_f(g['mean_wait_s'])} | "
+            f"{_f(g['worst_wait_s'])} | {g['contested']} | {_f(g['contested_share'], 3)} |")
+    return "\n".join(lines) + "\n"
+
+
 def claims_table(result: dict) -> str:
     lines = ["| claim | | figure | expected | holds |", "|---|---|---|---|---|"]
     for c in result["claims"]:
@@ -54,7 +69,14 @@ def markdown(result: dict) -> str:
              "stood yielding a teammate's task, plus the time from its finish to the "
              "makespan. Served twice by one: a courier serving a second task of one errand "
              "itself (the paper's redundant pen task; the suite serves it).", "",
-             "## Figures", "", groups_table(result), "## Claims", "",
+             "## Figures", "", groups_table(result)]
+    if result["groups"] and "requests" in result["groups"][0]:
+        parts += ["## Requests", "",
+                  "Every request of the group's runs pooled. Wait: arrival to service. "
+                  "Contested: another courier went for it (was on its target's task between "
+                  "its arrival and its service, not standing while it yielded the task to a "
+                  "teammate's claim).", "", requests_table(result)]
+    parts += ["## Claims", "",
              claims_table(result)]
     prov = result.get("provenance")
     if prov:

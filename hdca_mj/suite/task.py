@@ -546,7 +546,15 @@ class Errands(base.Task):
         for k, i in zip(*np.nonzero(hits)):
             errand = self._layout.target_errand[i]
             if self._team and self._done_by[errand] not in (-1, k):
-                # A teammate has served this errand: no service, and the courier is told so.
+                # A teammate has served this errand: no service, and the courier is told so;
+                # but a request open here is the team's too, served by whoever asks first.
+                if self._requests is not None and self._requests.has_open(int(i)):
+                    if self._world is not None and self._world.refusal(int(i), now):
+                        continue
+                    if holders is not None and not holders.may_serve(int(k), int(i)):
+                        continue
+                    self._requests.serve(int(k), int(i), now)
+                    continue
                 if not self._team_served[k][i]:
                     self._team_served[k][i] = 1.0
                     self.duplicates.append(self._service_entry(errand, i, k, now))
