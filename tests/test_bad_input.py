@@ -373,6 +373,12 @@ CASES = [
     Case("team experiment with an unknown predicate", EXP_E,
          {"e.toml": TEAM.replace('"no_task_twice"', '"fastest"')},
          words=("e.toml", "claims[0].predicate", "no_task_twice")),
+    Case("team experiment with a request at no target", EXP_E,
+         {"e.toml": TEAM + '[[events]]\ntype = "requests"\ntarget = "moon"\nat = [1.0]\n'},
+         words=("e.toml", "events[0].target", "'moon'", "valid choices are")),
+    Case("team experiment with a wait claim but no requests", EXP_E,
+         {"e.toml": TEAM.replace('"no_task_twice"', '"mean_wait"')},
+         words=("e.toml", "claims[0].predicate", "mean_wait needs requests")),
     Case("team experiment with --world", EXP_E + ["--world", "clinic"], {"e.toml": TEAM},
          words=("e.toml", "takes --out and --workers only")),
     # ---- signals: one line, 130/143, no temp files, no worker tracebacks

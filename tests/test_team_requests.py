@@ -100,3 +100,35 @@ def test_request_claims_and_bad_predicates(tmp_path, runs):
                    'agent = "AR"\nsize = 2\nat_most = 9.0\n')
     with pytest.raises(Exception, match="claims\\[0\\].predicate: mean_wait needs requests"):
         team_exp.load(bad)
+
+
+def test_the_team_result_model_checks_a_result(runs):
+    from hdca_mj.outputs import schemas
+    rs = [dict(r, start_set=0) for r in runs.values()]
+    result = {"experiment": "t", "kind": "team", "description": "", "domain": "d",
+              "world": "office", "settings": {}, "wall_s": 1.0, "workers": 1,
+              "groups": team_exp.groups(rs), "claims": [], "runs": rs}
+    schemas.check("team", result)
+    with pytest.raises(schemas.SchemaError, match="runs"):
+        schemas.check("team", {**result, "runs": [{**rs[0], "makespan_s": "soon"}]})
+
+
+@pytest.mark.slow
+def test_the_adapters_bound_the_new_keys_and_pettingzoo_refuses_requests():
+    pytest.importorskip("shimmy")
+    from hdca_mj.adapters import gym as hgym
+    events = [{"type": "requests", "target": "payroll", "at": [0.5, 0.6]}]
+    starts = [[0.0, 4.0], [18.0, 3.0]]
+    env = hgym.make(start=starts, n_robots=2, team_errands=True, events=events,
+                    time_limit=2.0)
+    obs, _ = env.reset(seed=0)
+    for key, high in [("team_served", 1.0), ("request_seen", 1.0), ("request_open", 2.0),
+                      ("requests_served", 2.0)]:
+        assert env.observation_space[key].high.max() == high
+    for _ in range(8):
+        obs, *_ = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+    pz = pytest.importorskip("hdca_mj.adapters.pettingzoo")
+    pytest.importorskip("pettingzoo")
+    with pytest.raises(ValueError, match="requests over time .* not supported"):
+        pz.parallel_env(start=starts, n_robots=2, events=events, time_limit=2.0)

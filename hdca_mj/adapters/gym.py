@@ -78,7 +78,8 @@ def observation_bounds(env) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     wheel_speed: unbounded; target_offset, obstacle_offset and blocked_offset: each component
     within +-D, D the diagonal of the box holding the interior, every static box and every
     target site (a courier is inside the interior); free_distance [0, 1 m]; serviced,
-    errands_done, blocked_seen [0, 1]; refused [0, 2]; carrying: the least and greatest count
+    errands_done, blocked_seen, team_served, request_seen [0, 1]; refused [0, 2];
+    request_open and requests_served [0, the requests declared]; carrying: the least and greatest count
     the world's errand effects can reach (each target serves a courier at most once); with
     several couriers courier_seen and target_busy [0, 1], courier_offset within +-the sensing
     range, courier_heading [-pi, pi], courier_velocity unbounded; time [0, time limit].
@@ -116,6 +117,8 @@ def observation_bounds(env) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     steps = float(env._step_limit)  # pylint: disable=protected-access
     time_limit = (inf if math.isinf(steps)
                   else round(math.ceil(steps - 1e-6) * float(env.control_timestep()), 9))
+    book = getattr(task, "requests", None)
+    n_requests = float(len(book.times)) if book is not None else 0.0
     from hdca_mj.suite import traffic
     sensing_range = traffic.parameter("sensing", "courier_range")
     per_row = {
@@ -136,6 +139,12 @@ def observation_bounds(env) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         "courier_heading": (-math.pi, math.pi),
         "courier_velocity": (-inf, inf),
         "target_busy": (0.0, 1.0),
+        # team errands: a teammate served the errand here (the desk's word)
+        "team_served": (0.0, 1.0),
+        # requests over time (hdca_mj.suite.requests): at most every declared request
+        "request_seen": (0.0, 1.0),
+        "request_open": (0.0, n_requests),
+        "requests_served": (0.0, n_requests),
         "time": (0.0, time_limit),
     }
     out = {}

@@ -27,6 +27,10 @@ Agents "courier0" .. "courier{n-1}" (n = `n_robots`, 1..3), all in one world of 
   others go on, the finished one standing still (commanded at rest); truncations at the time
   limit (`time_limit`, 150 s);
 * infos: per courier `errands_done` (a count) and `errands_fraction`;
+* team errands (`team_errands=True`): `errands_done` is the team's, so every courier is
+  rewarded for each errand any of them gets done and all terminate together; the extra key
+  `team_served` is bounded [0, 1]. Requests over time are refused (one-line ValueError):
+  an agent would terminate with its errands, before later requests arrive;
 * `metadata["render_fps"]`: the control rate (10 for the 0.1 s control step).
 
 **HDCA agents and your controllers together.** `HDCAPolicies(env, {"courier0": "AR",
@@ -108,6 +112,11 @@ class CourierErrandsParallelEnv(_ParallelEnv):
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode {render_mode!r}: valid choices are None, "
                              f"{_choices(RENDER_MODES)}")
+        if getattr(dm_env.task, "requests", None) is not None:
+            raise ValueError("events: requests over time (type requests) are not supported "
+                             "by the PettingZoo adapter (an agent terminates when the "
+                             "errands are done, before later requests arrive); use the "
+                             "Gymnasium adapter or the suite")
         self.dm_env = dm_env
         self.render_mode = render_mode
         self._render_kwargs = dict(_RENDER_DEFAULTS, **(render_kwargs or {}))

@@ -528,11 +528,139 @@ class RobustSummary(Output):
     experiments: list[RobustExperiment]
 
 
+# -------------------------------------------------------------- a team experiment's NAME.json
+class TeamRequest(RequestRecord):
+    """One request of a team run (`hdca_mj.teams.request_summary`)."""
+
+    went_for: dict[str, FiniteFloat] = Field(description="other couriers (index) that went "
+                                             "for it: s on its target's task between arrival "
+                                             "and service, not standing yielding it")
+
+
+class TeamRequestSummary(Output):
+    """A team run's requests."""
+
+    requests: WholeNumber = Field(description="requests declared")
+    served: WholeNumber = Field(description="requests served")
+    mean_wait_s: FiniteFloat | None = Field(description="mean wait of the served (s)")
+    worst_wait_s: FiniteFloat | None = Field(description="worst wait (s)")
+    contested: WholeNumber = Field(description="requests another courier went for")
+
+
+class TeamService(Output):
+    """Who served an errand first."""
+
+    courier: WholeNumber = Field(description="the courier's index")
+    target: str = Field(description="the target it served it at")
+    time: Seconds
+
+
+class TeamVisit(Output):
+    """A service: an errand at a target by a courier, at a time (`env.task.served`)."""
+
+    errand: str = Field(description="the errand")
+    target: str = Field(description="the target")
+    courier: WholeNumber = Field(description="the courier's index")
+    time: Seconds
+
+
+class TeamRun(Output):
+    """One team run (`hdca_mj.teams.team_record`)."""
+
+    agent: str = Field(description="the agent kind, or greedy (the baseline)")
+    couriers: WholeNumber = Field(description="couriers in the team")
+    communication: bool = Field(description="team beliefs' messages on")
+    starts: list[str] = Field(description="each courier's start")
+    status: Literal["completed", "failed", "timeout"]
+    statuses: list[str] = Field(description="each courier's run status")
+    errands_served: WholeNumber
+    errands: WholeNumber = Field(description="the world's errands")
+    makespan_s: FiniteFloat | None = Field(description="when the last errand was served")
+    finished_s: FiniteFloat | None = Field(description="when the last courier finished")
+    total_distance_m: FiniteFloat = Field(description="paths until each finished, summed")
+    distance_m: list[FiniteFloat] = Field(description="each courier's path")
+    tasks_done_twice: WholeNumber = Field(description="errands a second courier went for")
+    done_twice: list[str] = Field(description="those errands")
+    duplicate_visits: list[TeamVisit] = Field(description="visits refused: done by a "
+                                              "teammate")
+    redundant_count: WholeNumber
+    served_twice_by_one: WholeNumber
+    idle_s: list[FiniteFloat] = Field(description="each courier's idle time")
+    served_by: dict[str, TeamService] = Field(description="errand: its first service")
+    sequences: list[list[str]] = Field(description="each courier's task sequence")
+    courier_contact_steps: WholeNumber
+    requests: list[TeamRequest] | None = Field(None, description="requests over time")
+    request_summary: TeamRequestSummary | None = None
+    start_set: WholeNumber = Field(description="the seeded start set")
+
+
+class TeamGroup(Output):
+    """The means over the runs of one (agent, couriers, communication)."""
+
+    agent: str
+    couriers: WholeNumber
+    communication: bool
+    runs: WholeNumber
+    completed: WholeNumber
+    makespan_mean_s: FiniteFloat | None
+    makespan_sd_s: FiniteFloat | None
+    total_distance_mean_m: FiniteFloat | None
+    tasks_done_twice_mean: FiniteFloat | None
+    runs_without_twice: WholeNumber
+    idle_mean_s: FiniteFloat | None
+    served_twice_by_one_mean: FiniteFloat | None
+    runs_all_served: WholeNumber | None = Field(None, description="with requests: runs that "
+                                                "served every request")
+    requests: WholeNumber | None = None
+    requests_served: WholeNumber | None = None
+    mean_wait_s: FiniteFloat | None = None
+    worst_wait_s: FiniteFloat | None = None
+    contested: WholeNumber | None = None
+    contested_share: FiniteFloat | None = None
+
+
+class TeamClaim(Output):
+    """A team claim, checked (`hdca_mj.harness.team.evaluate`)."""
+
+    id: str
+    section: Literal["team"]
+    claim: str
+    predicate: str
+    agent: str
+    couriers: WholeNumber
+    communication: bool
+    ours: str = Field(description="the figure, as text")
+    value: FiniteFloat | None
+    paper: str = Field(description="the bound, as text")
+    bound: str
+    holds: bool | None
+
+
+class TeamResult(Output):
+    """A team experiment's result (NAME.json, `hdca_mj.harness.team`)."""
+
+    what: ClassVar[str] = "a team experiment result"
+    experiment: str
+    kind: Literal["team"]
+    description: str
+    domain: str
+    world: str
+    settings: dict[str, Any] = Field(description="the file's [team] table and the domain's "
+                                     "team parameters")
+    wall_s: FiniteFloat = Field(description="wall time, s")
+    workers: WholeNumber
+    groups: list[TeamGroup]
+    claims: list[TeamClaim]
+    runs: list[TeamRun]
+    provenance: Provenance | None = None
+
+
 # ------------------------------------------------------------------------------ the kinds
 MODELS: dict[str, type[Output]] = {"run": RunRecord, "experiment": ExperimentResult,
-                                   "coefficients": Coefficients, "robust": RobustSummary}
+                                   "coefficients": Coefficients, "robust": RobustSummary,
+                                   "team": TeamResult}
 FILES = {"run": "NAME.runs/KEY.json, run.json", "experiment": "NAME.json",
-         "coefficients": "NAME.coefficients.json", "robust": "robust.json"}
+         "coefficients": "NAME.coefficients.json", "robust": "robust.json", "team": "NAME.json (a team experiment)"}
 
 
 class SchemaError(ValueError):
