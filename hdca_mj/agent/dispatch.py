@@ -14,7 +14,8 @@ free).
 
 With requests over time (`hdca_mj.suite.requests`) a target's open requests are one more
 thing to give (its task): a courier that becomes free is given the nearest errand or
-target with open requests not given to anyone; a request that arrives while couriers stand
+target with open requests not given to anyone (nor the target of an errand a courier is
+on: serving it serves a request there); a request that arrives while couriers stand
 finished goes to the nearest of them by route (the nearest pair first, when several are
 open). A request's courier serves every request open at its target (one per service, as
 the HDCA courier does) and is free again when none is left open there.
@@ -71,9 +72,8 @@ class Dispatcher:
                 if routes[a] < best_len - 1e-9:
                     best, best_len = a, float(routes[a])
         if open_requests is not None:
-            for a, count in enumerate(open_requests):
-                if (count > 0 and not self.requests_given[a]
-                        and routes[a] < best_len - 1e-9):
+            for a in self._requests_to_give(open_requests):
+                if routes[a] < best_len - 1e-9:
                     best, best_len, request = a, float(routes[a]), True
         if request:
             self.requests_given[best] += 1
@@ -94,7 +94,7 @@ class Dispatcher:
         """Open requests not yet given, to the finished couriers `free` (courier -> its
         routes, (T,) m): the nearest pair first, until none of either is left."""
         free = {k: r for k, r in free.items() if k not in self.pending}
-        todo = [a for a, c in enumerate(open_requests) if c > 0 and not self.requests_given[a]]
+        todo = self._requests_to_give(open_requests)
         while free and todo:
             k, a = min(((k, a) for k in sorted(free) for a in todo),
                        key=lambda p: (free[p[0]][p[1]], p[0], p[1]))
@@ -105,6 +105,14 @@ class Dispatcher:
                              "route_m": round(float(free[k][a]), 3), "request": True})
             del free[k]
             todo.remove(a)
+
+    def _requests_to_give(self, open_requests) -> list[int]:
+        """Tasks whose targets have open requests that no courier is going to: none was
+        given them, and no courier is on its errand there (serving it serves one of
+        them)."""
+        busy = {c.mode for c in self.couriers if c.mode is not None and c.mode >= 0}
+        return [a for a, n in enumerate(open_requests)
+                if n > 0 and not self.requests_given[a] and a not in busy]
 
     def release(self, task: int) -> None:
         """A request given at `task` is served (or gone)."""
@@ -152,7 +160,7 @@ class DispatchedCourier(HDCAAgent):
             self._choose("start", counts)
         elif self.finished and counts is not None:
             d = self.dispatcher
-            if any(c > 0 and not g for c, g in zip(counts, d.requests_given)):
+            if d._requests_to_give(counts):
                 free = {a.courier: self._routes_from(observation["pose"][a.courier][:2])
                         for a in d.couriers if a.finished}
                 d.give_requests(free, counts, self.time)

@@ -339,6 +339,8 @@ def run(name_or_path: str | Path, out_dir: str | Path, workers: int = 1,
         "provenance": provenance.record({"experiment": exp.path, "domain": exp.domain.path,
                                          "world": provenance.world_file(exp.spec.world)}),
     }
+    from hdca_mj.outputs import schemas
+    schemas.check("team", result, str(out / f"{exp.name}.json"))     # what is written
     write_json_atomic(out / f"{exp.name}.json", result)
     write_text_atomic(out / f"{exp.name}.md", team_report.markdown(result))
     return result
