@@ -1,5 +1,7 @@
 """Shared fixtures: the paper's three experiments, run once per test session; the OpenGL
 capability rendering tests need."""
+import os
+
 import pytest
 
 
@@ -23,16 +25,24 @@ def reproduction(tmp_path_factory):
 
 
 # `make test` runs the suite on two pytest-xdist workers (`-n 2 --dist loadgroup`). Each test
-# file is one group, so a file's module fixtures are built once; the files that share the
-# session's reproduction, and every test that starts Ray, are one group, so the reproduction
-# is run once and no two Ray clusters start on the machine at the same time.
-SHARED_GROUP = "reproduction-and-ray"
+# file is one group, so a file's module fixtures are built once; the tests that use the
+# session's reproduction are one group, so it is run once; every test that starts Ray is in
+# one group, so no two Ray clusters start on the machine at the same time.
+REPRODUCTION_GROUP, RAY_GROUP = "reproduction", "ray"
+
+# Ray starts its task workers at niceness 15 (its `worker_niceness`): beside the other
+# xdist worker, at niceness 0, they would get almost no CPU (a 10 s test took 130 s). The
+# tests' Ray workers run at the tests' own priority.
+os.environ.setdefault("RAY_worker_niceness", "0")
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        shared = ("reproduction" in getattr(item, "fixturenames", ())
-                  or item.get_closest_marker("ray") is not None)
-        group = SHARED_GROUP if shared else item.nodeid.split("::", 1)[0]
+        if "reproduction" in getattr(item, "fixturenames", ()):
+            group = REPRODUCTION_GROUP
+        elif item.get_closest_marker("ray") is not None:
+            group = RAY_GROUP
+        else:
+            group = item.nodeid.split("::", 1)[0]
         item.add_marker(pytest.mark.xdist_group(group))

@@ -8,7 +8,9 @@ also 5.1 and 5.2) on the sweep engine. Rules of the change:
   * a parameter at 0 moves by ZERO_STEP of its unit, down and up;
   * a whole-number parameter is rounded (a change that rounds to the value itself is skipped);
   * a value the model does not accept is skipped, with the reason: the domain file's own
-    validation (signs, ranges, gamma > 1, ...) and, for activations, the range [-10, 10].
+    validation (signs, ranges, gamma > 1, ...) and, for activations, the range [-10, 10];
+  * a parameter that is not a number (a range "always"), or one that acts only with several
+    couriers (`SEVERAL_COURIERS`: traffic, team), is skipped, with the reason.
 The experiments run without their extra starts (the hallway midpoints of 5.3, whose figures
 carry no threshold); `seeds` (optional) replaces the experiments' test seeds (headings), e.g.
 (0,) for the one-heading atlas of the README. Outputs: OUT/atlas.md, OUT/atlas.png, OUT/atlas.json, OUT/points/.
@@ -25,6 +27,11 @@ from hdca_mj.agent.domain import DomainError
 from hdca_mj.util.atomic import atomic_path, write_json_atomic, write_text_atomic
 
 FACTORS = (0.8, 1.25)
+# Sections of the domain file whose parameters act only with several couriers: the atlas's
+# experiments have one (team experiments are not among them), so a change there would run
+# the baseline again; they are skipped with this reason.
+SEVERAL_COURIERS = {"traffic": "acts only with several couriers (hdca_mj.agent.traffic)",
+                    "team": "acts only with team errands of several couriers (hdca_mj.agent.team)"}
 ZERO_STEP = 0.1  # in the parameter's unit: the change of a parameter whose value is 0
 ACTIVATION_BOUND = 10.0
 
@@ -74,6 +81,16 @@ def plan(experiment_names: list[str], seeds: tuple[int, ...] | None = None,
     for name in chosen_parameters(parameters, raw):
         unit = str(sweep.parameter_table(raw, name)["unit"])
         per_exp = {p: sweep.base_value(p, name) for p in exp_paths}
+        section = name.split(".", 1)[0]
+        not_a_number = next((b for b in per_exp.values()
+                             if isinstance(b, bool) or not isinstance(b, (int, float))), None)
+        if section in SEVERAL_COURIERS or not_a_number is not None:
+            reason = (SEVERAL_COURIERS[section] if section in SEVERAL_COURIERS
+                      else f"{not_a_number!r} is not a number")
+            skipped.extend({"parameter": name, "change": "x0.8, x1.25",
+                            "experiment": Path(p).stem, "value": base, "reason": reason}
+                           for p, base in per_exp.items())
+            continue
         labels: dict[str, list] = {}
         for p, base in per_exp.items():
             for label, v in changes(name, unit, base):
