@@ -297,6 +297,10 @@ def test_sensitivity_plan_covers_every_parameter_and_says_what_it_skips():
     why = {(s["parameter"], s["change"]): s["reason"] for s in skipped}
     assert "outside the activation range" in why[("initial.intentions.MailLetter", "x1.25")]
     assert "must be > 1" in why[("learning.gamma", "x0.8")]
+    # Not a number, or acting only with several couriers: skipped with the reason, not run.
+    assert "several couriers" in why[("team.communication_range", "x0.8, x1.25")]
+    assert "several couriers" in why[("traffic.passing_clearance", "x0.8, x1.25")]
+    assert not any(p.meta["parameter"].split(".")[0] in ("team", "traffic") for p in points[1:])
     # The experiment's own value is the base: hbi's c1 is 1.5e6, not the domain's.
     c1 = [p for p in points if p.meta["parameter"] == "learning.c1"]
     assert [p.values["learning.c1"] for p in c1] == [1.2e6, 1.875e6]
