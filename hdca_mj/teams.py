@@ -24,11 +24,10 @@ GREEDY = dispatch.KIND.name          # the baseline's name among agent kinds
 
 def start_points(world: Any = None) -> list[tuple[float, float]]:
     """Every intersection and every hallway midpoint of `world` (m), in a fixed order."""
-    from hdca_mj.harness.spec import hallway_midpoints
     from hdca_mj.suite.world import load_world
     w = load_world(world)
     points = [tuple(map(float, xy)) for xy in w.intersections.values()]
-    return points + [tuple(map(float, xy)) for xy in hallway_midpoints(world)]
+    return points + [tuple(map(float, xy)) for xy in w.midpoints()]
 
 
 def random_starts(n: int, seed: int, world: Any = None) -> list[str]:

@@ -156,7 +156,8 @@ def realizations(args, names: list[str], what: str) -> int | None:
 def cmd_experiment(args) -> int:
     from hdca_mj.harness import experiments
     from hdca_mj.harness import team
-    if team.is_team_experiment(args.name):        # several couriers, one errand list
+    from hdca_mj.harness.spec import is_team_experiment
+    if is_team_experiment(args.name):             # several couriers, one errand list
         return team_experiment(args, team)
     code = realizations(args, [args.name], "experiment")
     if code is not None:

@@ -11,6 +11,7 @@ in JSON (`jsonable`).
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -73,9 +74,18 @@ def experiment_path(name_or_path: str | Path) -> Path:
 def available_experiments() -> list[str]:
     """The shipped experiments of one courier (team experiments, with a `[team]` table,
     are `hdca_mj.harness.team`'s)."""
-    from hdca_mj.harness.team import is_team_experiment
     return sorted(p.stem for p in data_dir("experiments").glob("*.toml")
                   if not is_team_experiment(p))
+
+
+def is_team_experiment(name_or_path: str | Path) -> bool:
+    """True if the experiment file has a `[team]` table, a team experiment
+    (`hdca_mj.harness.team`; unreadable files: False, their own loader says why)."""
+    try:
+        with open(experiment_path(name_or_path), "rb") as f:
+            return "team" in tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError):
+        return False
 
 
 class _ExperimentTable(Strict):

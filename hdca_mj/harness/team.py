@@ -98,16 +98,6 @@ class TeamExperiment:
     events: list[dict] = dataclasses.field(default_factory=list)   # their tables
 
 
-def is_team_experiment(name_or_path: str | Path) -> bool:
-    """True if the experiment file has a `[team]` table (unreadable files: False; their
-    own loader says why)."""
-    try:
-        with open(experiment_path(name_or_path), "rb") as f:
-            return "team" in tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError):
-        return False
-
-
 def load(name_or_path: str | Path) -> TeamExperiment:
     """A team experiment file, validated (a DomainError, one line naming the field)."""
     path = experiment_path(name_or_path)
