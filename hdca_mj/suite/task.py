@@ -545,16 +545,11 @@ class Errands(base.Task):
             holders.release(near.tolist(), (self._serviced > 0).tolist(), self._rest_ticks)
         for k, i in zip(*np.nonzero(hits)):
             errand = self._layout.target_errand[i]
-            if self._team and self._done_by[errand] not in (-1, k):
-                # A teammate has served this errand: no service, and the courier is told so;
-                # but a request open here is the team's too, served by whoever asks first.
-                if self._requests is not None and self._requests.has_open(int(i)):
-                    if self._world is not None and self._world.refusal(int(i), now):
-                        continue
-                    if holders is not None and not holders.may_serve(int(k), int(i)):
-                        continue
-                    self._requests.serve(int(k), int(i), now)
-                    continue
+            # A teammate has served this errand: no service of it, and the courier is told
+            # so; but a request open here is the team's too, served by whoever asks first.
+            by_teammate = self._team and self._done_by[errand] not in (-1, k)
+            if by_teammate and not (self._requests is not None
+                                    and self._requests.has_open(int(i))):
                 if not self._team_served[k][i]:
                     self._team_served[k][i] = 1.0
                     self.duplicates.append(self._service_entry(errand, i, k, now))
@@ -568,8 +563,8 @@ class Errands(base.Task):
                 continue
             if self._requests is not None:
                 self._requests.serve(int(k), int(i), now)
-                if self._serviced[k, i]:
-                    continue                  # the courier's own errand here is done
+                if by_teammate or self._serviced[k, i]:
+                    continue                  # the errand here is done (the team's, its own)
             self._serviced[k, i] = 1.0
             if self._team:        # the team's errand: done for every courier's row
                 self._errands_done[:, errand] = 1.0
