@@ -228,3 +228,37 @@ def test_a_tiny_scenario_run_is_the_same_on_ray(tmp_path):
     pytest.importorskip("ray")
     docs = _tiny_docs(tmp_path, [("serial", 1, "local"), ("ray", 2, "ray")])
     assert docs[0] == docs[1]
+
+
+@pytest.mark.ray
+@pytest.mark.slow
+def test_sigterm_on_ray_ends_with_143_and_nothing_half_written(tmp_path):
+    """ray.init installs SIGTERM handlers of its own (a stack dump, sys.exit): the command's
+    handler is put back after it, so SIGTERM during a Ray run still ends with one line, 143,
+    and no scenarios.json."""
+    pytest.importorskip("ray")
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    path = tiny_spec(tmp_path)
+    path.write_text(path.read_text().replace("profiles = 1", "profiles = 4"))
+    out = tmp_path / "out"
+    log = tmp_path / "log"
+    hdca = str(Path(sys.executable).with_name("hdca"))
+    with log.open("w") as f:
+        proc = subprocess.Popen([hdca, "scenarios", str(path), "--out", str(out),
+                                 "--engine", "ray", "--workers", "2"],
+                                stdout=f, stderr=subprocess.STDOUT,
+                                env={**os.environ, "MUJOCO_GL": "egl"})
+    deadline = time.monotonic() + 120
+    while "training (hbi" not in log.read_text():      # Ray is up and jobs are running
+        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143, log.read_text()
+    text = log.read_text()
+    assert text.rstrip().splitlines()[-1] == "hdca scenarios: terminated"
+    assert "SIGTERM received" not in text and "Traceback" not in text
+    assert not (out / "scenarios.json").exists()

@@ -34,6 +34,7 @@ import multiprocessing.connection
 import multiprocessing.queues
 import os
 import signal
+import threading
 import time
 from typing import Any, Callable, Iterator, Protocol
 
@@ -294,10 +295,16 @@ class RayEngine:
         kwargs = dict(include_dashboard=False, log_to_driver=False,
                       logging_level=logging.WARNING, runtime_env=env)
         t0 = time.perf_counter()
+        # ray.init installs its own SIGTERM handlers (Python: sys.exit; C++: a stack dump):
+        # the command's own handler is put back, so SIGTERM still ends it with 143.
+        main_thread = threading.current_thread() is threading.main_thread()
+        handler = signal.getsignal(signal.SIGTERM) if main_thread else None
         if address:
             ray.init(address=address, **kwargs)
         else:
             ray.init(num_cpus=workers, **kwargs)
+        if handler is not None:
+            signal.signal(signal.SIGTERM, handler)
         self.start_s = time.perf_counter() - t0
         self.address = address
         self.cpus = int(ray.cluster_resources().get("CPU", workers))
