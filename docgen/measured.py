@@ -18,7 +18,13 @@ SITE_PATH = {"results": "results/index.md"}
 # The sections docgen/measure.py can regenerate, per page: {page: {section: what it reads}}.
 # A section is the text between `<!-- NAME: begin -->` and `<!-- NAME: end -->`.
 REGENERABLE = {
-    "results": {"results": "hebbian.json, bi.json, hbi.json (`hdca reproduce --out OUT_DIR`)"},
+    "results": {"results": "hebbian.json, bi.json, hbi.json (`hdca reproduce --out OUT_DIR`)",
+                "robust": "those and the robust.json of each noise level (`hdca reproduce "
+                          "--realizations N --noise LEVEL --out OUT_DIR`; `--from` repeated)"},
+    "robust": {"robust-numerical": "robust.json (`hdca reproduce --realizations N --noise "
+                                   "numerical --out OUT_DIR`)",
+               "robust-default": "robust.json (`hdca reproduce --realizations N --noise "
+                                 "default --out OUT_DIR`)"},
     "ablations": {"ablations": "ablations.md (`hdca ablate --out OUT_DIR`)"},
     "atlas": {"atlas": "atlas.md (`hdca sensitivity --out OUT_DIR`)"},
     "generalize": {"generalize": "scenarios.json (`hdca scenarios generalize --out OUT_DIR`)"},

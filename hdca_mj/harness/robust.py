@@ -9,7 +9,8 @@ writes the robust summary OUT/robust.json and OUT/robust.md (`robust_summary`):
     Wilson score interval (`scipy.stats.binomtest(k, n).proportion_ci(method="wilson")`);
     a claim HOLDS ROBUSTLY when that interval's lower bound is at least 0.5 (ROBUST_RULE):
     it holds in a majority of realizations at 95% confidence. With N realizations that needs
-    N >= 4 (all holding; 4/4 gives 0.51); N = 5 also needs all five, N = 10 eight or more.
+    N >= 4 (all holding; 4/4 gives 0.51); N = 5 also needs all five, N = 10 nine or more
+    (8/10 gives 0.49).
   * every figure behind a claim (a mean ratio, the training runs, a count of runs), each
     agent's mean completion time and completed runs, and the training runs, as the mean over
     realizations with its 95% interval (Student's t).
@@ -180,6 +181,38 @@ def robust_markdown(robust: Mapping) -> str:
         lines += ["", f"Training runs: {_fmt(t, 2)} (per realization {t['values']}; stopped: "
                   f"{', '.join(sorted(set(map(str, t['stopped']))))}).", ""]
     return "\n".join(lines)
+
+
+def beside_markdown(deterministic: Sequence[Mapping], robust: Sequence[Mapping]) -> str:
+    """The deterministic results table with the robust shares beside it: per thresholded
+    claim of `deterministic` (the results of `hdca reproduce`, one per experiment), its
+    verdict, then for each robust summary (`robust.json` of `hdca reproduce --realizations
+    N`, one per noise level) the realizations in which it holds, the interval and whether it
+    holds robustly (ROBUST_RULE). Claims are matched by experiment and id."""
+    by_level = []
+    for r in robust:
+        claims = {(e["experiment"], c["id"]): c for e in r["experiments"] for c in e["claims"]}
+        by_level.append((r["noise"]["level"], r["realizations"], claims))
+    head = ["claim", "paper", "deterministic"] + [
+        f"{level} noise, {n} realizations: holds in [95% CI], robustly"
+        for level, n, _ in by_level]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for d in deterministic:
+        for c in d["claims"]:
+            if c["holds"] is None:
+                continue
+            row = [f"{c['section']} {c['claim']}", str(c["paper"]),
+                   "holds" if c["holds"] else "**fails**"]
+            for _, _, claims in by_level:
+                rc = claims.get((d["experiment"], c["id"]))
+                if rc is None or not rc["thresholded"]:
+                    row.append("-")
+                    continue
+                lo, hi = rc["ci95"]
+                row.append(f"{rc['holds_in']}/{rc['of']} [{lo:.2f}, {hi:.2f}], "
+                           + ("yes" if rc["robust"] else "**no**"))
+            lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def run_realizations(names: list[str | Path], out_dir: str | Path, n: int,
