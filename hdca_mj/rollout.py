@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from dm_control.rl.control import PhysicsError
 
-from hdca_mj import suite
+from hdca_mj import rollout_kernels, suite
 from hdca_mj.agent import HDCAAgent
 from hdca_mj.agent.domain import Domain, DomainError
 from hdca_mj.agent.learning import coefficients_for, per_set_counts, redundant_count
@@ -227,14 +227,8 @@ def check_domain_world(domain: Domain, world_map: Mapping | None = None,
 CONTACT_CHECK_MARGIN = 0.02
 
 
-def _state_sum(agent) -> float:
-    """The sum of a cognitive agent's intentions and desires (bounded: finite unless one of
-    them is not)."""
-    state = agent.state
-    return sum(state.intentions.tolist()) + sum(state.desires.tolist())
-
-
 _is_finished = operator.attrgetter("finished")
+_NO_STATE = (np.zeros(0), np.zeros(0))       # `all_finite`'s states without a cognitive agent
 
 
 def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict:
@@ -252,9 +246,10 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     each a run of such ticks), `errands_done` (n, 4) at the end and `failure` (None, or why
     the run was stopped: a non-finite activation, action or pose, or a MuJoCo instability).
 
-    Per tick this is plain Python on floats (NumPy calls on arrays of a few numbers cost more
-    than the arithmetic): the observation's nearest obstacle gives each courier's clearance,
-    and contacts are looked up only when one is near enough to touch (CONTACT_CHECK_MARGIN).
+    Per tick: the finiteness check and each courier's clearance (from the observation's
+    nearest obstacle) are one compiled call each (`rollout_kernels`; NumPy calls on arrays
+    of a few numbers cost more than the arithmetic), and contacts are looked up only when a
+    courier is near enough to touch (CONTACT_CHECK_MARGIN).
     """
     physics = env.physics
     for agent in agents:
@@ -266,13 +261,11 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     n = len(agents)
     ks = range(n)
     cognitive = [a for a in agents if getattr(a, "state", None) is not None]
-
-    def clearances(observation):
-        # The nearest obstacle point is in the observation: clearance = distance - footprint.
-        nearest = observation["obstacle_offset"][:, 0].tolist()
-        return [math.sqrt(x * x + y * y) - footprint for x, y in nearest]
-
-    min_clearance = clearances(timestep.observation)
+    # The nearest obstacle point is in the observation: clearance = distance - footprint
+    # (the checks compiled: `rollout_kernels`, their plain forms there).
+    min_clearance = np.full(n, math.inf)
+    rollout_kernels.clearances(timestep.observation["obstacle_offset"], footprint,
+                               min_clearance, check_below)
     contacts = [0] * n
     in_contact = [0] * n                       # ticks in a row
     intervals: list[list[list[float]]] = [[] for _ in ks]
@@ -291,10 +284,10 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         for k, agent in enumerate(agents):
             action[3 * k:3 * k + 3] = agent.step(obs)
         # (one sum: of bounded values it is finite exactly when every one of them is)
-        total = sum(action.tolist()) + sum(obs["pose"].ravel().tolist())
+        states = ()
         for a in cognitive:
-            total += _state_sum(a)
-        if not math.isfinite(total):
+            states += (a.state.intentions, a.state.desires)
+        if not rollout_kernels.all_finite(action, obs["pose"], states or _NO_STATE):
             failure = (f"non-finite activation, action or pose at t = "
                        f"{float(obs['time'][0]):.2f} s")
             break
@@ -305,12 +298,9 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         except PhysicsError as e:
             failure = f"physics: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
             break
-        near = False
-        for k, c in enumerate(clearances(timestep.observation)):
-            # (as np.minimum: a NaN clearance, of a pose gone non-finite, is kept, and looked at)
-            if c < min_clearance[k] or c != c:
-                min_clearance[k] = c
-            near = near or not c >= check_below
+        # (as np.minimum: a NaN clearance, of a pose gone non-finite, is kept, and looked at)
+        near = rollout_kernels.clearances(timestep.observation["obstacle_offset"], footprint,
+                                          min_clearance, check_below)
         if near or any(in_contact):
             touching = physics.wall_contacts().tolist()
             now = float(timestep.observation["time"][0])
@@ -343,7 +333,7 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
                 not all(a.finished for a in agents) or bool(book and book.pending())),
             **({} if requests is None else {"requests": requests}),
             "pinned": pinned,
-            "min_clearance_m": np.array(min_clearance), "wall_contacts": np.array(contacts),
+            "min_clearance_m": min_clearance, "wall_contacts": np.array(contacts),
             "contact_intervals": intervals,
             "errands_done": timestep.observation["errands_done"].copy(), "failure": failure,
             "world": env.physics.world.name,

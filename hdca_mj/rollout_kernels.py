@@ -1,0 +1,75 @@
+"""The rollout's per-tick checks, compiled (numba): the arithmetic and comparisons of their
+plain-Python forms (`reference_finite`, `reference_clearances` below, which stay the
+readable reference; tests/test_rollout_kernels.py compares the two), in the same order and
+with no fast-math.
+
+Each check in Python converts the arrays it reads to lists and loops over them; a control
+tick runs both after about 20 physics steps, when nothing of that code is in the caches, and
+one compiled call over the arrays costs a third as much.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+
+
+@numba.njit(cache=True, nogil=True)
+def _sum(values):
+    total = 0.0
+    for v in values:
+        total += v
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def all_finite(action, pose, states):
+    """`reference_finite`: whether the action (3n,), the poses (n, 3) and the arrays of
+    `states` (a tuple of 1-D arrays: each cognitive agent's intentions, then its desires)
+    sum to a finite number (of bounded values, finite exactly when each of them is)."""
+    total = 0.0
+    for v in action:
+        total += v
+    posed = 0.0
+    for k in range(pose.shape[0]):
+        for j in range(pose.shape[1]):
+            posed += pose[k, j]
+    total += posed
+    for i in range(0, len(states), 2):
+        total += _sum(states[i]) + _sum(states[i + 1])
+    return math.isfinite(total)
+
+
+@numba.njit(cache=True, nogil=True)
+def clearances(obstacle_offset, footprint, least, check_below):
+    """`reference_clearances`: each courier's clearance, the distance to its nearest obstacle
+    point (`obstacle_offset[k, 0]`, (n, K, 2)) less `footprint`, kept in `least` (n,) where
+    it is smaller or NaN (as np.minimum keeps a NaN). True if some clearance is not at least
+    `check_below` (NaN included)."""
+    near = False
+    for k in range(obstacle_offset.shape[0]):
+        x, y = obstacle_offset[k, 0, 0], obstacle_offset[k, 0, 1]
+        c = math.sqrt(x * x + y * y) - footprint
+        if c < least[k] or c != c:
+            least[k] = c
+        near = near or not c >= check_below
+    return near
+
+
+def reference_finite(action, pose, states) -> bool:
+    """`all_finite` in plain Python."""
+    total = sum(action.tolist()) + sum(pose.ravel().tolist())
+    for i in range(0, len(states), 2):
+        total += sum(states[i].tolist()) + sum(states[i + 1].tolist())
+    return math.isfinite(total)
+
+
+def reference_clearances(obstacle_offset, footprint, least, check_below) -> bool:
+    """`clearances` in plain Python (`least` a list or array, updated in place)."""
+    near = False
+    for k, (x, y) in enumerate(obstacle_offset[:, 0].tolist()):
+        c = math.sqrt(x * x + y * y) - footprint
+        if c < least[k] or c != c:
+            least[k] = c
+        near = near or not c >= check_below
+    return near
