@@ -198,9 +198,8 @@ class HDCAAgent:
     def step(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """One control tick. Returns this courier's action (left, right, service)."""
         k = self.courier
-        pose = observation["pose"][k]
         self.time = float(observation["time"][0])
-        self._position = pose[:2].tolist()
+        self._position = observation["pose"][k, :2].tolist()
         distances = self.perceive(observation)
         if self._graded_params is not None:
             self._gt = cognition.graded_ground(distances, self._ground[1],
@@ -397,8 +396,7 @@ class HDCAAgent:
         return int(self.target_rows[self.mode]) if self.target_rows is not None else self.mode
 
     def _record(self) -> None:
-        s = self.state
         self._trace_t.append(self.time)
-        self._trace_x += s.values()
+        self._trace_x += self.state.values()
         self._trace_mode.append(-2 if self.mode is None else self.mode)
         self._trace_pos.append(self._position)

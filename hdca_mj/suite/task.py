@@ -493,11 +493,14 @@ class Errands(base.Task):
                           f"numbers ({self._action_names})".replace("\n", " "))
 
     def before_step(self, action, physics):
-        action = getattr(action, "continuous_actions", action)
-        try:
-            array = np.asarray(action, dtype=float)
-        except (TypeError, ValueError):
-            raise self._bad_action(action) from None
+        if type(action) is np.ndarray and action.dtype == np.float64:
+            array = action          # (the usual case: `getattr` and `asarray` would keep it)
+        else:
+            action = getattr(action, "continuous_actions", action)
+            try:
+                array = np.asarray(action, dtype=float)
+            except (TypeError, ValueError):
+                raise self._bad_action(action) from None
         if array.shape != self._action_shape:
             raise ValueError(f"action shape {array.shape}: expected {self._action_shape} "
                              f"({self._action_names})")
