@@ -226,7 +226,7 @@ class HDCAAgent:
             if self.perception is None:
                 self.perception = perception.Perception(self)
             event = self.perception.update(observation, self.time)
-            if event is not None and self.mode is not None and not self.finished:
+            if event is not None and self.mode is not None and self.mode != FINISHED:
                 self.interrupt(event)
         if self.requests is not None:
             event = self.requests.update(observation, self.time)
@@ -234,7 +234,7 @@ class HDCAAgent:
                 self.interrupt(event)
         if self.team is not None:             # team errands: what the teammates say
             event = self.team.update(observation, self.time)
-            if event is not None and self.mode is not None and not self.finished:
+            if event is not None and self.mode is not None and self.mode != FINISHED:
                 self.interrupt(event)
         cause = automaton.discrete_guard(self.mode, newly, self._interrupted)
         if (cause == "start" and self._graded_on
@@ -245,7 +245,8 @@ class HDCAAgent:
                 self._interrupted = None
             self._select(cause, force_deliberation=cause not in ("start", "completed"))
 
-        if not self.finished or self.requests is not None:   # requests: cognition goes on
+        # (`finished` read as `self.mode == FINISHED` in this method: the property is a call)
+        if self.mode != FINISHED or self.requests is not None:   # requests: cognition goes on
             if self._graded_on and self.mode is None:   # graded input while settling
                 self.cognition.step(self.state, self.mode, self._gt)
             else:
@@ -256,7 +257,7 @@ class HDCAAgent:
                 self.requests.feed(self.state)
             if self.team is not None:
                 self.team.feed(self.state)
-            if self.mode is not None and not self.finished:   # (None: settling, graded)
+            if self.mode is not None and self.mode != FINISHED:   # (None: settling, graded)
                 cause = automaton.continuous_guard(self.state.intentions, self.mode,
                                                    self._remaining)
                 if cause is not None:
@@ -265,7 +266,7 @@ class HDCAAgent:
         self._record()
         if self._home is None:
             self._home = tuple(self._position)
-        if self.finished and "courier_seen" in observation and self._traffic().p.park:
+        if self.mode == FINISHED and "courier_seen" in observation and self._traffic().p.park:
             # Several couriers: a finished one goes back to where it started, out of the
             # others' way (`[traffic] park_when_finished`); it stops there.
             home = self._traffic().park_point(self.graph, self._home,
@@ -273,7 +274,7 @@ class HDCAAgent:
             if math.dist(self._position, home) > self._waypoint_radius:
                 return self.drive_to(observation, np.array(home), service=False)
             return np.zeros(3)
-        if self.finished or self.mode is None:
+        if self.mode == FINISHED or self.mode is None:
             return np.zeros(3)
         if self.team is not None:       # a teammate's claim comes first: stand, idle
             standing = self.team.yields()
