@@ -218,6 +218,9 @@ def test_plain_float_route_equals_the_numpy_route():
                 length, waypoints = g.route(start, goal)
                 want, want_points = _numpy_route(g, start, goal)
                 assert _bits(length) == _bits(want), (start, goal)
+                # The length alone (no waypoint list): the same bits.
+                alone, none = g.route(start, goal, waypoints=False)
+                assert _bits(alone) == _bits(want) and none is None, (start, goal)
                 assert [tuple(w) for w in waypoints] == [tuple(w.tolist()) for w in want_points]
                 unreachable += math.isinf(want)
     assert unreachable > 0           # the cut graph's dead ends were reached

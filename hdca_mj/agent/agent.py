@@ -308,7 +308,7 @@ class HDCAAgent:
                 state.intentions, options, self.deliberation.tie_margin)):
             distances = None
             if kind.distance_bias:
-                distances = np.array([self.graph.route(self._position, a)[0]
+                distances = np.array([self.graph.route(self._position, a, waypoints=False)[0]
                                       for a in self._approach])
             world = {}
             if self.perception is not None:

@@ -179,7 +179,7 @@ class DispatchedCourier(HDCAAgent):
 
     def _routes_from(self, xy) -> np.ndarray:
         xy = [float(xy[0]), float(xy[1])]
-        return np.array([self.graph.route(xy, a)[0] for a in self._approach])
+        return np.array([self.graph.route(xy, a, waypoints=False)[0] for a in self._approach])
 
     def _choose(self, cause: str, open_requests=None) -> None:
         new = self.dispatcher.assign(self.courier, self._routes_from(self._position),

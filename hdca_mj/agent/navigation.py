@@ -442,10 +442,11 @@ class HallwayGraph:
             path.append(nxt[path[-1]][b])
         return path
 
-    def route(self, start: Sequence[float], goal: Sequence[float]
-              ) -> tuple[float, list[tuple[float, float]]]:
+    def route(self, start: Sequence[float], goal: Sequence[float], waypoints: bool = True
+              ) -> tuple[float, list[tuple[float, float]] | None]:
         """Path length (m) and waypoints (intersections then `goal`'s projection onto its
-        block, as (x, y) pairs) from start to goal.
+        block, as (x, y) pairs) from start to goal; with `waypoints` false, the length and
+        None (the same length, without building the list).
 
         Plain floats: the start and goal are projected onto their hallway blocks (`locate`),
         and the length is the shortest over the pairs of block ends of start to end, end to
@@ -453,15 +454,16 @@ class HallwayGraph:
         es, (sx, sy) = self._locate_xy(float(start[0]), float(start[1]))
         eg, pg, to_goal = self._goal_side(goal)
         if self._blocks:
-            return self._route_around(es, sx, sy, eg, pg, to_goal)
+            return self._route_around(es, sx, sy, eg, pg, to_goal, waypoints)
         if es == eg:
-            return _norm2(pg[0] - sx, pg[1] - sy), [pg]
-        return self._best_route(self._ends[es], sx, sy, self._ends[eg], pg, to_goal)
+            return _norm2(pg[0] - sx, pg[1] - sy), [pg] if waypoints else None
+        return self._best_route(self._ends[es], sx, sy, self._ends[eg], pg, to_goal,
+                                waypoints)
 
-    def _best_route(self, starts, sx, sy, goals, pg, to_goal):
+    def _best_route(self, starts, sx, sy, goals, pg, to_goal, waypoints=True):
         """The shortest route from (sx, sy) on its block through one of `starts` (block ends)
         and one of `goals` to `pg` (`to_goal`: each goal end's distance to it); none:
-        (inf, [pg])."""
+        (inf, [pg]). Without `waypoints`: (length, None)."""
         nodes, dist = self._node_xy, self._dist_rows
         best, best_pair = math.inf, None
         for a in starts:
@@ -472,16 +474,18 @@ class HallwayGraph:
                 length = from_start + row[b] + to_goal[b]
                 if length < best:
                     best, best_pair = length, (a, b)
+        if not waypoints:
+            return best, None
         if best_pair is None:
             return math.inf, [pg]
         return best, [nodes[n] for n in self.node_path(*best_pair)] + [pg]
 
-    def _route_around(self, es, sx, sy, eg, pg, to_goal):
+    def _route_around(self, es, sx, sy, eg, pg, to_goal, waypoints=True):
         """`route` on a graph with cut blocks (`without`). No route: (inf, [goal])."""
         starts, goals = self._open_ends(es, (sx, sy)), self._open_ends(eg, pg)
         if es == eg and (es not in self._blocks or starts == goals):
-            return _norm2(pg[0] - sx, pg[1] - sy), [pg]
-        return self._best_route(starts, sx, sy, goals, pg, to_goal)
+            return _norm2(pg[0] - sx, pg[1] - sy), [pg] if waypoints else None
+        return self._best_route(starts, sx, sy, goals, pg, to_goal, waypoints)
 
     def _goal_side(self, goal) -> tuple[int, tuple[float, float], dict]:
         """The goal's hallway block, its projection and the distance from each end of the
@@ -682,10 +686,11 @@ class Navigator:
             # one is clearly shorter (two equal routes must not take turns at an intersection)
             # or its next waypoint is out of sight (the courier was pushed round a corner).
             # (`route_length` of the route ahead, compiled: `kernels.polyline_length`.)
-            length, route = self.graph.route(position, goal)
+            # (the new route's waypoints are built only when it is followed)
+            length = self.graph.route(position, goal, waypoints=False)[0]
             if (length < kernels.polyline_length(x, y, self._route_xy[self._passed:])
                     - self.hysteresis or not self.graph.visible(position, self.route[0])):
-                self._follow(route, position)
+                self._follow(self.graph.route(position, goal)[1], position)
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):

@@ -139,7 +139,8 @@ class Perception:
         agent = self.agent
         if agent.mode is None or agent.mode < 0:
             return None
-        return agent.graph.route((x, y), agent.approach_xy[agent.mode])[0]
+        return agent.graph.route((x, y), agent.approach_xy[agent.mode],
+                                 waypoints=False)[0]
 
     # ------------------------------------------------------------------ cognition
     def feed(self, state) -> None:

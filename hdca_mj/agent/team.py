@@ -161,7 +161,7 @@ class TeamBeliefs:
         """This courier has taken `task` (its intention won): it claims it from now."""
         a = self.agent
         self.since = round(time, 6)
-        self.distance = (a.graph.route(a._position, a.approach_xy[task])[0]
+        self.distance = (a.graph.route(a._position, a.approach_xy[task], waypoints=False)[0]
                          if task is not None and task >= 0 else math.inf)
         if task == FINISHED:
             self.since = None
