@@ -25,6 +25,7 @@ from hdca_mj.suite.world import load_world
 from hdca_mj.util.schema import is_finite_real
 
 _K_NEAREST = 6         # obstacle_offset: the 6 nearest static boxes
+_FLOAT64 = np.dtype(np.float64)   # (the native float64 dtype, one object: compared by `is`)
 # The courier centre within this distance of a target site can be serviced there (> the 1.0 m
 # from an approach point to its site).
 _DEFAULT_SERVICE_RADIUS = 1.2
@@ -493,7 +494,7 @@ class Errands(base.Task):
                           f"numbers ({self._action_names})".replace("\n", " "))
 
     def before_step(self, action, physics):
-        if type(action) is np.ndarray and action.dtype == np.float64:
+        if type(action) is np.ndarray and action.dtype is _FLOAT64:
             array = action          # (the usual case: `getattr` and `asarray` would keep it)
         else:
             action = getattr(action, "continuous_actions", action)
