@@ -171,6 +171,45 @@ def rollout_ratio(repeats: int = 5, start: str | None = None) -> dict:
             "raw_s": raw_s, "whole_run_s": whole}
 
 
+class _Replay:
+    """An agent that replays recorded actions (it costs next to nothing): the rollout with
+    it is the environment and the rollout's own loop alone."""
+
+    def __init__(self, actions: list[np.ndarray]):
+        self.actions, self.i = actions, 0
+
+    @property
+    def finished(self) -> bool:
+        return self.i >= len(self.actions)
+
+    def step(self, observation) -> np.ndarray:
+        self.i += 1
+        return self.actions[self.i - 1]
+
+
+def replayed_rollout_ratio(repeats: int = 5, start: str | None = None) -> dict:
+    """`rollout_ratio`'s AR run beside the same run with its actions replayed by an agent
+    that costs nothing (`_Replay`: the same physics, observation, action, dm-control step
+    and rollout checks), each against raw physics, the three in turns, per tick the best:
+    `ratio` as in `rollout_ratio`, `replayed_ratio` what the loop costs without the agent."""
+    domain, env, initial, controls = _recorded_run(["AR"], start)
+    n_sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))
+    world_map = env.physics.world_map()
+    agent, actions = rollout.make_agent(domain, "AR", world_map), []
+    step = agent.step
+    agent.step = lambda observation: actions.append(step(observation).copy()) or actions[-1]
+    rollout.rollout(env, [agent])
+    closed, replayed, raw = [], [], []
+    for _ in range(repeats):
+        closed.append(_closed_loop_ticks(env, [rollout.make_agent(domain, "AR", world_map)])[0])
+        replayed.append(_closed_loop_ticks(env, [_Replay(actions)])[0])
+        raw.append(_replay_ticks(env, initial, controls, n_sub))
+    run_s, replay_s, raw_s = (_per_tick_best(x).sum() for x in (closed, replayed, raw))
+    return {"ratio": run_s / raw_s, "replayed_ratio": replay_s / raw_s,
+            "agent_us": (run_s - replay_s) / len(controls) * 1e6,
+            "raw_us": raw_s / len(controls) * 1e6}
+
+
 def physics_us_per_step(n_robots: int, repeats: int = 3) -> float:
     """Raw mj_step of the office with `n_robots` couriers (us per physics step), on the
     controls of a closed-loop errand run (AR, then ANR)."""
