@@ -228,7 +228,7 @@ CONTACT_CHECK_MARGIN = 0.02
 
 
 _is_finished = operator.attrgetter("finished")
-_NO_STATE = (np.zeros(0), np.zeros(0))       # `all_finite`'s states without a cognitive agent
+_NO_STATE = ((np.zeros(0), np.zeros(0)),)   # `all_finite`'s states without a cognitive agent
 
 
 def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict:
@@ -286,7 +286,7 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         # (one sum: of bounded values it is finite exactly when every one of them is)
         states = ()
         for a in cognitive:
-            states += (a.state.intentions, a.state.desires)
+            states += ((a.state.intentions, a.state.desires),)
         if not rollout_kernels.all_finite(action, obs["pose"], states or _NO_STATE):
             failure = (f"non-finite activation, action or pose at t = "
                        f"{float(obs['time'][0]):.2f} s")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numba
+from numba import literal_unroll
 
 
 @numba.njit(cache=True, nogil=True)
@@ -25,8 +26,9 @@ def _sum(values):
 @numba.njit(cache=True, nogil=True)
 def all_finite(action, pose, states):
     """`reference_finite`: whether the action (3n,), the poses (n, 3) and the arrays of
-    `states` (a tuple of 1-D arrays: each cognitive agent's intentions, then its desires)
-    sum to a finite number (of bounded values, finite exactly when each of them is)."""
+    `states` (a tuple of pairs of 1-D arrays: each cognitive agent's intentions and
+    desires) sum to a finite number (of bounded values, finite exactly when each of them
+    is)."""
     total = 0.0
     for v in action:
         total += v
@@ -35,8 +37,8 @@ def all_finite(action, pose, states):
         for j in range(pose.shape[1]):
             posed += pose[k, j]
     total += posed
-    for i in range(0, len(states), 2):
-        total += _sum(states[i]) + _sum(states[i + 1])
+    for pair in literal_unroll(states):     # (the pairs' array types may differ)
+        total += _sum(pair[0]) + _sum(pair[1])
     return math.isfinite(total)
 
 
@@ -59,8 +61,8 @@ def clearances(obstacle_offset, footprint, least, check_below):
 def reference_finite(action, pose, states) -> bool:
     """`all_finite` in plain Python."""
     total = sum(action.tolist()) + sum(pose.ravel().tolist())
-    for i in range(0, len(states), 2):
-        total += sum(states[i].tolist()) + sum(states[i + 1].tolist())
+    for intentions, desires in states:
+        total += sum(intentions.tolist()) + sum(desires.tolist())
     return math.isfinite(total)
 
 

@@ -11,7 +11,9 @@ def _cases(rng, n):
     pose = rng.uniform(-10, 10, (n, 3))
     states = ()
     for _ in range(rng.integers(0, 3)):
-        states += (rng.uniform(-10, 10, 4), rng.uniform(-10, 10, 4))
+        states += ((rng.uniform(-10, 10, 4), rng.uniform(-10, 10, 3)),)
+    if rng.integers(0, 4) == 0:          # a strided view beside contiguous arrays
+        states += ((rng.uniform(-10, 10, 8)[::2], rng.uniform(-10, 10, 3)),)
     return action, pose, states
 
 
@@ -24,9 +26,10 @@ def test_all_finite_matches_reference():
         spoil = trial % 4                  # 0: all finite; else NaN, inf or -inf somewhere
         if spoil:
             bad = (math.nan, math.inf, -math.inf)[spoil - 1]
-            target = [action, pose.reshape(-1), *states][rng.integers(0, 2 + len(states))]
+            arrays = [action, pose.reshape(-1), *(a for pair in states for a in pair)]
+            target = arrays[rng.integers(0, len(arrays))]
             target[rng.integers(0, target.size)] = bad
-        states_arg = states or (np.zeros(0), np.zeros(0))
+        states_arg = states or ((np.zeros(0), np.zeros(0)),)
         expected = rk.reference_finite(action, pose, states_arg)
         assert rk.all_finite(action, pose, states_arg) == expected
         seen.add(expected)
@@ -37,9 +40,10 @@ def test_all_finite_on_views():
     # The observation's pose is a strided view of a structured record.
     rows = np.zeros(2, [("pose", np.float64, (3,)), ("other", np.float64, (5,))])
     rows["pose"] = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
-    assert rk.all_finite(np.zeros(6), rows["pose"], (np.zeros(0), np.zeros(0)))
+    none = ((np.zeros(0), np.zeros(0)),)
+    assert rk.all_finite(np.zeros(6), rows["pose"], none)
     rows["pose"][1, 2] = math.nan
-    assert not rk.all_finite(np.zeros(6), rows["pose"], (np.zeros(0), np.zeros(0)))
+    assert not rk.all_finite(np.zeros(6), rows["pose"], none)
 
 
 def test_clearances_match_reference_bit_for_bit():
