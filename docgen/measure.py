@@ -78,8 +78,9 @@ def results(outs: list[Path]) -> tuple[dict, str, str] | None:
     prov = docs[-1].get("provenance")
     sections = {"results": report.results_markdown(docs)}
     levels = _robust_docs(outs)
-    if levels:
-        sections["robust"] = robust.beside_markdown(docs, [d for _, d in levels])
+    if levels:       # every experiment of the run beside its realizations (geography too)
+        extra = [json.loads(f.read_text()) for f in [out / "geography.json"] if f.is_file()]
+        sections["robust"] = robust.beside_markdown(docs + extra, [d for _, d in levels])
     return sections, (prov or {}).get("command", "hdca reproduce"), _commit_of(prov)
 
 

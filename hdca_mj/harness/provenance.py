@@ -72,8 +72,14 @@ def record(inputs: Mapping[str, Path | str | Iterable]) -> dict:
             p = Path(p)
             files[label if i == 0 else f"{label}[{i}]"] = {"path": str(p),
                                                            "sha256": file_digest(p, full=True)}
-    return {"command": shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]),
-            **_environment(), "inputs": files}
+    return {"command": command_line(), **_environment(), "inputs": files}
+
+
+def command_line() -> str:
+    """The command as typed: `hdca ...` (also when run as `python -m hdca_mj.cli`, whose
+    argv[0] is the package's __main__.py)."""
+    name = Path(sys.argv[0]).name
+    return shlex.join(["hdca" if name == "__main__.py" else name, *sys.argv[1:]])
 
 
 def experiment_inputs(exp) -> dict:
