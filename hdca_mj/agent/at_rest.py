@@ -32,12 +32,20 @@ def _at_rest_ahead(observation, k: int, pose, at_rest_speed: float):
 
 
 def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: float,
-              distance: float, lookahead: float, at_rest_speed: float):
+              distance: float, lookahead: float, at_rest_speed: float, room=None):
     """The lane (`navigation.Navigator.wheels`' `lane`) past the nearest courier at rest in
     courier k's way: `offset` m off the line it follows, on the side away from the one at
     rest (the wider side), while that courier is ahead within `distance` m, within a
     footprint pair and `offset` of this courier's heading line, and nearer than the route's
-    next waypoint (beyond it, the line is another); None when there is none."""
+    next waypoint (beyond it, the line is another); None when there is none.
+
+    With `room` = (hallway width, clearance) (`[traffic] rest_pass_side = 1`) the side is
+    the one with room, by the walls: the side of its hallway block's centre line
+    (`graph.locate`) as seen from the one at rest (the line this courier follows may run
+    beside a wall, from where its route was planned: the side away from the one at rest is
+    then the wall's), and the lane is `offset` m beside the one at rest, not nearer the
+    walls than a footprint and `clearance`; on the centre line, the side away from the line
+    as without `room`."""
     if not navigator.route:
         return None
     x, y = float(pose[0]), float(pose[1])
@@ -53,6 +61,14 @@ def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: fl
     if best is None:
         return None
     side = navigator.lane_offset(best[1], best[2])     # > 0: it is right of the line
+    if room is not None:
+        width, clearance = room
+        _, proj = navigator.graph.locate(np.array([best[1], best[2]]))
+        centre = navigator.lane_offset(float(proj[0]), float(proj[1]))
+        if abs(centre - side) > 1e-3:                   # off its centre line: pass there
+            bound = max(0.0, 0.5 * width - footprint - clearance)
+            lateral = side + math.copysign(offset, centre - side)
+            return (min(centre + bound, max(centre - bound, lateral)), lookahead)
     if side == 0.0:
         side = -navigator.lane_offset(x, y)            # on the line: pass on this one's side
     return (-math.copysign(offset, side), lookahead)

@@ -428,6 +428,9 @@ class _Traffic(Strict):
     park_clearance: _NonNegative
     deadlock_span: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
     close_rest_gap: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
+    anticipate_at_rest: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
+    rest_pass_side: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
+    escape_free: _NonNegative
 
 
 class _Requests(Strict):

@@ -74,7 +74,7 @@ from typing import Mapping
 
 import numpy as np
 
-from hdca_mj.agent import at_rest
+from hdca_mj.agent import at_rest, wall_escape
 
 # m/s: a courier slower than this is at rest (a deadlock with a courier at rest, one that has
 # finished or waits, is left by whichever courier is stuck, whatever its index). A courier
@@ -86,7 +86,8 @@ PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_
           "lane_offset", "lane_lookahead", "yield_distance", "yield_angle", "yield_free",
           "deadlock_time", "deadlock_progress", "deadlock_distance", "detour_time",
           "wait_distance", "park_when_finished", "intersection_radius", "rest_pass_offset",
-          "rest_pass_distance", "park_clearance", "deadlock_span", "close_rest_gap")
+          "rest_pass_distance", "park_clearance", "deadlock_span", "close_rest_gap",
+          "anticipate_at_rest", "rest_pass_side", "escape_free")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,6 +113,10 @@ class TrafficParams:
     park_clearance: float      # m (0: off)
     deadlock_span: float       # 1: the farthest the courier got in the window; 0: net
     close_rest_gap: float      # 1: the narrow gap beside a courier at rest is closed; 0: not
+    anticipate_at_rest: float  # 1: a courier at rest repels from where it will be nearest; 0:
+    #                            from where it stands (a static obstacle's nearest point)
+    rest_pass_side: float      # 1: pass one at rest on the side with room; 0: away from the line
+    escape_free: float         # m: free distance off a wall the footprint overlaps (0: off)
 
     @property
     def park(self) -> bool:
@@ -124,24 +129,31 @@ def others(k: int, n: int) -> list[int]:
 
 
 def repeller_points(offsets, velocities, headings, seen, footprint: float,
-                    p: TrafficParams, robot_radius: float | None = None
+                    p: TrafficParams, robot_radius: float | None = None, at_rest=None
                     ) -> list[tuple[float, float]]:
     """The obstacle points (courier frame, m) of the other couriers in range: each where it
     will be nearest within `anticipation_time` at the present relative velocity, moved to
     the near rim of its footprint (grown by this courier's wheels beyond the radius the
     heading dynamics know, `robot_radius`, and by `passing_clearance`), and `passing_offset`
-    to the left when it comes head-on."""
+    to the left when it comes head-on. With `anticipate_at_rest = 0` a courier at rest
+    (`at_rest`) is where it stands, as a static obstacle's nearest point is: anticipated at
+    this courier's own velocity, its point falls inside the rim once this courier is within
+    a second of it, and is put at the centre, where the repeller has full weight and a
+    direction given by a few centimetres of lateral offset (it turned couriers into the wall
+    beside the one at rest)."""
     rim = footprint if robot_radius is None else (
         2.0 * footprint - robot_radius + p.passing_clearance)
+    rest = at_rest if at_rest is not None else [False] * len(seen)
     points = []
-    for (x, y), (vx, vy), h, s in zip(offsets, velocities, headings, seen):
+    for (x, y), (vx, vy), h, s, r in zip(offsets, velocities, headings, seen, rest):
         if not s or x * vx + y * vy > 0.0:
             continue              # out of range, or moving away: following is the speed law's
         # Relative velocity: the other's (given in this frame) minus this courier's own (it
         # is at rest in its own frame, so its own motion is the other's apparent motion: the
         # caller passes velocities relative to this courier).
         v2 = vx * vx + vy * vy
-        t = 0.0 if v2 == 0.0 else min(p.anticipation_time, max(0.0, -(x * vx + y * vy) / v2))
+        t = 0.0 if v2 == 0.0 or (r and p.anticipate_at_rest < 0.5) else min(
+            p.anticipation_time, max(0.0, -(x * vx + y * vy) / v2))
         px, py = x + t * vx, y + t * vy
         if x > 0.0 and abs(h) > math.pi - p.oncoming_angle:      # oncoming: keep right
             py += p.passing_offset
@@ -229,6 +241,10 @@ class Traffic:
         obstacles, free, hold, detour, lane = self.apply(
             observation, pose, observation["obstacle_offset"][k],
             observation["free_distance"][k], time, target_row, goal)
+        if self.p.escape_free > 0.0:
+            free = np.array(wall_escape.escape_free(
+                free, observation["obstacle_offset"][k], observation["courier_offset"][k],
+                observation["courier_seen"][k].tolist(), self.footprint, self.p.escape_free))
         if self.p.close_rest_gap > 0.5 and self.hallway_width is not None:
             gaps = at_rest.gap_points(navigator.graph, observation, self.k, pose,
                                       self.footprint, self.hallway_width,
@@ -237,9 +253,11 @@ class Traffic:
                 obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
                                             np.array(gaps)])
         if lane is None and self.p.rest_pass_offset > 0.0:
+            room = (None if self.p.rest_pass_side < 0.5 or self.hallway_width is None
+                    else (self.hallway_width, self.p.passing_clearance))
             lane = at_rest.rest_lane(navigator, observation, self.k, pose, self.footprint,
                                      self.p.rest_pass_offset, self.p.rest_pass_distance,
-                                     self.p.lane_lookahead, AT_REST_SPEED)
+                                     self.p.lane_lookahead, AT_REST_SPEED, room)
         if navigator.route and self._intersection_taken(observation, pose,
                                                         navigator.route[0]):
             free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
@@ -293,7 +311,7 @@ class Traffic:
         # (a courier at rest is no head-on courier: no passing offset for it)
         points = repeller_points(offsets, velocities,
                                  [0.0 if r else h for h, r in zip(headings, at_rest)], seen,
-                                 self.footprint, self.p, self.robot_radius)
+                                 self.footprint, self.p, self.robot_radius, at_rest)
         if points:
             obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
                                         np.array(points)])
