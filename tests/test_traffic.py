@@ -229,3 +229,55 @@ def test_a_courier_that_went_out_and_back_is_not_deadlocked():
             out = rules._deadlock((x, 0.0, 0.0), [(1.0, 0.0)], [1.0], [True], 0.1 * i)
         return out is not None
     assert not stuck(1) and stuck(0)
+
+
+def test_a_courier_at_rest_repels_from_where_it_stands():
+    # 1 m ahead, 0.1 m left, at rest; this courier drives at it at 1 m/s (relative (-1, 0))
+    def point(anticipate):
+        p = dataclasses.replace(P, anticipate_at_rest=anticipate)
+        (x, y), = traffic.repeller_points([(1.0, 0.1)], [(-1.0, 0.0)], [0.0], [1.0], R, p,
+                                          0.17, [True])
+        return x, y
+    x, y = point(0)
+    # at the rim of its footprint where it stands, straight toward it
+    assert math.hypot(x, y) == pytest.approx(math.hypot(1.0, 0.1) - (2 * R - 0.17
+                                                                     + P.passing_clearance))
+    assert math.atan2(y, x) == pytest.approx(math.atan2(0.1, 1.0))
+    # anticipated at this courier's own velocity it would sit at this courier's centre
+    assert math.hypot(*point(1)) < 0.01
+
+
+def test_a_courier_at_rest_off_centre_is_passed_on_the_side_with_room(office_navigator):
+    from hdca_mj.agent import at_rest
+    nav = office_navigator
+    nav.forget_route()
+    # north up the hallway x = 0 (walls at -1 and 1) on a line 0.6 m east of its centre
+    # (a route planned there: after a service at a target in the wall, say)
+    pose = np.array([0.6, 6.5, math.pi / 2])
+    nav._follow([(0.6, 9.0)], (0.6, 6.5))
+    assert nav.lane_offset(0.6, 7.5) == pytest.approx(0.0)
+    # at rest 1 m ahead at x = 0.45: 0.15 m left (west) of the line, 0.45 m east of centre
+    seen = _seeing((1.0, 0.15))
+    lane = functools.partial(at_rest.rest_lane, nav, seen, 0, pose, R, P.rest_pass_offset,
+                             P.rest_pass_distance, P.lane_lookahead, traffic.AT_REST_SPEED)
+    # away from it as seen from the line: east, a lane at x = 1.2, beyond the wall
+    assert lane() == (P.rest_pass_offset, P.lane_lookahead)
+    # on the centre line's side: west, rest_pass_offset beside it (x = -0.15)
+    offset, _ = lane((2.0, P.passing_clearance))
+    assert offset == pytest.approx(-0.15 - P.rest_pass_offset)
+    assert abs(0.6 + offset) <= 1.0 - R - P.passing_clearance
+
+
+def test_a_footprint_on_a_wall_may_creep_off_it():
+    from hdca_mj.agent import wall_escape
+    wall = [(-0.1, -0.15), (3.0, 3.0)]          # overlapped behind, to the right
+    # the world says 0 both ways; ahead leaves the wall: free up to escape_free
+    assert wall_escape.escape_free((0.0, 0.0), wall, [], [], R, P.escape_free) == (
+        P.escape_free, 0.0)
+    # a courier 0.6 m ahead leaves 0.6 - 2 R; one out of range counts for nothing
+    assert wall_escape.escape_free((0.0, 0.0), wall, [(0.6, 0.0)], [1.0], R, 0.3) == (
+        pytest.approx(0.6 - 2 * R), 0.0)
+    assert wall_escape.escape_free((0.0, 0.0), wall, [(0.6, 0.0)], [0.0], R, 0.3) == (0.3, 0.0)
+    # off, or no overlap: the world's free distances as they are
+    assert wall_escape.escape_free((0.0, 0.0), wall, [], [], R, 0.0) == (0.0, 0.0)
+    assert wall_escape.escape_free((0.5, 0.7), [(1.0, 0.0)], [], [], R, 0.3) == (0.5, 0.7)
