@@ -43,9 +43,9 @@ def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: fl
     the one with room, by the walls: the side of its hallway block's centre line
     (`graph.locate`) as seen from the one at rest (the line this courier follows may run
     beside a wall, from where its route was planned: the side away from the one at rest is
-    then the wall's), and the lane is `offset` m beside the one at rest, not nearer the
-    walls than a footprint and `clearance`; on the centre line, the side away from the line
-    as without `room`."""
+    then the wall's), and the lane is `offset` m off the line and at least `offset` m
+    beside the one at rest, not nearer the walls than a footprint and `clearance`; on the
+    centre line, the side away from the line as without `room`."""
     if not navigator.route:
         return None
     x, y = float(pose[0]), float(pose[1])
@@ -67,7 +67,12 @@ def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: fl
         centre = navigator.lane_offset(float(proj[0]), float(proj[1]))
         if abs(centre - side) > 1e-3:                   # off its centre line: pass there
             bound = max(0.0, 0.5 * width - footprint - clearance)
-            lateral = side + math.copysign(offset, centre - side)
+            # at least `offset` off the line and `offset` beside the one at rest: a lane
+            # just clear of it keeps the attractor at its bearing, and its repeller wins
+            if centre > side:
+                lateral = max(offset, side + offset)
+            else:
+                lateral = min(-offset, side - offset)
             return (min(centre + bound, max(centre - bound, lateral)), lookahead)
     if side == 0.0:
         side = -navigator.lane_offset(x, y)            # on the line: pass on this one's side

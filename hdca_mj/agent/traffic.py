@@ -18,7 +18,9 @@ brakes for a courier in the way as for a wall). On that:
   before it is near), and at the near rim
   of its footprint grown by this courier's wheels and `passing_clearance` (the heading
   dynamics know the courier as its chassis, radius `robot_radius`; the footprint holds its
-  wheels too; the obstacle points of the static boxes are their nearest points).
+  wheels too; the obstacle points of the static boxes are their nearest points). A courier
+  at rest is where it stands (`anticipate_at_rest = 0`), as a static box's nearest point is:
+  anticipating it at this courier's own velocity put its point at this courier's centre.
 * **Passing side: keep right.** While a courier comes head-on (ahead, its heading within
   `oncoming_angle` of the opposite of this one's), this courier's attractor moves into the
   right lane: the point `lane_lookahead` m ahead along its hallway, `lane_offset` m right of
@@ -43,12 +45,20 @@ brakes for a courier in the way as for a wall). On that:
 * **Passing a courier at rest** (`rest_pass_offset`, 0: off). A courier at rest ahead
   within `rest_pass_distance`, in this courier's way and nearer than its next waypoint, is
   passed in a lane `rest_pass_offset` m off the line this courier follows, on the side
-  away from it (the wider side).
+  away from it; with `rest_pass_side = 1`, when it stands off its hallway block's centre
+  line, on the centre line's side (the side with room: the line this courier follows may
+  run beside a wall), `rest_pass_offset` m off the line and at least that beside it, not
+  nearer a wall than a footprint and `passing_clearance`.
 * **Closing the gap beside a courier at rest** (`close_rest_gap`). The gap between a
   courier at rest in a hallway block and the wall on its side, when narrower than a
   footprint and `passing_clearance` on either side, gets an obstacle point in its middle:
   the heading dynamics steer to the open side, as at a wall (a target on the narrow side
   could otherwise pull a courier into the gap, to wedge there).
+* **Off a wall** (`escape_free`, 0: off; `hdca_mj.agent.wall_escape`). A courier whose
+  footprint overlaps a wall (the world's free distances are then 0 both ways) takes, in the
+  direction that leaves every wall point it overlaps, the free distance the other obstacle
+  points and couriers leave, at most `escape_free`: it creeps off instead of standing there
+  turning in place.
 * **Deadlock exit.** A courier that has got less than `deadlock_progress` m from where it
   was `deadlock_time` s ago (`deadlock_span = 1`: the farthest it got within the window;
   0: its net displacement, by which a courier that went out and back was stuck) with
