@@ -13,7 +13,7 @@ def test_bench_quick_writes_every_figure(tmp_path):
     bench.run(tmp_path, quick=True, progress=lambda s: None)
     figures = json.loads((tmp_path / "bench.json").read_text())["figures"]
     names = {f["name"] for f in figures}
-    assert {"suite_step_ratio", "rollout_ratio", "video_fps"} <= names
+    assert {"suite_step_ratio", "rollout_ratio", "rollout_ratio_without_agent", "video_fps"} <= names
     for f in figures:
         assert set(f) >= {"name", "value", "unit", "goal"}
         assert f["value"] > 0

@@ -11,6 +11,7 @@ scheduler time slice, so the best is one that no other process interrupted; see
 Figures (name, unit, goal):
   suite_step_ratio        suite env.step / raw mj_step, same physics steps         <= 1.3
   rollout_ratio           closed-loop AR errand run / raw physics of its steps      <= 1.3
+  rollout_ratio_without_agent  the same run, actions replayed at no cost / raw      reported
   physics_us_per_step     raw mj_step of the office, 1 and 3 couriers (the anchor)  reported
   agent_us_per_tick       HDCAAgent.step per control tick, in the closed loop       reported
   observation_us_per_tick the suite's observation per control tick, closed loop     reported
@@ -390,6 +391,11 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
     add("rollout_ratio", r["ratio"], "x", "<= 1.3",
         f"AR from {_showcase()}: {r['run_s']:.3f} s vs raw physics {r['raw_s']:.3f} s ({r['steps']} "
         f"steps; best whole run {r['whole_run_s']:.3f} s)")
+    rr = replayed_rollout_ratio(2 if quick else 5)
+    add("rollout_ratio_without_agent", rr["replayed_ratio"], "x", "(reported)",
+        f"the same AR run, its actions replayed by an agent that costs nothing: what the "
+        f"loop (suite, dm-control, rollout) costs alone; with the agent {rr['ratio']:.3f}, "
+        f"the agent {rr['agent_us']:.0f} us per tick")
     progress("physics, agent and observation per step ...")
     for n in (1, 3):
         add(f"physics_us_per_step_{n}_courier{'s' if n > 1 else ''}",
