@@ -281,3 +281,37 @@ def test_a_footprint_on_a_wall_may_creep_off_it():
     # off, or no overlap: the world's free distances as they are
     assert wall_escape.escape_free((0.0, 0.0), wall, [], [], R, 0.0) == (0.0, 0.0)
     assert wall_escape.escape_free((0.5, 0.7), [(1.0, 0.0)], [], [], R, 0.3) == (0.5, 0.7)
+
+
+def test_a_courier_at_rest_between_heading_and_lane_turns_the_passer_to_the_lane(
+        office_navigator):
+    from hdca_mj.agent import at_rest, navigation
+    nav = office_navigator
+    nav.forget_route()
+    # north up the hallway x = 0 on its centre line, heading 0.4 rad west of north; at rest
+    # 0.6 m ahead at x = -0.05: the lane is east (the side with room), the one at rest lies
+    # between this courier's heading and the lane, the gap on its west side 0.74 m (open)
+    yaw = math.pi / 2 + 0.4
+    pose = np.array([0.0, 6.5, yaw])
+    nav._follow([(0.0, 9.0)], (0.0, 6.5))
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = -0.05, 0.6
+    seen = _seeing((c * dx + s * dy, -s * dx + c * dy))
+    room = (2.0, P.passing_clearance)
+
+    def turn(aside):
+        lane, row, shift = at_rest.rest_pass(nav, seen, 0, pose, R, P.rest_pass_offset,
+                                             P.rest_pass_distance, P.lane_lookahead,
+                                             traffic.AT_REST_SPEED, room, aside)
+        assert row == 0 and lane[0] > 0.0                        # the lane is east
+        p = dataclasses.replace(P, rest_pass_aside=aside)
+        points = traffic.repeller_points(seen["courier_offset"][0].tolist(), [(-1.0, 0.0)],
+                                         [0.0], [1.0], R, p, nav.heading.robot_radius,
+                                         [True], [shift])
+        return navigation.turn_rate(yaw, pose[:2], np.array(nav._lane_point(0.0, 6.5, *lane)),
+                                    np.array(points), nav.heading)
+    assert P.rest_pass_aside > 0.0
+    # where it stands, its repeller wins: the courier turns west, into the gap
+    assert turn(0.0) > 0.0
+    # perceived rest_pass_aside away from the lane (west), it turns east, toward the lane
+    assert turn(P.rest_pass_aside) < 0.0

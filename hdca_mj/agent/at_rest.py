@@ -17,23 +17,43 @@ import math
 import numpy as np
 
 
-def _at_rest_ahead(observation, k: int, pose, at_rest_speed: float):
+def _at_rest_ahead(observation, k: int, pose, at_rest_speed: float, rows: bool = False):
     """(distance, world x, world y, offset x, offset y) of each other courier courier k sees
-    at rest."""
+    at rest (and its observation row last, with `rows`)."""
     x, y, yaw = (float(v) for v in pose)
     c, s = math.cos(yaw), math.sin(yaw)
     out = []
-    for (ox, oy), (vx, vy), sj in zip(observation["courier_offset"][k].tolist(),
-                                      observation["courier_velocity"][k].tolist(),
-                                      observation["courier_seen"][k].tolist()):
+    for row, ((ox, oy), (vx, vy), sj) in enumerate(zip(
+            observation["courier_offset"][k].tolist(),
+            observation["courier_velocity"][k].tolist(),
+            observation["courier_seen"][k].tolist())):
         if sj and vx * vx + vy * vy < at_rest_speed ** 2:
-            out.append((math.hypot(ox, oy), x + c * ox - s * oy, y + s * ox + c * oy, ox, oy))
+            item = (math.hypot(ox, oy), x + c * ox - s * oy, y + s * ox + c * oy, ox, oy)
+            out.append(item + (row,) if rows else item)
     return out
 
 
 def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: float,
               distance: float, lookahead: float, at_rest_speed: float, room=None):
-    """The lane (`navigation.Navigator.wheels`' `lane`) past the nearest courier at rest in
+    """The lane of `rest_pass` alone (None when there is none)."""
+    passing = rest_pass(navigator, observation, k, pose, footprint, offset, distance,
+                        lookahead, at_rest_speed, room)
+    return None if passing is None else passing[0]
+
+
+def rest_pass(navigator, observation, k: int, pose, footprint: float, offset: float,
+              distance: float, lookahead: float, at_rest_speed: float, room=None,
+              aside: float = 0.0):
+    """(lane, row, shift) past the nearest courier at rest in courier k's way, or None.
+
+    `row` is that courier's observation row, `shift` (courier k's frame, m) where it is
+    perceived from where it stands: `aside` m across the line this courier follows, away
+    from the lane (as an oncoming courier is perceived `passing_offset` to the left), so
+    that its repeller turns this courier toward the lane and not into the gap on its other
+    side, while it is on the lane's side of this courier's heading; (0, 0) otherwise, or
+    when `aside` is 0.
+
+    The lane (`navigation.Navigator.wheels`' `lane`) past the nearest courier at rest in
     courier k's way: `offset` m off the line it follows, on the side away from the one at
     rest (the wider side), while that courier is ahead within `distance` m, within a
     footprint pair and `offset` of this courier's heading line, and nearer than the route's
@@ -53,13 +73,47 @@ def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: fl
     to_waypoint = math.hypot(wx - x, wy - y)
     reach = 2.0 * footprint + offset
     best = None
-    for d, px, py, ox, oy in _at_rest_ahead(observation, k, pose, at_rest_speed):
+    for d, px, py, ox, oy, row in _at_rest_ahead(observation, k, pose, at_rest_speed, True):
         if ox <= 0.0 or d > distance or abs(oy) > reach or d >= to_waypoint:
             continue
         if best is None or d < best[0]:
-            best = (d, px, py)
+            best = (d, px, py, row)
     if best is None:
         return None
+    lateral = _lateral(navigator, best, footprint, offset, room, x, y)
+    lane = (lateral, lookahead)
+    return lane, best[3], _shift(navigator, pose, aside, lane, best)
+
+
+def _shift(navigator, pose, aside: float, lane, best) -> tuple[float, float]:
+    """Courier k's frame shift (m) of the one at rest at `best` (world x, y: `best[1:3]`):
+    `aside` m across the line courier k follows, away from the lane, while the one at rest
+    is on the lane's side of courier k's heading (between its heading and the lane, its
+    repeller turns it away from the lane); (0, 0) otherwise (on the other side its repeller
+    already turns it toward the lane, and near it, beside it, that keeps the two apart)."""
+    x, y, yaw = (float(v) for v in pose)
+    across = lane[0] - navigator.lane_offset(best[1], best[2])   # > 0: lane right of it
+    if aside <= 0.0 or abs(across) < 1e-6:
+        return 0.0, 0.0
+    (ax, ay), (wx, wy) = navigator._segment(x, y)
+    length = math.hypot(wx - ax, wy - ay)
+    if length < 1e-6:
+        return 0.0, 0.0
+    c, s = math.cos(yaw), math.sin(yaw)
+    lx, ly = navigator._lane_point(x, y, *lane)
+    lane_side = -s * (lx - x) + c * (ly - y)              # > 0: the lane is to the left
+    rest_side = -s * (best[1] - x) + c * (best[2] - y)
+    if lane_side * rest_side <= 0.0:
+        return 0.0, 0.0
+    ux, uy = (wx - ax) / length, (wy - ay) / length
+    sign = -math.copysign(aside, across)     # right of the line is (uy, -ux)
+    dx, dy = sign * uy, -sign * ux
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def _lateral(navigator, best, footprint: float, offset: float, room, x: float, y: float
+             ) -> float:
+    """The lane's offset (m, right of the line followed) past the one at rest at `best`."""
     side = navigator.lane_offset(best[1], best[2])     # > 0: it is right of the line
     if room is not None:
         width, clearance = room
@@ -73,10 +127,10 @@ def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: fl
                 lateral = max(offset, side + offset)
             else:
                 lateral = min(-offset, side - offset)
-            return (min(centre + bound, max(centre - bound, lateral)), lookahead)
+            return min(centre + bound, max(centre - bound, lateral))
     if side == 0.0:
         side = -navigator.lane_offset(x, y)            # on the line: pass on this one's side
-    return (-math.copysign(offset, side), lookahead)
+    return -math.copysign(offset, side)
 
 
 def gap_points(graph, observation, k: int, pose, footprint: float, hallway_width: float,

@@ -431,6 +431,7 @@ class _Traffic(Strict):
     anticipate_at_rest: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
     rest_pass_side: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
     escape_free: _NonNegative
+    rest_pass_aside: _NonNegative
 
 
 class _Requests(Strict):

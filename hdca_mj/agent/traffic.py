@@ -97,7 +97,7 @@ PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_
           "deadlock_time", "deadlock_progress", "deadlock_distance", "detour_time",
           "wait_distance", "park_when_finished", "intersection_radius", "rest_pass_offset",
           "rest_pass_distance", "park_clearance", "deadlock_span", "close_rest_gap",
-          "anticipate_at_rest", "rest_pass_side", "escape_free")
+          "anticipate_at_rest", "rest_pass_side", "escape_free", "rest_pass_aside")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,6 +127,7 @@ class TrafficParams:
     #                            from where it stands (a static obstacle's nearest point)
     rest_pass_side: float      # 1: pass one at rest on the side with room; 0: away from the line
     escape_free: float         # m: free distance off a wall the footprint overlaps (0: off)
+    rest_pass_aside: float     # m: one at rest perceived this far away from the lane (0: off)
 
     @property
     def park(self) -> bool:
@@ -139,8 +140,8 @@ def others(k: int, n: int) -> list[int]:
 
 
 def repeller_points(offsets, velocities, headings, seen, footprint: float,
-                    p: TrafficParams, robot_radius: float | None = None, at_rest=None
-                    ) -> list[tuple[float, float]]:
+                    p: TrafficParams, robot_radius: float | None = None, at_rest=None,
+                    shifts=None) -> list[tuple[float, float]]:
     """The obstacle points (courier frame, m) of the other couriers in range: each where it
     will be nearest within `anticipation_time` at the present relative velocity, moved to
     the near rim of its footprint (grown by this courier's wheels beyond the radius the
@@ -150,14 +151,18 @@ def repeller_points(offsets, velocities, headings, seen, footprint: float,
     this courier's own velocity, its point falls inside the rim once this courier is within
     a second of it, and is put at the centre, where the repeller has full weight and a
     direction given by a few centimetres of lateral offset (it turned couriers into the wall
-    beside the one at rest)."""
+    beside the one at rest). `shifts`: per courier, where it is perceived from where it is
+    (this courier's frame, m; `rest_pass_aside`), None: where it is."""
     rim = footprint if robot_radius is None else (
         2.0 * footprint - robot_radius + p.passing_clearance)
     rest = at_rest if at_rest is not None else [False] * len(seen)
+    moved = shifts if shifts is not None else [(0.0, 0.0)] * len(seen)
     points = []
-    for (x, y), (vx, vy), h, s, r in zip(offsets, velocities, headings, seen, rest):
+    for (x, y), (vx, vy), h, s, r, (sx, sy) in zip(offsets, velocities, headings, seen, rest,
+                                                   moved):
         if not s or x * vx + y * vy > 0.0:
             continue              # out of range, or moving away: following is the speed law's
+        x, y = x + sx, y + sy
         # Relative velocity: the other's (given in this frame) minus this courier's own (it
         # is at rest in its own frame, so its own motion is the other's apparent motion: the
         # caller passes velocities relative to this courier).
@@ -248,9 +253,18 @@ class Traffic:
         if self._graph_before is not None and time >= self._detour_until:
             navigator.graph, self._graph_before = self._graph_before, None
             navigator.forget_route()
+        passing = None
+        if self.p.rest_pass_offset > 0.0:
+            room = (None if self.p.rest_pass_side < 0.5 or self.hallway_width is None
+                    else (self.hallway_width, self.p.passing_clearance))
+            passing = at_rest.rest_pass(navigator, observation, self.k, pose, self.footprint,
+                                        self.p.rest_pass_offset, self.p.rest_pass_distance,
+                                        self.p.lane_lookahead, AT_REST_SPEED, room,
+                                        self.p.rest_pass_aside)
         obstacles, free, hold, detour, lane = self.apply(
             observation, pose, observation["obstacle_offset"][k],
-            observation["free_distance"][k], time, target_row, goal)
+            observation["free_distance"][k], time, target_row, goal,
+            None if passing is None else passing[1:])
         if self.p.escape_free > 0.0:
             free = np.array(wall_escape.escape_free(
                 free, observation["obstacle_offset"][k], observation["courier_offset"][k],
@@ -262,12 +276,8 @@ class Traffic:
             if gaps:
                 obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
                                             np.array(gaps)])
-        if lane is None and self.p.rest_pass_offset > 0.0:
-            room = (None if self.p.rest_pass_side < 0.5 or self.hallway_width is None
-                    else (self.hallway_width, self.p.passing_clearance))
-            lane = at_rest.rest_lane(navigator, observation, self.k, pose, self.footprint,
-                                     self.p.rest_pass_offset, self.p.rest_pass_distance,
-                                     self.p.lane_lookahead, AT_REST_SPEED, room)
+        if lane is None and passing is not None:
+            lane = passing[0]
         if navigator.route and self._intersection_taken(observation, pose,
                                                         navigator.route[0]):
             free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
@@ -299,13 +309,15 @@ class Traffic:
         return navigator.wheels(pose, obstacles, free, goal, lane)
 
     def apply(self, observation: Mapping[str, np.ndarray], pose, obstacles, free,
-              time: float, target_row: int | None, approach) -> tuple:
+              time: float, target_row: int | None, approach, aside=None) -> tuple:
         """(obstacles, free, hold, detour, lane): this tick's obstacle points (the static
         ones and the other couriers' repellers), free distances (ahead at most `yield_free`
         to yield), whether to stand still (waiting at a busy target), (a point where another
         courier stands that the route should avoid, until when) for a deadlock exit or
         None, and the lane (`navigation.Navigator.wheels`) while a courier comes head-on or
-        None."""
+        None. `aside`: (row, shift) of a courier at rest being passed (`at_rest.rest_pass`),
+        perceived `shift` from where it stands unless a courier comes head-on (its lane is
+        then the one taken)."""
         k = self.k
         seen = observation["courier_seen"][k].tolist()
         offsets = observation["courier_offset"][k].tolist()
@@ -318,10 +330,15 @@ class Traffic:
         headings = observation["courier_heading"][k].tolist()
         at_rest = [vx * vx + vy * vy < AT_REST_SPEED ** 2
                    for vx, vy in observation["courier_velocity"][k].tolist()]
+        head_on = oncoming(offsets, headings, seen, at_rest, self.p)
+        shifts = None
+        if aside is not None and not head_on:
+            shifts = [(0.0, 0.0)] * len(seen)
+            shifts[aside[0]] = aside[1]
         # (a courier at rest is no head-on courier: no passing offset for it)
         points = repeller_points(offsets, velocities,
                                  [0.0 if r else h for h, r in zip(headings, at_rest)], seen,
-                                 self.footprint, self.p, self.robot_radius, at_rest)
+                                 self.footprint, self.p, self.robot_radius, at_rest, shifts)
         if points:
             obstacles = np.concatenate([np.asarray(obstacles, dtype=float).reshape(-1, 2),
                                         np.array(points)])
@@ -339,8 +356,7 @@ class Traffic:
                                    self.p, at_rest):
             free = np.array([min(float(free[0]), self.p.yield_free), free[1]])
             self.yield_ticks += 1
-        lane = ((self.p.lane_offset, self.p.lane_lookahead)
-                if oncoming(offsets, headings, seen, at_rest, self.p) else None)
+        lane = (self.p.lane_offset, self.p.lane_lookahead) if head_on else None
         if hold:
             self._history.clear()      # waiting at a busy target is no deadlock
         detour = self._deadlock(pose, offsets, seen, at_rest, time)
