@@ -283,35 +283,54 @@ def test_a_footprint_on_a_wall_may_creep_off_it():
     assert wall_escape.escape_free((0.5, 0.7), [(1.0, 0.0)], [], [], R, 0.3) == (0.5, 0.7)
 
 
-def test_a_courier_at_rest_between_heading_and_lane_turns_the_passer_to_the_lane(
+def test_a_courier_at_rest_on_the_lanes_side_is_perceived_away_from_the_lane(
         office_navigator):
     from hdca_mj.agent import at_rest, navigation
     nav = office_navigator
-    nav.forget_route()
-    # north up the hallway x = 0 on its centre line, heading 0.4 rad west of north; at rest
-    # 0.6 m ahead at x = -0.05: the lane is east (the side with room), the one at rest lies
-    # between this courier's heading and the lane, the gap on its west side 0.74 m (open)
-    yaw = math.pi / 2 + 0.4
-    pose = np.array([0.0, 6.5, yaw])
-    nav._follow([(0.0, 9.0)], (0.0, 6.5))
-    c, s = math.cos(yaw), math.sin(yaw)
-    dx, dy = -0.05, 0.6
-    seen = _seeing((c * dx + s * dy, -s * dx + c * dy))
     room = (2.0, P.passing_clearance)
 
-    def turn(aside):
+    def passing(yaw, dx, dy, aside):
+        # north up the hallway x = 0 on its centre line; at rest (dx, dy) from this courier
+        nav.forget_route()
+        pose = np.array([0.0, 6.5, yaw])
+        nav._follow([(0.0, 9.0)], (0.0, 6.5))
+        c, s = math.cos(yaw), math.sin(yaw)
+        seen = _seeing((c * dx + s * dy, -s * dx + c * dy))
         lane, row, shift = at_rest.rest_pass(nav, seen, 0, pose, R, P.rest_pass_offset,
                                              P.rest_pass_distance, P.lane_lookahead,
                                              traffic.AT_REST_SPEED, room, aside)
-        assert row == 0 and lane[0] > 0.0                        # the lane is east
+        assert row == 0 and lane[0] > 0.0          # west of the centre line: the lane is east
         p = dataclasses.replace(P, rest_pass_aside=aside)
         points = traffic.repeller_points(seen["courier_offset"][0].tolist(), [(-1.0, 0.0)],
                                          [0.0], [1.0], R, p, nav.heading.robot_radius,
                                          [True], [shift])
-        return navigation.turn_rate(yaw, pose[:2], np.array(nav._lane_point(0.0, 6.5, *lane)),
+        turn = navigation.turn_rate(yaw, pose[:2], np.array(nav._lane_point(0.0, 6.5, *lane)),
                                     np.array(points), nav.heading)
+        return shift, turn
     assert P.rest_pass_aside > 0.0
-    # where it stands, its repeller wins: the courier turns west, into the gap
-    assert turn(0.0) > 0.0
-    # perceived rest_pass_aside away from the lane (west), it turns east, toward the lane
-    assert turn(P.rest_pass_aside) < 0.0
+    # heading 0.3 rad west of north, at rest 1.1 m ahead at x = -0.05: it lies between this
+    # courier's heading and the lane (east); perceived rest_pass_aside west of where it
+    # stands (in this courier's frame: to its left), it turns this courier east, toward the
+    # lane, faster than where it stands (the attractor alone barely wins there)
+    yaw = math.pi / 2 + 0.3
+    (sx, sy), toward = passing(yaw, -0.05, 1.1, P.rest_pass_aside)
+    c, s = math.cos(yaw), math.sin(yaw)
+    assert (c * sx - s * sy, s * sx + c * sy) == pytest.approx((-P.rest_pass_aside, 0.0))
+    _, stands = passing(yaw, -0.05, 1.1, 0.0)
+    assert toward < stands < 0.0 and toward < 3.0 * stands
+    # heading east of north: it is on the heading's other side, and where it stands
+    assert passing(math.pi / 2 - 0.3, -0.05, 1.1, P.rest_pass_aside)[0] == (0.0, 0.0)
+    # nearer than two footprints and the lane's offset (about to pass): where it stands
+    assert passing(yaw, -0.05, 0.9, P.rest_pass_aside)[0] == (0.0, 0.0)
+
+
+def test_a_courier_parked_off_the_centre_line_is_passed_without_contact():
+    # the scene of `hdca stress --couriers 2 --seed 4`, case 352: a courier parked 0.09 m off
+    # the centre line of the hallway y = 6, the other turning into that hallway with it
+    # between its heading and its lane; from where it stands, its repeller turned the
+    # passer into the 0.70 m gap beside it (4 ticks of contact with rest_pass_aside = 0)
+    case = stress.make_cases(2, 353, 4, DOMAIN)[352]
+    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 120.0)
+    assert all(d.finished for d in drivers)
+    assert int(np.sum(outcome["courier_contacts"])) == 0
+    assert int(np.sum(outcome["wall_contacts"])) == 0

@@ -82,15 +82,17 @@ def rest_pass(navigator, observation, k: int, pose, footprint: float, offset: fl
         return None
     lateral = _lateral(navigator, best, footprint, offset, room, x, y)
     lane = (lateral, lookahead)
-    return lane, best[3], _shift(navigator, pose, aside, lane, best)
+    return lane, best[3], _shift(navigator, pose, aside, lane, best, reach)
 
 
-def _shift(navigator, pose, aside: float, lane, best) -> tuple[float, float]:
-    """Courier k's frame shift (m) of the one at rest at `best` (world x, y: `best[1:3]`):
+def _shift(navigator, pose, aside: float, lane, best, near: float) -> tuple[float, float]:
+    """Courier k's frame shift (m) of the one at rest at `best` (distance, world x, y):
     `aside` m across the line courier k follows, away from the lane, while the one at rest
     is on the lane's side of courier k's heading (between its heading and the lane, its
-    repeller turns it away from the lane); (0, 0) otherwise (on the other side its repeller
-    already turns it toward the lane, and near it, beside it, that keeps the two apart)."""
+    repeller turns it away from the lane) and not nearer than `near` (two footprints and
+    the lane's offset: nearer, the two are about to pass, and where it stands its repeller
+    keeps them apart); (0, 0) otherwise (on the heading's other side its repeller already
+    turns courier k toward the lane)."""
     x, y, yaw = (float(v) for v in pose)
     across = lane[0] - navigator.lane_offset(best[1], best[2])   # > 0: lane right of it
     if aside <= 0.0 or abs(across) < 1e-6:
@@ -103,7 +105,7 @@ def _shift(navigator, pose, aside: float, lane, best) -> tuple[float, float]:
     lx, ly = navigator._lane_point(x, y, *lane)
     lane_side = -s * (lx - x) + c * (ly - y)              # > 0: the lane is to the left
     rest_side = -s * (best[1] - x) + c * (best[2] - y)
-    if lane_side * rest_side <= 0.0:
+    if lane_side * rest_side <= 0.0 or best[0] < near:
         return 0.0, 0.0
     ux, uy = (wx - ax) / length, (wy - ay) / length
     sign = -math.copysign(aside, across)     # right of the line is (uy, -ux)

@@ -48,7 +48,11 @@ brakes for a courier in the way as for a wall). On that:
   away from it; with `rest_pass_side = 1`, when it stands off its hallway block's centre
   line, on the centre line's side (the side with room: the line this courier follows may
   run beside a wall), `rest_pass_offset` m off the line and at least that beside it, not
-  nearer a wall than a footprint and `passing_clearance`.
+  nearer a wall than a footprint and `passing_clearance`. While that courier lies on the
+  lane's side of this one's heading, farther than two footprints and `rest_pass_offset`,
+  it is perceived `rest_pass_aside` m across the line this courier follows, away from the
+  lane (as an oncoming courier is perceived `passing_offset` to the left): its repeller
+  turns this courier toward the lane, not into the gap on its other side.
 * **Closing the gap beside a courier at rest** (`close_rest_gap`). The gap between a
   courier at rest in a hallway block and the wall on its side, when narrower than a
   footprint and `passing_clearance` on either side, gets an obstacle point in its middle:
