@@ -203,13 +203,19 @@ def test_the_narrow_gap_beside_a_courier_at_rest_is_closed(office_navigator):
                               P.passing_clearance, traffic.AT_REST_SPEED) == []
 
 
-def test_a_courier_at_rest_is_passed_on_its_wider_side(office_navigator):
+def _rest_lane(*args, **kwargs):
+    """The lane of `at_rest.rest_pass` (None when there is none)."""
     from hdca_mj.agent import at_rest
+    passing = at_rest.rest_pass(*args, **kwargs)
+    return None if passing is None else passing[0]
+
+
+def test_a_courier_at_rest_is_passed_on_its_wider_side(office_navigator):
     nav = office_navigator
     nav.forget_route()
     pose = np.array([0.0, 6.5, math.pi / 2])
     nav.wheels(pose, np.zeros((1, 2)) + 5.0, np.array([5.0, 5.0]), np.array([0.0, 10.0]))
-    lane = functools.partial(at_rest.rest_lane, nav, k=0, pose=pose, footprint=R,
+    lane = functools.partial(_rest_lane, nav, k=0, pose=pose, footprint=R,
                              offset=P.rest_pass_offset, distance=P.rest_pass_distance,
                              lookahead=P.lane_lookahead, at_rest_speed=traffic.AT_REST_SPEED)
     # 1 m ahead, 0.3 m left of the line (west): pass on the right, and the other way round
@@ -248,7 +254,6 @@ def test_a_courier_at_rest_repels_from_where_it_stands():
 
 
 def test_a_courier_at_rest_off_centre_is_passed_on_the_side_with_room(office_navigator):
-    from hdca_mj.agent import at_rest
     nav = office_navigator
     nav.forget_route()
     # north up the hallway x = 0 (walls at -1 and 1) on a line 0.6 m east of its centre
@@ -258,7 +263,7 @@ def test_a_courier_at_rest_off_centre_is_passed_on_the_side_with_room(office_nav
     assert nav.lane_offset(0.6, 7.5) == pytest.approx(0.0)
     # at rest 1 m ahead at x = 0.45: 0.15 m left (west) of the line, 0.45 m east of centre
     seen = _seeing((1.0, 0.15))
-    lane = functools.partial(at_rest.rest_lane, nav, seen, 0, pose, R, P.rest_pass_offset,
+    lane = functools.partial(_rest_lane, nav, seen, 0, pose, R, P.rest_pass_offset,
                              P.rest_pass_distance, P.lane_lookahead, traffic.AT_REST_SPEED)
     # away from it as seen from the line: east, a lane at x = 1.2, beyond the wall
     assert lane() == (P.rest_pass_offset, P.lane_lookahead)

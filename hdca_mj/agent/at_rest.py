@@ -17,9 +17,9 @@ import math
 import numpy as np
 
 
-def _at_rest_ahead(observation, k: int, pose, at_rest_speed: float, rows: bool = False):
-    """(distance, world x, world y, offset x, offset y) of each other courier courier k sees
-    at rest (and its observation row last, with `rows`)."""
+def _at_rest_ahead(observation, k: int, pose, at_rest_speed: float):
+    """(distance, world x, world y, offset x, offset y, observation row) of each other
+    courier courier k sees at rest."""
     x, y, yaw = (float(v) for v in pose)
     c, s = math.cos(yaw), math.sin(yaw)
     out = []
@@ -28,17 +28,9 @@ def _at_rest_ahead(observation, k: int, pose, at_rest_speed: float, rows: bool =
             observation["courier_velocity"][k].tolist(),
             observation["courier_seen"][k].tolist())):
         if sj and vx * vx + vy * vy < at_rest_speed ** 2:
-            item = (math.hypot(ox, oy), x + c * ox - s * oy, y + s * ox + c * oy, ox, oy)
-            out.append(item + (row,) if rows else item)
+            out.append((math.hypot(ox, oy), x + c * ox - s * oy, y + s * ox + c * oy, ox, oy,
+                        row))
     return out
-
-
-def rest_lane(navigator, observation, k: int, pose, footprint: float, offset: float,
-              distance: float, lookahead: float, at_rest_speed: float, room=None):
-    """The lane of `rest_pass` alone (None when there is none)."""
-    passing = rest_pass(navigator, observation, k, pose, footprint, offset, distance,
-                        lookahead, at_rest_speed, room)
-    return None if passing is None else passing[0]
 
 
 def rest_pass(navigator, observation, k: int, pose, footprint: float, offset: float,
@@ -73,7 +65,7 @@ def rest_pass(navigator, observation, k: int, pose, footprint: float, offset: fl
     to_waypoint = math.hypot(wx - x, wy - y)
     reach = 2.0 * footprint + offset
     best = None
-    for d, px, py, ox, oy, row in _at_rest_ahead(observation, k, pose, at_rest_speed, True):
+    for d, px, py, ox, oy, row in _at_rest_ahead(observation, k, pose, at_rest_speed):
         if ox <= 0.0 or d > distance or abs(oy) > reach or d >= to_waypoint:
             continue
         if best is None or d < best[0]:
@@ -148,7 +140,7 @@ def gap_points(graph, observation, k: int, pose, footprint: float, hallway_width
     need = 2.0 * (footprint + clearance)
     nodes = np.asarray(graph.nodes, dtype=float)
     points = []
-    for _, px, py, _, _ in _at_rest_ahead(observation, k, pose, at_rest_speed):
+    for _, px, py, _, _, _ in _at_rest_ahead(observation, k, pose, at_rest_speed):
         if float(np.min(np.hypot(nodes[:, 0] - px, nodes[:, 1] - py))) < half:
             continue                      # in an intersection: no wall beside it
         _, proj = graph.locate(np.array([px, py]))

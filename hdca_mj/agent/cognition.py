@@ -196,10 +196,7 @@ class CognitiveSystem:
 
         The sums over other elements are NumPy matrix products here; the rest of each
         element's rate, the Euler step and the clip are `kernels.euler_step`."""
-        if state.beliefs.tobytes() == self._key:        # (`_belief_drives`, inline)
-            drive_i, drive_d = self._drive_i, self._drive_d
-        else:
-            drive_i, drive_d = self._belief_drives(state)
+        drive_i, drive_d = self._belief_drives(state)
         i, d = state.intentions, state.desires
         if self._ground_cross is not None:          # G_b of other tasks' targets on I_a
             drive_i = drive_i + self._ground_cross.dot(state.ground)
