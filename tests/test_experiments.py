@@ -260,3 +260,49 @@ def test_graded_demonstration_from_a_test_start_is_refused(tmp_path):
                  '[training]\ndemonstration_starts = ["I12"]\n')
     with pytest.raises(_DomainError, match="is a test start"):
         _load(f)
+
+
+def _hand_back_then_wait(results, tasks, started):
+    """A pool worker's two queue operations: hand back a result too large for the pipe's
+    buffer (so the write blocks until it is read), then wait for the next task."""
+    from hdca_mj.harness import jobs
+    jobs.worker_init()
+    started.set()
+    results.put(b"x" * 20_000_000)
+    tasks.get()
+
+
+@pytest.mark.slow
+def test_sigterm_while_handing_back_a_result_finishes_the_message():
+    """SIGTERM (the pool's terminate, or a signal to the process group) reaching a worker
+    in the middle of writing a result into the result pipe: the worker finishes the write
+    and only then exits. Cut off half-way, the message would leave the pool's result reader
+    waiting forever for the rest (the main process holds the pipe's writing end too), and
+    the pool's terminate with it."""
+    import multiprocessing
+    import signal
+    import threading
+    import time
+    ctx = multiprocessing.get_context("spawn")
+    results, tasks, started = ctx.SimpleQueue(), ctx.SimpleQueue(), ctx.Event()
+    worker = ctx.Process(target=_hand_back_then_wait, args=(results, tasks, started))
+    worker.start()
+    try:
+        assert started.wait(60.0), "the worker never started"
+        deadline = time.monotonic() + 30.0
+        while not results._reader.poll():   # the write has begun (and blocks: nobody reads)
+            assert time.monotonic() < deadline, "the worker never wrote"
+            time.sleep(0.01)
+        time.sleep(0.2)
+        os.kill(worker.pid, signal.SIGTERM)
+        got = []
+        reader = threading.Thread(target=lambda: got.append(results.get()), daemon=True)
+        reader.start()
+        reader.join(20.0)
+        assert not reader.is_alive(), "the result was cut off: the reader waits forever"
+        assert got and len(got[0]) == 20_000_000
+        worker.join(20.0)
+        assert worker.exitcode == 128 + signal.SIGTERM, worker.exitcode
+    finally:
+        if worker.is_alive():
+            worker.kill()

@@ -160,31 +160,50 @@ class InlineEngine:
 
 # ------------------------------------------------------------------------------ pool
 # The pool's queue operations: a worker in one of them may hold the queue's lock.
-_QUEUE_CODES = (multiprocessing.queues.SimpleQueue.get.__code__,
-                multiprocessing.queues.SimpleQueue.put.__code__)
+_GET_CODE = multiprocessing.queues.SimpleQueue.get.__code__
+_PUT_CODE = multiprocessing.queues.SimpleQueue.put.__code__
 # The pipe's reads and writes under those locks.
 _CONNECTION_FILE = multiprocessing.connection.__file__
+# A worker handing back a result when SIGTERM comes looks again this much later (s).
+HAND_BACK_RECHECK_S = 0.02
+
+
+def _queue_operation(frame) -> str | None:
+    """"get" or "put" when `frame` is in the pool queue's get or put, at most inside the
+    pipe's read or write (where the queue's lock may be held); else None (a run, a task
+    being unpickled, a result being pickled: no lock held, nothing half-written)."""
+    inner = []
+    while frame is not None:
+        if frame.f_code in (_GET_CODE, _PUT_CODE):
+            if all(f.f_code.co_filename == _CONNECTION_FILE for f in inner):
+                return "get" if frame.f_code is _GET_CODE else "put"
+            return None
+        inner.append(frame)
+        frame = frame.f_back
+    return None
 
 
 def worker_exit(signum, frame):
-    """SIGTERM in a worker. Where the worker may hold a queue lock of the pool (in a queue
-    operation of its worker loop, in the pipe's read or write: waiting for a task, or
-    handing back a result) it raises SystemExit, whose unwinding releases the lock: a
-    worker gone with the lock held would leave the pool's terminate waiting for it forever.
-    Anywhere else it exits at once: an exception raised inside a run could be swallowed
-    where the run's code calls back from C (numba's compiled-code cache does, through
-    ctypes), leaving the worker alive with SIGTERM ignored; and one raised while a task is
-    unpickled (after the queue's lock is released; the unpickling imports modules) would
-    come out as another exception, a traceback on the terminal."""
+    """SIGTERM in a worker. Waiting for a task (in the task queue's get, its pipe's read)
+    it raises SystemExit, whose unwinding releases the queue's lock: a worker gone with the
+    lock held would leave the pool's terminate waiting for it forever. Handing back a result
+    (the result queue's put, its pipe's write) it finishes first: a message cut off half-way
+    would leave the pool's result reader waiting forever for the rest, since the main
+    process holds the pipe's writing end too; it looks again every HAND_BACK_RECHECK_S
+    (SIGALRM) and exits once out of the put. Anywhere else it exits at once: an exception
+    raised inside a run could be swallowed where the run's code calls back from C (numba's
+    compiled-code cache does, through ctypes), leaving the worker alive with SIGTERM
+    ignored; and one raised while a task is unpickled (after the queue's lock is released;
+    the unpickling imports modules) would come out as another exception, a traceback on
+    the terminal."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    inner = []
-    while frame is not None:
-        if frame.f_code in _QUEUE_CODES:
-            if all(f.f_code.co_filename == _CONNECTION_FILE for f in inner):
-                raise SystemExit(128 + signum)
-            break
-        inner.append(frame)
-        frame = frame.f_back
+    where = _queue_operation(frame)
+    if where == "put":
+        signal.signal(signal.SIGALRM, lambda _s, f: worker_exit(signum, f))
+        signal.setitimer(signal.ITIMER_REAL, HAND_BACK_RECHECK_S)
+        return
+    if where == "get":
+        raise SystemExit(128 + signum)
     os._exit(128 + signum)
 
 
