@@ -124,10 +124,13 @@ def atlas(outs: list[Path]) -> tuple[dict, str, str] | None:
     text = f.read_text()
     if text.startswith("# "):
         text = text.split("\n", 1)[1].lstrip("\n")
-    from hdca_mj.harness.provenance import git_state
-    return ({"atlas": text.rstrip()}, "hdca sensitivity",
-            _commit_of({"git": git_state()}) + " (the checkout's when the page was "
-            "regenerated: atlas.json records no commit)")
+    command, commit = _from_footer(text)
+    text = text.split("\n---\n", 1)[0]                   # without the provenance footer
+    if commit is None:                                     # (written before it had one)
+        from hdca_mj.harness.provenance import git_state
+        commit = (_commit_of({"git": git_state()}) + " (the checkout's when the page was "
+                  "regenerated: this atlas.json records no commit)")
+    return {"atlas": text.rstrip()}, command or "hdca sensitivity", commit
 
 
 def generalize(outs: list[Path]) -> tuple[dict, str, str] | None:

@@ -104,6 +104,10 @@ def test_serial_sweep_writes_points_summary_and_plot(serial):
     assert {c["id"] for c in tiny["claims"]} >= {"5.2-ABI", "5.2-ANBI"}
     assert json.loads((out / "sweep.json").read_text())["points"] == doc["points"]
     assert "GetPensFromSC=4.5" in (out / "sweep.md").read_text()
+    # What made it: the command, the commit, the sweep file and the experiment's inputs.
+    prov = json.loads((out / "sweep.json").read_text())["provenance"]
+    assert {"sweep file", "experiment (tiny)", "domain (tiny)"} <= set(prov["inputs"])
+    assert "**Provenance.**" in (out / "sweep.md").read_text()
     png = out / "initial.intentions.GetPensFromSC.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Plain progress lines (no terminal): runs done, rate, time left.
@@ -381,6 +385,8 @@ def test_the_sensitivity_command_on_a_small_subset(files, tmp_path, capsys):
         (None, "baseline"), ("coefficients.desire_trigger", "flipped")]
     assert all("x-extra" not in key for r in doc["rows"] for key in r["cells"])
     assert (out / "atlas.md").is_file() and (out / "atlas.png").is_file()
+    assert doc["provenance"]["inputs"]["experiment (tiny_extra)"]["path"] == str(path)
+    assert "**Provenance.**" in (out / "atlas.md").read_text()
     code = cli.main(["sensitivity", "--experiments", str(path), "--params", "nope",
                      "--serial", "--out", str(tmp_path / "bad")])
     err = capsys.readouterr().err.strip()

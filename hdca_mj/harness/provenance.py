@@ -95,6 +95,18 @@ def experiment_inputs(exp) -> dict:
     return inputs
 
 
+
+def experiments_inputs(names: Iterable[str | Path], **extra) -> dict:
+    """The input files of several experiments (a sweep's, the atlas's), each under its
+    name, merged with `extra` ({label: path})."""
+    from hdca_mj.harness.spec import load_experiment
+    inputs: dict = {}
+    for name in names:
+        exp = load_experiment(name)
+        for label, paths in experiment_inputs(exp).items():
+            inputs[f"{label} ({exp.path.stem})"] = paths
+    return {**inputs, **extra}
+
 def markdown_footer(prov: Mapping) -> str:
     """report.md's footer: the provenance as a short list."""
     git = prov.get("git")

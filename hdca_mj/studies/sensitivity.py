@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from hdca_mj.harness import experiments
+from hdca_mj.harness import experiments, provenance
 from hdca_mj.studies import sweep
 from hdca_mj.agent.domain import DomainError
 from hdca_mj.util.atomic import atomic_path, write_json_atomic, write_text_atomic
@@ -149,6 +149,7 @@ def run(out_dir: str | Path, all_experiments: bool = False, workers: int = 2,
     doc = atlas_document([experiments.experiment_path(n).stem for n in names], summaries,
                          skipped)
     doc["wall_s"] = round(time.perf_counter() - t0, 1)
+    doc["provenance"] = provenance.record(provenance.experiments_inputs(names))
     write_json_atomic(out_dir / "atlas.json", doc)
     write_text_atomic(out_dir / "atlas.md", atlas_markdown(doc))
     atlas_plot(doc, out_dir / "atlas.png")
@@ -248,7 +249,10 @@ def atlas_markdown(doc: dict) -> str:
     lines += ["Claims:", ""] + [f"- `{c['key']}`: {c['claim']}" for c in cols]
     if "wall_s" in doc:
         lines += ["", f"Wall time of this invocation {doc['wall_s']:.0f} s (resumed points cost none)."]
-    return "\n".join(lines) + "\n"
+    text = "\n".join(lines) + "\n"
+    if doc.get("provenance"):
+        text += "\n" + provenance.markdown_footer(doc["provenance"])
+    return text
 
 
 def atlas_plot(doc: dict, path: Path) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from hdca_mj.harness.provenance import markdown_footer
 from hdca_mj.studies.sweep.spec import SweepSpec, fmt_value, short_name
 
 
@@ -44,7 +45,10 @@ def sweep_markdown(doc: dict) -> str:
         lines.append("")
     if "wall_s" in doc:
         lines.append(f"Wall time {doc['wall_s']:.1f} s.")
-    return "\n".join(lines) + "\n"
+    text = "\n".join(lines) + "\n"
+    if doc.get("provenance"):
+        text += "\n" + markdown_footer(doc["provenance"])
+    return text
 
 
 def _kind(doc: dict, exp: str, fid: str) -> str:

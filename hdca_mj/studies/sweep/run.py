@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import hdca_mj  # noqa: F401  (MUJOCO_GL before mujoco)
-from hdca_mj.harness import experiments
+from hdca_mj.harness import experiments, provenance
 from hdca_mj.harness.jobs import InlineEngine, RayEngine
 from hdca_mj.studies.sweep.report import sweep_document, sweep_markdown, sweep_plots
 from hdca_mj.studies.sweep.spec import Cell, Point, build_experiment, load_sweep, point_hash
@@ -246,6 +246,8 @@ def run_sweep(name_or_path: str | Path, out_dir: str | Path, workers: int = 2,
     write()
     doc = sweep_document(spec, summaries)
     doc["wall_s"] = round(time.perf_counter() - t0, 2)
+    doc["provenance"] = provenance.record(provenance.experiments_inputs(
+        spec.experiments, **{"sweep file": spec.path}))
     plots = sweep_plots(doc, out_dir)
     write_json_atomic(out_dir / "sweep.json", doc)
     write_text_atomic(out_dir / "sweep.md", sweep_markdown(doc))
