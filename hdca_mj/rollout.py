@@ -250,7 +250,25 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     nearest obstacle) are one compiled call each (`rollout_kernels`; NumPy calls on arrays
     of a few numbers cost more than the arithmetic), and contacts are looked up only when a
     courier is near enough to touch (CONTACT_CHECK_MARGIN).
+
+    When every agent says it keeps none of an observation's arrays (`keeps_observation`
+    False, as `HDCAAgent` does) and the task can (`Errands.reuse_observation`), the task
+    writes each observation into the same arrays during the run, and `on_step` sees them
+    rewritten by the next step: what it keeps of `timestep.observation` it copies.
     """
+    task = env.task
+    reuse = (not getattr(task, "reusing_observation", True)
+             and all(getattr(a, "keeps_observation", True) is False for a in agents)
+             and task.reuse_observation(True))
+    try:
+        return _rollout(env, agents, on_step)
+    finally:
+        if reuse:
+            task.reuse_observation(False)
+
+
+def _rollout(env, agents: Sequence[Any], on_step: Callable | None) -> dict:
+    """`rollout`'s loop."""
     physics = env.physics
     for agent in agents:
         if isinstance(getattr(agent, "domain", None), Domain):

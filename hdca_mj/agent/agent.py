@@ -69,6 +69,10 @@ class HDCAAgent:
         `learning.graded_update` (its own cognition does not use them).
     """
 
+    # `step` reads the observation it is given and keeps none of its arrays (what it keeps,
+    # it copies): a rollout may have the task rewrite one observation's arrays each step.
+    keeps_observation = False
+
     def __init__(self, domain: Domain, kind: AgentKind, world_map: Mapping,
                  coefficients: Coefficients | None = None, courier: int = 0,
                  hebbian_c1: float | None = None, graded_learning: bool = False):

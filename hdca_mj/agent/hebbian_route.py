@@ -27,6 +27,8 @@ class HebbianRouteTrainer:
       sigma: the starting sigma (default: the domain's); the trainer changes its own copy.
     """
 
+    keeps_observation = False      # (as HDCAAgent: `step` keeps none of its arrays)
+
     def __init__(self, domain: Domain, world_map: Mapping, route: list, c1: float,
                  sigma: np.ndarray | None = None, courier: int = 0):
         kind = AgentKind("training", False, False, False, ())

@@ -176,6 +176,8 @@ class _Replay:
     """An agent that replays recorded actions (it costs next to nothing): the rollout with
     it is the environment and the rollout's own loop alone."""
 
+    keeps_observation = False       # (as HDCAAgent: the rollout's loop is the same)
+
     def __init__(self, actions: list[np.ndarray]):
         self.actions, self.i = actions, 0
 

@@ -201,7 +201,8 @@ class Errands(base.Task):
     ## Observation space
 
     An OrderedDict of float64 arrays, leading courier axis n; all are views of one array
-    made new each step (never of MuJoCo's memory or of an earlier observation):
+    made new each step (never of MuJoCo's memory or of an earlier observation; after
+    `reuse_observation()`, which the rollout asks for, one array rewritten each step):
 
         | key             | shape    | content                                              | unit   |
         |-----------------|----------|------------------------------------------------------|--------|
@@ -403,6 +404,8 @@ class Errands(base.Task):
         ]))
         self._refused = np.zeros((n, nt))
         self._flat = {}                   # `observation_flat`'s bound arguments, per (K, E)
+        self._reuse = False               # `reuse_observation`
+        self._kept = None                 # its array and dict of views, once made
         self._reset_errands()
         super().__init__(random=random)
 
@@ -603,15 +606,53 @@ class Errands(base.Task):
         if self._traffic is not None:
             return self._observation_together(physics)
         if self._world is None and self._requests is None:
+            if self._reuse:
+                return self._observation_kept(physics)
             flat = self.observation_flat(physics, _K_NEAREST, self._state)
         else:
             extra = self._extra(physics, physics.courier_poses().tolist())
             flat = np.array(observation_values(physics, _K_NEAREST, extra=extra))
+        return self._views(flat)
+
+    def _views(self, flat):
+        """The observation dict over `flat`: each courier's record's fields, then the time."""
         rows = np.frombuffer(flat, self._row_dtype, self._n)
         names = self._row_dtype.names     # pose, wheel_speed, target_offset, ..., carrying
         observation = collections.OrderedDict(zip(names, map(rows.__getitem__, names)))
         observation["time"] = flat[-1:]
         return observation
+
+    def reuse_observation(self, on: bool = True) -> bool:
+        """With `on`, every later observation is written into one array the task keeps, and
+        `get_observation` returns the same dict of views of it each time: the same keys, order,
+        shapes, dtypes and values to the last bit as a fresh observation (tests/test_suite.py
+        compares the two over whole runs), but each step rewrites the arrays of the one
+        before. Off (the default), each observation is a fresh array. Returns whether reuse
+        is on: only for a task without other couriers, world events or requests (their
+        observations are assembled in Python; they stay fresh).
+
+        For a caller that reads each observation before the next step and keeps none of its
+        arrays (`hdca_mj.rollout.rollout`, with agents that say so): a fresh array, its
+        record view and the 9 views in their dict cost about 10 us a control step in the
+        closed loop, about as much as the compiled observation itself."""
+        self._reuse = bool(on) and (self._traffic is None and self._world is None
+                                    and self._requests is None)
+        return self._reuse
+
+    @property
+    def reusing_observation(self) -> bool:
+        """Whether observations are written into one kept array (`reuse_observation`)."""
+        return self._reuse
+
+    def _observation_kept(self, physics):
+        """`get_observation` into the kept array (`reuse_observation`)."""
+        kept = self._kept
+        if kept is None:
+            flat = self.observation_flat(physics, _K_NEAREST, self._state)
+            kept = self._kept = (flat, self._views(flat))
+        else:
+            self.observation_flat(physics, _K_NEAREST, self._state, out=kept[0])
+        return kept[1]
 
     def _observation_together(self, physics):
         """The observation of n > 1 couriers: every row's values, then what each courier
@@ -673,13 +714,18 @@ class Errands(base.Task):
         d = xy[:, None, :] - self._target_xy[None]
         return (d[..., 0] ** 2 + d[..., 1] ** 2) <= self._service_radius ** 2
 
-    def observation_flat(self, physics, k_nearest, extra):
-        """`observation_values(physics, k_nearest, extra)` as a fresh float64 array, computed
-        by the compiled `kernels.observe` (the same numbers to the last bit) where the boxes
-        are axis-aligned and no world-event blocker stands; `extra` is an (n, E) array."""
+    def observation_flat(self, physics, k_nearest, extra, out=None):
+        """`observation_values(physics, k_nearest, extra)` as a fresh float64 array (or
+        written into `out`, an array of its length), computed by the compiled
+        `kernels.observe` (the same numbers to the last bit) where the boxes are axis-aligned
+        and no world-event blocker stands; `extra` is an (n, E) array."""
         boxes = physics.boxes
         if boxes.tuples is None or boxes.event_boxes:
-            return np.array(observation_values(physics, k_nearest, extra=extra.tolist()))
+            values = observation_values(physics, k_nearest, extra=extra.tolist())
+            if out is None:
+                return np.array(values)
+            out[:] = values
+            return out
         key = (k_nearest, extra.shape[1])
         bound = self._flat.get(key)
         if bound is None:   # the arguments that stay the same, and the observation's length
@@ -689,7 +735,8 @@ class Errands(base.Task):
                  sensing.FREE_DISTANCE_RANGE),
                 self._n * (3 + sensed_index.shape[1] + 2 * k_nearest + 2
                            + extra.shape[1]) + 1)
-        out = np.empty(bound[1])
+        if out is None:
+            out = np.empty(bound[1])
         kernels.observe(*physics.observation_buffers(), *bound[0], extra, physics.step_time(),
                         out)
         return out
