@@ -160,6 +160,7 @@ class HDCAAgent:
             team.TeamBeliefs(self, getattr(self, "_done_errand", False))
             if getattr(self, "in_team", False) else None)
         self._position = [0.0, 0.0]
+        self._seen_rows = ((None,) * 5, None)          # `_rows`
         self._home: tuple[float, float] | None = None   # the first observed position
         self._trace_t: list[float] = []
         self._trace_x: list[float] = []          # every tick's state vector, one after another
@@ -201,17 +202,22 @@ class HDCAAgent:
     # ------------------------------------------------------------------------- control
     def step(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """One control tick. Returns this courier's action (left, right, service)."""
-        k = self.courier
+        pose, offsets, serviced, obstacles, free = self._rows(observation)
         self.time = float(observation["time"][0])
-        self._position = observation["pose"][k, :2].tolist()
-        distances = self.perceive(observation)
+        x, y, yaw = pose.tolist()
+        self._position = [x, y]
+        if self.target_rows is not None:
+            offsets = offsets[self.target_rows]
+        # (`perceive`: cognition.update_ground on the distances, compiled)
+        kernels.perceive_targets(offsets, self.state.ground, self.dt, *self._ground,
+                                 self._distances)
+        distances = self._distances
         if self._graded_params is not None:
             self._gt = cognition.graded_ground(distances, self._ground[1],
                                                self._graded_params[0])
         if self.hebbian_c1 is not None:
             learning.hebbian_update(self.coefficients.sigma, self.state.ground, self.hebbian_c1)
 
-        serviced = observation["serviced"][k]
         if self.target_rows is not None:
             serviced = serviced[self.target_rows]
         if "request_open" in observation:     # requests: a target serves again
@@ -285,10 +291,32 @@ class HDCAAgent:
             self.team.count(not standing)
             if standing:
                 return np.zeros(3)
-        return self.drive_to(observation, self.approach_xy[self.mode],
-                             service=distances[self.mode] < self._service_radius
-                             and (self.perception is None
-                                  or self.perception.may_ask(self.mode)))
+        service = (distances[self.mode] < self._service_radius
+                   and (self.perception is None or self.perception.may_ask(self.mode)))
+        if "courier_seen" in observation:           # other couriers share the world
+            return self.drive_to(observation, self.approach_xy[self.mode], service)
+        # (`drive_to`, with the pose and rows read above)
+        left, right = self.navigator.steer(x, y, yaw, obstacles, free,
+                                           self.approach_xy[self.mode])
+        return np.array([left, right, 1.0 if service else 0.0])
+
+    def _rows(self, observation: Mapping[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+        """This courier's rows (views) of the observation's pose, target_offset, serviced,
+        obstacle_offset and free_distance. They are made again only when one of those arrays
+        is not the object it was on the last tick: a rollout that has the task write every
+        observation into the same arrays (`Errands.reuse_observation`) gives the same
+        objects, whose rows are then the same views."""
+        pose, offsets = observation["pose"], observation["target_offset"]
+        serviced = observation["serviced"]
+        obstacles, free = observation["obstacle_offset"], observation["free_distance"]
+        seen, rows = self._seen_rows
+        if (pose is seen[0] and offsets is seen[1] and serviced is seen[2]
+                and obstacles is seen[3] and free is seen[4]):
+            return rows
+        k = self.courier
+        rows = (pose[k], offsets[k], serviced[k], obstacles[k], free[k])
+        self._seen_rows = ((pose, offsets, serviced, obstacles, free), rows)
+        return rows
 
     def perceive(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         """Target proximity sensors -> ground concepts (in place). Returns the distances

@@ -675,11 +675,16 @@ class Navigator:
             couriers, `hdca_mj.agent.traffic`).
         """
         x, y, yaw = pose.tolist()
+        return self.steer(x, y, yaw, obstacles, free, (float(goal[0]), float(goal[1])), lane)
+
+    def steer(self, x: float, y: float, yaw: float, obstacles: np.ndarray, free: np.ndarray,
+              goal_key: tuple[float, float], lane: tuple[float, float] | None = None
+              ) -> tuple[float, float]:
+        """`wheels` of the pose (x, y, yaw) and the goal as a pair of floats."""
         position = (x, y)
         self._ticks += 1
-        goal_key = (float(goal[0]), float(goal[1]))
         if not self.route or goal_key != self.goal:
-            self._follow(self.graph.route(position, goal)[1], position)
+            self._follow(self.graph.route(position, goal_key)[1], position)
             self.goal = goal_key
         elif self._ticks % self.replan_every == 0:
             # Re-plan from where the courier is, but keep the route it follows unless the new
@@ -687,10 +692,10 @@ class Navigator:
             # or its next waypoint is out of sight (the courier was pushed round a corner).
             # (`route_length` of the route ahead, compiled: `kernels.polyline_length`.)
             # (the new route's waypoints are built only when it is followed)
-            length = self.graph.route(position, goal, waypoints=False)[0]
+            length = self.graph.route(position, goal_key, waypoints=False)[0]
             if (length < kernels.polyline_length(x, y, self._route_xy[self._passed:])
                     - self.hysteresis or not self.graph.visible(position, self.route[0])):
-                self._follow(self.graph.route(position, goal)[1], position)
+                self._follow(self.graph.route(position, goal_key)[1], position)
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
