@@ -231,6 +231,26 @@ def test_compiled_perception_equals_update_ground():
     assert falling and ground_ref.tolist() == [0.0] * 5
 
 
+def test_perceive_serviced_is_perceive_targets_and_the_guards_count():
+    """`kernels.perceive_serviced` against `perceive_targets` (bit patterns) and the count
+    `automaton.completed_guard` makes (values at, below and above 0.5, and NaN)."""
+    from hdca_mj.agent import kernels
+    rng = np.random.default_rng(5)
+    ground_ref, ground_fast = np.zeros(5), np.zeros(5)
+    counts = set()
+    for i in range(300):
+        offsets = rng.uniform(-9.0, 9.0, (5, 2)) * rng.choice([0.1, 1.0], (5, 1))
+        serviced = rng.choice([0.0, 0.5, 0.50000001, 1.0, np.nan], 5)
+        want, got = np.full(5, np.nan), np.full(5, np.nan)
+        kernels.perceive_targets(offsets, ground_ref, 0.1, 6.0, 5.0, 2.0, want)
+        n = kernels.perceive_serviced(offsets, serviced, ground_fast, 0.1, 6.0, 5.0, 2.0, got)
+        assert got.view(np.int64).tolist() == want.view(np.int64).tolist()
+        assert ground_fast.view(np.int64).tolist() == ground_ref.view(np.int64).tolist()
+        assert n == len([v for v in serviced.tolist() if v > 0.5])
+        counts.add(n)
+    assert len(counts) >= 4
+
+
 def test_graded_ground_decreases_with_distance_and_is_the_boost_at_zero():
     d = np.array([0.0, 1.0, 6.0, 12.0, 30.0])
     g = cognition.graded_ground(d, 5.0, 6.0)

@@ -509,6 +509,9 @@ def test_compiled_observation_equals_the_python_one_bit_for_bit(n_robots):
             compiled = env.task.observation_flat(physics, k_nearest, extra)
             assert compiled.shape == reference.shape
             assert np.array_equal(compiled.view(np.int64), reference.view(np.int64)), i
+            into = np.full(reference.shape, np.nan)        # into a given array (reuse)
+            assert env.task.observation_flat(physics, k_nearest, extra, out=into) is into
+            assert np.array_equal(into.view(np.int64), reference.view(np.int64)), i
 
 
 def test_huge_finite_actions_are_clipped_and_infinite_ones_refused():

@@ -207,10 +207,11 @@ class HDCAAgent:
         x, y, yaw = pose.tolist()
         self._position = [x, y]
         if self.target_rows is not None:
-            offsets = offsets[self.target_rows]
-        # (`perceive`: cognition.update_ground on the distances, compiled)
-        kernels.perceive_targets(offsets, self.state.ground, self.dt, *self._ground,
-                                 self._distances)
+            offsets, serviced = offsets[self.target_rows], serviced[self.target_rows]
+        # (`perceive`: cognition.update_ground on the distances, compiled; and how many
+        # targets report service, the completed guard's count)
+        n_serviced = kernels.perceive_serviced(offsets, serviced, self.state.ground, self.dt,
+                                               *self._ground, self._distances)
         distances = self._distances
         if self._graded_params is not None:
             self._gt = cognition.graded_ground(distances, self._ground[1],
@@ -218,12 +219,12 @@ class HDCAAgent:
         if self.hebbian_c1 is not None:
             learning.hebbian_update(self.coefficients.sigma, self.state.ground, self.hebbian_c1)
 
-        if self.target_rows is not None:
-            serviced = serviced[self.target_rows]
         if "request_open" in observation:     # requests: a target serves again
             if self.requests is None:
                 self.requests = requests.RequestBeliefs(self)
             newly = self.requests.completed(observation)
+        elif n_serviced == len(self.completed):   # (the guard's own first test: nothing new)
+            newly = automaton.NOTHING_NEW
         else:
             newly = automaton.completed_guard(serviced, self.state.beliefs,
                                               len(self.completed))

@@ -61,11 +61,12 @@ def completed_guard(serviced: np.ndarray, beliefs: np.ndarray, n_completed: int
     the agent does not yet believe done (beliefs "task done" not positive). `n_completed`
     (tasks already reset) makes the usual case, nothing new, a single count."""
     if len(list(filter(_ABOVE_HALF, serviced.tolist()))) == n_completed:
-        return _NONE
+        return NOTHING_NEW
     return np.flatnonzero((serviced > 0.5) & ~(beliefs > 0))
 
 
-_NONE = np.zeros(0, dtype=int)
+NOTHING_NEW = np.zeros(0, dtype=int)     # `completed_guard`'s answer when nothing is new
+NOTHING_NEW.flags.writeable = False
 _ABOVE_HALF = (0.5).__lt__      # v > 0.5 (False for NaN), as a C-level filter
 
 

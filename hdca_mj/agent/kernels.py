@@ -10,6 +10,7 @@ compare each with its readable form as bit patterns, `euler_step` excepted:
   polyline_length   `navigation.route_length`, the re-planner's length of the route ahead
                     (np.hypot, NumPy's pairwise sum; same file)
   perceive_targets  target distances and `cognition.update_ground` (tests/test_cognition.py)
+  perceive_serviced perceive_targets and the completed guard's count (same file)
   euler_step        `CognitiveSystem.step`'s per-element rates, Euler step and clip (its
                     matrix products stay NumPy's; `reference_step` is its test, to 1e-12)
   next_hops         the planner's next hops under Floyd-Warshall's tie rule, at setup
@@ -238,6 +239,21 @@ def perceive_targets(offsets, ground, dt, radius_of_perception, boost, decay_tim
         r = math.sqrt(x * x + y * y)
         distances[a] = r
         ground[a] = boost if r <= radius_of_perception else _py_max(ground[a] - fall, 0.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def perceive_serviced(offsets, serviced, ground, dt, radius_of_perception, boost,
+                      decay_time, distances):
+    """`perceive_targets`, then the number of targets whose `serviced` (T,) is above 0.5
+    (NaN is not): the count with which `automaton.completed_guard` sees that nothing is
+    new, in the same call."""
+    perceive_targets(offsets, ground, dt, radius_of_perception, boost, decay_time,
+                     distances)
+    count = 0
+    for a in range(serviced.shape[0]):
+        if serviced[a] > 0.5:
+            count += 1
+    return count
 
 
 @numba.njit(cache=True, nogil=True)
