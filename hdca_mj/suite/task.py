@@ -645,13 +645,24 @@ class Errands(base.Task):
         return self._reuse
 
     def _observation_kept(self, physics):
-        """`get_observation` into the kept array (`reuse_observation`)."""
+        """`get_observation` into the kept array (`reuse_observation`): `observation_flat`,
+        with the compiled observation's whole argument list bound once (the physics' state
+        buffers, the boxes, the task's errand state and the kept array) while the physics'
+        buffers are the same objects."""
         kept = self._kept
-        if kept is None:
+        buffers = physics.observation_buffers()
+        if kept is None or kept[2] is not buffers:
             flat = self.observation_flat(physics, _K_NEAREST, self._state)
-            kept = self._kept = (flat, self._views(flat))
-        else:
+            boxes = physics.boxes
+            compiled = boxes.tuples is not None and not boxes.event_boxes
+            bound = (*buffers, *self._flat[(_K_NEAREST, self._state.shape[1])][0],
+                     self._state) if compiled else None
+            kept = self._kept = (flat, self._views(flat), buffers, bound)
+            return kept[1]
+        if kept[3] is None:
             self.observation_flat(physics, _K_NEAREST, self._state, out=kept[0])
+        else:
+            kernels.observe(*kept[3], physics.step_time(), kept[0])
         return kept[1]
 
     def _observation_together(self, physics):
