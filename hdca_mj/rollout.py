@@ -279,6 +279,7 @@ def _rollout(env, agents: Sequence[Any], on_step: Callable | None) -> dict:
     n = len(agents)
     ks = range(n)
     cognitive = [a for a in agents if getattr(a, "state", None) is not None]
+    one = cognitive[0] if len(cognitive) == 1 else None
     # The nearest obstacle point is in the observation: clearance = distance - footprint
     # (the checks compiled: `rollout_kernels`, their plain forms there).
     min_clearance = np.full(n, math.inf)
@@ -302,10 +303,15 @@ def _rollout(env, agents: Sequence[Any], on_step: Callable | None) -> dict:
         for k, agent in enumerate(agents):
             action[3 * k:3 * k + 3] = agent.step(obs)
         # (one sum: of bounded values it is finite exactly when every one of them is)
-        states = ()
-        for a in cognitive:
-            states += ((a.state.intentions, a.state.desires),)
-        if not rollout_kernels.all_finite(action, obs["pose"], states or _NO_STATE):
+        if one is not None:             # one cognitive agent: its arrays as arguments
+            finite = rollout_kernels.all_finite_one(action, obs["pose"], one.state.intentions,
+                                                    one.state.desires)
+        else:
+            states = ()
+            for a in cognitive:
+                states += ((a.state.intentions, a.state.desires),)
+            finite = rollout_kernels.all_finite(action, obs["pose"], states or _NO_STATE)
+        if not finite:
             failure = (f"non-finite activation, action or pose at t = "
                        f"{float(obs['time'][0]):.2f} s")
             break

@@ -43,6 +43,22 @@ def all_finite(action, pose, states):
 
 
 @numba.njit(cache=True, nogil=True)
+def all_finite_one(action, pose, intentions, desires):
+    """`all_finite` of one cognitive agent's (intentions, desires), given as two arrays: a
+    tuple argument is typed in Python at every call (about half a microsecond), arrays in C."""
+    total = 0.0
+    for v in action:
+        total += v
+    posed = 0.0
+    for k in range(pose.shape[0]):
+        for j in range(pose.shape[1]):
+            posed += pose[k, j]
+    total += posed
+    total += _sum(intentions) + _sum(desires)
+    return math.isfinite(total)
+
+
+@numba.njit(cache=True, nogil=True)
 def clearances(obstacle_offset, footprint, least, check_below):
     """`reference_clearances`: each courier's clearance, the distance to its nearest obstacle
     point (`obstacle_offset[k, 0]`, (n, K, 2)) less `footprint`, kept in `least` (n,) where

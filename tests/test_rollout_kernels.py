@@ -36,6 +36,25 @@ def test_all_finite_matches_reference():
     assert seen == {True, False}
 
 
+def test_all_finite_one_matches_reference():
+    rng = np.random.default_rng(3)
+    seen = set()
+    for trial in range(600):
+        n = int(rng.integers(1, 4))
+        action, pose, _ = _cases(rng, n)
+        pair = (rng.uniform(-10, 10, 4), rng.uniform(-10, 10, 8)[::1 + trial % 2])
+        spoil = trial % 4
+        if spoil:
+            bad = (math.nan, math.inf, -math.inf)[spoil - 1]
+            arrays = [action, pose.reshape(-1), *pair]
+            target = arrays[rng.integers(0, len(arrays))]
+            target[rng.integers(0, target.size)] = bad
+        expected = rk.reference_finite(action, pose, (pair,))
+        assert rk.all_finite_one(action, pose, *pair) == expected
+        seen.add(expected)
+    assert seen == {True, False}
+
+
 def test_all_finite_on_views():
     # The observation's pose is a strided view of a structured record.
     rows = np.zeros(2, [("pose", np.float64, (3,)), ("other", np.float64, (5,))])
