@@ -65,3 +65,22 @@ def test_reuse_only_where_the_compiled_observation_serves():
     assert not one.task.reuse_observation(False)
     assert one.step(np.zeros(3)).observation is not first
     assert not rollout.make_env("I12", 2).task.reuse_observation(True)     # couriers: Python
+
+
+def test_hebbian_route_training_is_the_same_with_the_reused_observation():
+    """The Hebbian route drive (section 4.1's training; `HebbianRouteTrainer` keeps no
+    observation array) learns the same sigma, to the bit, in the same time."""
+    from hdca_mj.agent.hebbian_route import HebbianRouteTrainer
+    from hdca_mj.harness import spec, training
+
+    exp = spec.load_experiment("hebbian")
+    learned = []
+    for keeps in (True, False):
+        HebbianRouteTrainer.keeps_observation = keeps
+        try:
+            learned.append(training.train(exp))
+        finally:
+            HebbianRouteTrainer.keeps_observation = False
+    plain, reused = learned
+    assert np.array(plain["sigma"]).tobytes() == np.array(reused["sigma"]).tobytes()
+    assert plain == reused          # (the route time, the co-active steps, the hashes too)
