@@ -84,3 +84,25 @@ def test_hebbian_route_training_is_the_same_with_the_reused_observation():
     plain, reused = learned
     assert np.array(plain["sigma"]).tobytes() == np.array(reused["sigma"]).tobytes()
     assert plain == reused          # (the route time, the co-active steps, the hashes too)
+
+
+def test_reused_observation_on_the_python_path():
+    """Boxes the compiled observation does not serve (as rotated ones: `Boxes.tuples` None)
+    take the Python observation; reused, it is copied into the kept array, to the bit."""
+    envs = []
+    for reuse in (False, True):
+        env = rollout.make_env("I12", 1)
+        env.physics.boxes.tuples = None              # the Python path
+        assert env.task.reuse_observation(reuse) is reuse
+        envs.append(env)
+    fresh, kept = (e.reset().observation for e in envs)
+    rng = np.random.default_rng(4)
+    for tick in range(40):
+        action = np.array([*rng.uniform(-10.0, 20.0, 2), 0.0])
+        fresh = envs[0].step(action).observation
+        kept_now = envs[1].step(action).observation
+        assert kept_now is kept
+        assert list(fresh) == list(kept)
+        for key in fresh:
+            assert np.array_equal(fresh[key].view(np.uint64), kept[key].view(np.uint64)), (
+                tick, key)
