@@ -250,7 +250,25 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     nearest obstacle) are one compiled call each (`rollout_kernels`; NumPy calls on arrays
     of a few numbers cost more than the arithmetic), and contacts are looked up only when a
     courier is near enough to touch (CONTACT_CHECK_MARGIN).
+
+    When every agent says it keeps none of an observation's arrays (`keeps_observation`
+    False, as `HDCAAgent` does) and the task can (`Errands.reuse_observation`), the task
+    writes each observation into the same arrays during the run, and `on_step` sees them
+    rewritten by the next step: what it keeps of `timestep.observation` it copies.
     """
+    task = env.task
+    reuse = (not getattr(task, "reusing_observation", True)
+             and all(getattr(a, "keeps_observation", True) is False for a in agents)
+             and task.reuse_observation(True))
+    try:
+        return _rollout(env, agents, on_step)
+    finally:
+        if reuse:
+            task.reuse_observation(False)
+
+
+def _rollout(env, agents: Sequence[Any], on_step: Callable | None) -> dict:
+    """`rollout`'s loop."""
     physics = env.physics
     for agent in agents:
         if isinstance(getattr(agent, "domain", None), Domain):
@@ -261,6 +279,7 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
     n = len(agents)
     ks = range(n)
     cognitive = [a for a in agents if getattr(a, "state", None) is not None]
+    one = cognitive[0] if len(cognitive) == 1 else None
     # The nearest obstacle point is in the observation: clearance = distance - footprint
     # (the checks compiled: `rollout_kernels`, their plain forms there).
     min_clearance = np.full(n, math.inf)
@@ -284,10 +303,15 @@ def rollout(env, agents: Sequence[Any], on_step: Callable | None = None) -> dict
         for k, agent in enumerate(agents):
             action[3 * k:3 * k + 3] = agent.step(obs)
         # (one sum: of bounded values it is finite exactly when every one of them is)
-        states = ()
-        for a in cognitive:
-            states += ((a.state.intentions, a.state.desires),)
-        if not rollout_kernels.all_finite(action, obs["pose"], states or _NO_STATE):
+        if one is not None:             # one cognitive agent: its arrays as arguments
+            finite = rollout_kernels.all_finite_one(action, obs["pose"], one.state.intentions,
+                                                    one.state.desires)
+        else:
+            states = ()
+            for a in cognitive:
+                states += ((a.state.intentions, a.state.desires),)
+            finite = rollout_kernels.all_finite(action, obs["pose"], states or _NO_STATE)
+        if not finite:
             failure = (f"non-finite activation, action or pose at t = "
                        f"{float(obs['time'][0]):.2f} s")
             break
