@@ -10,7 +10,7 @@ scheduler time slice, so the best is one that no other process interrupted; see
 
 Figures (name, unit, goal):
   suite_step_ratio        suite env.step / raw mj_step, same physics steps         <= 1.3
-  rollout_ratio           closed-loop AR errand run / raw physics of its steps      <= 1.3
+  rollout_ratio           closed-loop AR errand run / raw physics of its steps      <= 1.15
   rollout_ratio_without_agent  the same run, actions replayed at no cost / raw      reported
   physics_us_per_step     raw mj_step of the office, 1 and 3 couriers (the anchor)  reported
   agent_us_per_tick       HDCAAgent.step per control tick, in the closed loop       reported
@@ -390,7 +390,7 @@ def run(out: Path, quick: bool = False, progress: Callable[[str], None] = print,
         f"3 couriers: env.step {s3['env_us']:.0f} us vs raw {s3['raw_us']:.0f} us")
     progress("closed-loop rollout cost ...")
     r = rollout_ratio(2 if quick else 5)
-    add("rollout_ratio", r["ratio"], "x", "<= 1.3",
+    add("rollout_ratio", r["ratio"], "x", "<= 1.15",
         f"AR from {_showcase()}: {r['run_s']:.3f} s vs raw physics {r['raw_s']:.3f} s ({r['steps']} "
         f"steps; best whole run {r['whole_run_s']:.3f} s)")
     rr = replayed_rollout_ratio(2 if quick else 5)
