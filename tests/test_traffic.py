@@ -339,3 +339,47 @@ def test_a_courier_parked_off_the_centre_line_is_passed_without_contact():
     assert all(d.finished for d in drivers)
     assert int(np.sum(outcome["courier_contacts"])) == 0
     assert int(np.sum(outcome["wall_contacts"])) == 0
+
+
+def test_a_courier_moving_away_beside_this_one_still_repels():
+    def points(offset, velocity, reach, at_rest=False):
+        p = dataclasses.replace(P, receding_reach=reach)
+        return traffic.repeller_points([offset], [velocity], [0.0], [1.0], R, p, 0.17,
+                                       [at_rest])
+    assert P.receding_reach > 0.0
+    # abeam on the left, 0.6 m off, drifting away sideways: a turn left would meet it
+    (x, y), = points((0.05, 0.6), (0.0, 0.2), P.receding_reach)
+    assert y > 0.0 and math.atan2(y, x) == pytest.approx(math.atan2(0.6, 0.05))
+    assert points((0.05, 0.6), (0.0, 0.2), 0.0) == []
+    # at rest just behind on the left while this courier drives on (relative (-1, 0))
+    assert len(points((-0.1, 0.45), (-1.0, 0.0), P.receding_reach, True)) == 1
+    assert points((-0.1, 0.45), (-1.0, 0.0), 0.0, True) == []
+    # in the way ahead, moving away: following it is the speed law's; and out of reach
+    assert points((0.8, 0.1), (0.3, 0.0), P.receding_reach) == []
+    assert points((0.2, -1.2), (0.0, -0.3), P.receding_reach) == []
+
+
+def test_an_anticipated_overlap_repels_from_where_the_other_courier_is():
+    # left ahead at (0.6, 0.3), closing at (-1, -0.6): its nearest approach within a second
+    # is 5 cm right of this courier's centre, inside the rim
+    def point(bearing):
+        p = dataclasses.replace(P, overlap_bearing=bearing)
+        (x, y), = traffic.repeller_points([(0.6, 0.3)], [(-1.0, -0.6)], [-2.0], [1.0], R, p,
+                                          0.17, [False])
+        return x, y
+    x, y = point(1)
+    assert math.hypot(x, y) < 0.01 and math.atan2(y, x) == pytest.approx(math.atan2(0.3, 0.6))
+    x, y = point(0)
+    assert math.hypot(x, y) < 0.01 and y < 0.0     # the anticipated point's side: the right
+
+
+def test_a_courier_passing_one_parked_at_a_corner_keeps_off_it():
+    # `hdca stress --couriers 2 --seed 5`, case 40: a courier parked 1.16 m north of the
+    # intersection (6, 12); the other, turning north there, passes it on its east side and
+    # turns back toward its lane beside it; once abeam, moving away (this courier's own
+    # motion), it was no repeller, and the two touched (4 ticks with receding_reach = 0)
+    case = stress.make_cases(2, 41, 5, DOMAIN)[40]
+    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 60.0)
+    assert all(d.finished for d in drivers)
+    assert int(np.sum(outcome["courier_contacts"])) == 0
+    assert int(np.sum(outcome["wall_contacts"])) == 0

@@ -432,6 +432,8 @@ class _Traffic(Strict):
     rest_pass_side: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
     escape_free: _NonNegative
     rest_pass_aside: _NonNegative
+    receding_reach: _NonNegative
+    overlap_bearing: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
 
 
 class _Requests(Strict):

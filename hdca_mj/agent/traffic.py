@@ -21,6 +21,11 @@ brakes for a courier in the way as for a wall). On that:
   wheels too; the obstacle points of the static boxes are their nearest points). A courier
   at rest is where it stands (`anticipate_at_rest = 0`), as a static box's nearest point is:
   anticipating it at this courier's own velocity put its point at this courier's centre.
+  One moving away is no repeller, unless it is beside or behind within `receding_reach`
+  (a turn can bring the two together there; ahead, in the way, following is the speed
+  law's). An anticipated point inside the rim is put at the centre, in the direction of
+  the anticipated point (`overlap_bearing = 1`, measured worse and off: of where the other
+  courier is now).
 * **Passing side: keep right.** While a courier comes head-on (ahead, its heading within
   `oncoming_angle` of the opposite of this one's), this courier's attractor moves into the
   right lane: the point `lane_lookahead` m ahead along its hallway, `lane_offset` m right of
@@ -101,7 +106,8 @@ PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_
           "deadlock_time", "deadlock_progress", "deadlock_distance", "detour_time",
           "wait_distance", "park_when_finished", "intersection_radius", "rest_pass_offset",
           "rest_pass_distance", "park_clearance", "deadlock_span", "close_rest_gap",
-          "anticipate_at_rest", "rest_pass_side", "escape_free", "rest_pass_aside")
+          "anticipate_at_rest", "rest_pass_side", "escape_free", "rest_pass_aside",
+          "receding_reach", "overlap_bearing")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +138,9 @@ class TrafficParams:
     rest_pass_side: float      # 1: pass one at rest on the side with room; 0: away from the line
     escape_free: float         # m: free distance off a wall the footprint overlaps (0: off)
     rest_pass_aside: float     # m: one at rest perceived this far away from the lane (0: off)
+    receding_reach: float      # m: a courier moving away repels within this, beside (0: off)
+    overlap_bearing: float     # 1: an anticipated point inside the rim repels from where the
+    #                            other is; 0: from the point's own few centimetres of offset
 
     @property
     def park(self) -> bool:
@@ -155,8 +164,10 @@ def repeller_points(offsets, velocities, headings, seen, footprint: float,
     this courier's own velocity, its point falls inside the rim once this courier is within
     a second of it, and is put at the centre, where the repeller has full weight and a
     direction given by a few centimetres of lateral offset (it turned couriers into the wall
-    beside the one at rest). `shifts`: per courier, where it is perceived from where it is
-    (this courier's frame, m; `rest_pass_aside`), None: where it is."""
+    beside the one at rest). A courier moving away repels only beside or behind within
+    `receding_reach`; one whose point falls inside the rim is at the centre, in the direction
+    of where it is with `overlap_bearing = 1` (off: of the anticipated point). `shifts`: per courier, where it is perceived from
+    where it is (this courier's frame, m; `rest_pass_aside`), None: where it is."""
     rim = footprint if robot_radius is None else (
         2.0 * footprint - robot_radius + p.passing_clearance)
     rest = at_rest if at_rest is not None else [False] * len(seen)
@@ -164,7 +175,7 @@ def repeller_points(offsets, velocities, headings, seen, footprint: float,
     points = []
     for (x, y), (vx, vy), h, s, r, (sx, sy) in zip(offsets, velocities, headings, seen, rest,
                                                    moved):
-        if not s or x * vx + y * vy > 0.0:
+        if not s or (x * vx + y * vy > 0.0 and not _beside(x, y, footprint, p)):
             continue              # out of range, or moving away: following is the speed law's
         x, y = x + sx, y + sy
         # Relative velocity: the other's (given in this frame) minus this courier's own (it
@@ -179,10 +190,23 @@ def repeller_points(offsets, velocities, headings, seen, footprint: float,
         d = math.hypot(px, py)
         if d > rim:
             px, py = px * (1.0 - rim / d), py * (1.0 - rim / d)
+        elif p.overlap_bearing > 0.5 and math.hypot(x, y) > 1e-9:
+            # overlapping: at the centre, in the direction of where the other is now (the
+            # anticipated point's own offset is a few centimetres either way)
+            e = 1e-3 * max(d, 1e-6) / math.hypot(x, y)
+            px, py = x * e, y * e
         else:
             px, py = px * 1e-3, py * 1e-3                        # overlapping: at the centre
         points.append((px, py))
     return points
+
+
+def _beside(x: float, y: float, footprint: float, p: TrafficParams) -> bool:
+    """Whether a courier at (x, y) (this courier's frame, m) that moves away from this one
+    still repels (`receding_reach`): within reach and not in the way ahead, where the speed
+    law follows it (beside or behind, a turn can bring the two together)."""
+    return (math.hypot(x, y) < p.receding_reach
+            and not (x > 0.0 and abs(y) < 2.0 * footprint))
 
 
 def oncoming(offsets, headings, seen, at_rest, p: TrafficParams) -> bool:
