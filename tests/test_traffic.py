@@ -383,3 +383,39 @@ def test_a_courier_passing_one_parked_at_a_corner_keeps_off_it():
     assert all(d.finished for d in drivers)
     assert int(np.sum(outcome["courier_contacts"])) == 0
     assert int(np.sum(outcome["wall_contacts"])) == 0
+
+
+def test_a_waypoint_a_courier_at_rest_stands_on_is_passed_beside_it(office_navigator):
+    from hdca_mj.agent import at_rest
+    nav = office_navigator
+
+    def passes(dx, dy, velocity=(0.0, 0.0)):
+        # heading east along y = 6 toward (18, 6), then south to (18, 3); 0.6 m west of
+        # (18, 6), with courier 0 seen (dx, dy) from this courier
+        nav.forget_route()
+        nav._follow([(18.0, 6.0), (18.0, 3.0)], (12.0, 6.0))
+        ok = at_rest.pass_covered_waypoint(nav, _seeing((dx, dy), velocity), 0,
+                                           (17.4, 6.0, 0.0), R, P.passing_clearance,
+                                           traffic.AT_REST_SPEED)
+        assert ok == (nav.route == [(18.0, 3.0)])
+        return ok
+    assert P.pass_covered_waypoint == 1
+    assert passes(0.62, 0.15)                   # at rest 0.16 m from the waypoint: passed
+    assert not passes(0.62, 0.5)                # 0.5 m from it: it can be reached
+    assert not passes(0.62, 0.15, (-0.5, 0.0))  # moving: not at rest
+    nav.forget_route()
+    nav._follow([(18.0, 6.0)], (12.0, 6.0))     # the last waypoint (the goal) stays
+    assert not at_rest.pass_covered_waypoint(nav, _seeing((0.62, 0.15)), 0, (17.4, 6.0, 0.0),
+                                             R, P.passing_clearance, traffic.AT_REST_SPEED)
+
+
+def test_a_courier_parked_on_an_intersection_is_passed_and_not_circled():
+    # `hdca stress --couriers 2 --seed 5`, case 64: a courier parked 0.16 m from the centre
+    # of the intersection (18, 6), the other's waypoint on its way to the mail room; held off
+    # by the parked one's repeller, the other circled it 0.62 m off, never within the 0.45 m
+    # waypoint radius, until its time ran out (pass_covered_waypoint = 0)
+    case = stress.make_cases(2, 65, 5, DOMAIN)[64]
+    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 60.0)
+    assert all(d.finished for d in drivers)
+    assert int(np.sum(outcome["courier_contacts"])) == 0
+    assert int(np.sum(outcome["wall_contacts"])) == 0

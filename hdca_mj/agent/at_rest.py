@@ -155,6 +155,28 @@ def gap_points(graph, observation, k: int, pose, footprint: float, hallway_width
     return points
 
 
+def pass_covered_waypoint(navigator, observation, k: int, pose, footprint: float,
+                          clearance: float, at_rest_speed: float) -> bool:
+    """Passes (in place) the route's next waypoint, when it is not the last, while a
+    courier at rest stands within two footprints of it and courier k is within two
+    footprints, `clearance` and the waypoint radius of it: courier k cannot come within
+    the waypoint radius without touching the one at rest, and circled it (`[traffic]
+    pass_covered_waypoint`). Whether it did."""
+    route = navigator.route
+    if len(route) < 2:
+        return False
+    x, y = float(pose[0]), float(pose[1])
+    wx, wy = route[0]
+    if math.hypot(wx - x, wy - y) >= 2.0 * footprint + clearance + navigator.waypoint_radius:
+        return False
+    for _, px, py, _, _, _ in _at_rest_ahead(observation, k, pose, at_rest_speed):
+        if math.hypot(px - wx, py - wy) < 2.0 * footprint:
+            route.pop(0)
+            navigator._passed += 1
+            return True
+    return False
+
+
 def parking_point(graph, start, hallway_width: float, footprint: float, clearance: float
                   ) -> tuple[float, float]:
     """`start` moved toward the centre line of its hallway block (its projection,

@@ -434,6 +434,7 @@ class _Traffic(Strict):
     rest_pass_aside: _NonNegative
     receding_reach: _NonNegative
     overlap_bearing: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
+    pass_covered_waypoint: _param(lambda v: v in (0, 1), "{:g}: valid choices are 0, 1")
 
 
 class _Requests(Strict):

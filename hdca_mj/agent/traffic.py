@@ -58,6 +58,11 @@ brakes for a courier in the way as for a wall). On that:
   it is perceived `rest_pass_aside` m across the line this courier follows, away from the
   lane (as an oncoming courier is perceived `passing_offset` to the left): its repeller
   turns this courier toward the lane, not into the gap on its other side.
+* **A waypoint a courier at rest stands on** (`pass_covered_waypoint`,
+  `at_rest.pass_covered_waypoint`): the route's next waypoint, not its last, is passed while
+  a courier at rest stands within two footprints of it and this courier is within two
+  footprints, `passing_clearance` and the waypoint radius of it (held off by the one at
+  rest, it cannot come within the waypoint radius, and circled it).
 * **Closing the gap beside a courier at rest** (`close_rest_gap`). The gap between a
   courier at rest in a hallway block and the wall on its side, when narrower than a
   footprint and `passing_clearance` on either side, gets an obstacle point in its middle:
@@ -107,7 +112,7 @@ PARAMS = ("anticipation_time", "passing_offset", "passing_clearance", "oncoming_
           "wait_distance", "park_when_finished", "intersection_radius", "rest_pass_offset",
           "rest_pass_distance", "park_clearance", "deadlock_span", "close_rest_gap",
           "anticipate_at_rest", "rest_pass_side", "escape_free", "rest_pass_aside",
-          "receding_reach", "overlap_bearing")
+          "receding_reach", "overlap_bearing", "pass_covered_waypoint")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,6 +146,7 @@ class TrafficParams:
     receding_reach: float      # m: a courier moving away repels within this, beside (0: off)
     overlap_bearing: float     # 1: an anticipated point inside the rim repels from where the
     #                            other is; 0: from the point's own few centimetres of offset
+    pass_covered_waypoint: float  # 1: a waypoint one at rest stands on is passed beside it
 
     @property
     def park(self) -> bool:
@@ -281,6 +287,9 @@ class Traffic:
         if self._graph_before is not None and time >= self._detour_until:
             navigator.graph, self._graph_before = self._graph_before, None
             navigator.forget_route()
+        if self.p.pass_covered_waypoint > 0.5:
+            at_rest.pass_covered_waypoint(navigator, observation, k, pose, self.footprint,
+                                          self.p.passing_clearance, AT_REST_SPEED)
         passing = None
         if self.p.rest_pass_offset > 0.0:
             room = (None if self.p.rest_pass_side < 0.5 or self.hallway_width is None
