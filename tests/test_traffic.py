@@ -339,3 +339,83 @@ def test_a_courier_parked_off_the_centre_line_is_passed_without_contact():
     assert all(d.finished for d in drivers)
     assert int(np.sum(outcome["courier_contacts"])) == 0
     assert int(np.sum(outcome["wall_contacts"])) == 0
+
+
+def test_a_courier_moving_away_beside_this_one_still_repels():
+    def points(offset, velocity, reach, at_rest=False):
+        p = dataclasses.replace(P, receding_reach=reach)
+        return traffic.repeller_points([offset], [velocity], [0.0], [1.0], R, p, 0.17,
+                                       [at_rest])
+    assert P.receding_reach > 0.0
+    # abeam on the left, 0.6 m off, drifting away sideways: a turn left would meet it
+    (x, y), = points((0.05, 0.6), (0.0, 0.2), P.receding_reach)
+    assert y > 0.0 and math.atan2(y, x) == pytest.approx(math.atan2(0.6, 0.05))
+    assert points((0.05, 0.6), (0.0, 0.2), 0.0) == []
+    # at rest just behind on the left while this courier drives on (relative (-1, 0))
+    assert len(points((-0.1, 0.45), (-1.0, 0.0), P.receding_reach, True)) == 1
+    assert points((-0.1, 0.45), (-1.0, 0.0), 0.0, True) == []
+    # in the way ahead, moving away: following it is the speed law's; and out of reach
+    assert points((0.8, 0.1), (0.3, 0.0), P.receding_reach) == []
+    assert points((0.2, -1.2), (0.0, -0.3), P.receding_reach) == []
+
+
+def test_an_anticipated_overlap_repels_from_where_the_other_courier_is():
+    # left ahead at (0.6, 0.3), closing at (-1, -0.6): its nearest approach within a second
+    # is 5 cm right of this courier's centre, inside the rim
+    def point(bearing):
+        p = dataclasses.replace(P, overlap_bearing=bearing)
+        (x, y), = traffic.repeller_points([(0.6, 0.3)], [(-1.0, -0.6)], [-2.0], [1.0], R, p,
+                                          0.17, [False])
+        return x, y
+    x, y = point(1)
+    assert math.hypot(x, y) < 0.01 and math.atan2(y, x) == pytest.approx(math.atan2(0.3, 0.6))
+    x, y = point(0)
+    assert math.hypot(x, y) < 0.01 and y < 0.0     # the anticipated point's side: the right
+
+
+def test_a_courier_passing_one_parked_at_a_corner_keeps_off_it():
+    # `hdca stress --couriers 2 --seed 5`, case 40: a courier parked 1.16 m north of the
+    # intersection (6, 12); the other, turning north there, passes it on its east side and
+    # turns back toward its lane beside it; once abeam, moving away (this courier's own
+    # motion), it was no repeller, and the two touched (4 ticks with receding_reach = 0)
+    case = stress.make_cases(2, 41, 5, DOMAIN)[40]
+    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 60.0)
+    assert all(d.finished for d in drivers)
+    assert int(np.sum(outcome["courier_contacts"])) == 0
+    assert int(np.sum(outcome["wall_contacts"])) == 0
+
+
+def test_a_waypoint_a_courier_at_rest_stands_on_is_passed_beside_it(office_navigator):
+    from hdca_mj.agent import at_rest
+    nav = office_navigator
+
+    def passes(dx, dy, velocity=(0.0, 0.0)):
+        # heading east along y = 6 toward (18, 6), then south to (18, 3); 0.6 m west of
+        # (18, 6), with courier 0 seen (dx, dy) from this courier
+        nav.forget_route()
+        nav._follow([(18.0, 6.0), (18.0, 3.0)], (12.0, 6.0))
+        ok = at_rest.pass_covered_waypoint(nav, _seeing((dx, dy), velocity), 0,
+                                           (17.4, 6.0, 0.0), R, P.passing_clearance,
+                                           traffic.AT_REST_SPEED)
+        assert ok == (nav.route == [(18.0, 3.0)])
+        return ok
+    assert P.pass_covered_waypoint == 1
+    assert passes(0.62, 0.15)                   # at rest 0.16 m from the waypoint: passed
+    assert not passes(0.62, 0.5)                # 0.5 m from it: it can be reached
+    assert not passes(0.62, 0.15, (-0.5, 0.0))  # moving: not at rest
+    nav.forget_route()
+    nav._follow([(18.0, 6.0)], (12.0, 6.0))     # the last waypoint (the goal) stays
+    assert not at_rest.pass_covered_waypoint(nav, _seeing((0.62, 0.15)), 0, (17.4, 6.0, 0.0),
+                                             R, P.passing_clearance, traffic.AT_REST_SPEED)
+
+
+def test_a_courier_parked_on_an_intersection_is_passed_and_not_circled():
+    # `hdca stress --couriers 2 --seed 5`, case 64: a courier parked 0.16 m from the centre
+    # of the intersection (18, 6), the other's waypoint on its way to the mail room; held off
+    # by the parked one's repeller, the other circled it 0.62 m off, never within the 0.45 m
+    # waypoint radius, until its time ran out (pass_covered_waypoint = 0)
+    case = stress.make_cases(2, 65, 5, DOMAIN)[64]
+    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 60.0)
+    assert all(d.finished for d in drivers)
+    assert int(np.sum(outcome["courier_contacts"])) == 0
+    assert int(np.sum(outcome["wall_contacts"])) == 0
