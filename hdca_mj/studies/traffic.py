@@ -138,9 +138,12 @@ def make_cases(n_couriers: int, n_cases: int, seed: int, domain: Domain,
             yaws.append(_heading(inter[c], inter[b]))
         return starts, yaws, goals
 
+    def turn(c, a, b):       # the 2-D cross product of c->a and c->b (0: a straight line)
+        (ax, ay), (bx, by) = np.subtract(inter[a], inter[c]), np.subtract(inter[b], inter[c])
+        return ax * by - ay * bx
+
     crossings = [(c, a, b) for c in inter for a in neighbours[c] for b in neighbours[c]
-                 if a < b and abs(np.cross(np.subtract(inter[a], inter[c]),
-                                           np.subtract(inter[b], inter[c]))) > 1e-9]
+                 if a < b and abs(turn(c, a, b)) > 1e-9]
 
     def crossing(i):
         c, a, b = crossings[i % len(crossings)]
