@@ -306,3 +306,32 @@ def test_sigterm_while_handing_back_a_result_finishes_the_message():
     finally:
         if worker.is_alive():
             worker.kill()
+
+
+@pytest.mark.slow
+def test_sigterm_while_handing_back_a_result_nobody_reads_still_ends_the_worker():
+    """The same worker when nobody reads the result pipe any more (the pool's result reader
+    has ended): its write would block forever, so after HAND_BACK_LIMIT_S it exits anyway
+    (waiting for the write to finish kept it, and the pool's join, forever)."""
+    import multiprocessing
+    import signal
+    import time
+    from hdca_mj.harness import jobs
+    ctx = multiprocessing.get_context("spawn")
+    results, tasks, started = ctx.SimpleQueue(), ctx.SimpleQueue(), ctx.Event()
+    worker = ctx.Process(target=_hand_back_then_wait, args=(results, tasks, started))
+    worker.start()
+    try:
+        assert started.wait(60.0), "the worker never started"
+        deadline = time.monotonic() + 30.0
+        while not results._reader.poll():
+            assert time.monotonic() < deadline, "the worker never wrote"
+            time.sleep(0.01)
+        os.kill(worker.pid, signal.SIGTERM)
+        t0 = time.monotonic()
+        worker.join(jobs.HAND_BACK_LIMIT_S + 20.0)
+        assert worker.exitcode == 128 + signal.SIGTERM, worker.exitcode
+        assert time.monotonic() - t0 >= jobs.HAND_BACK_LIMIT_S * 0.9   # it did wait for a reader
+    finally:
+        if worker.is_alive():
+            worker.kill()

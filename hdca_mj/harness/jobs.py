@@ -164,8 +164,11 @@ _GET_CODE = multiprocessing.queues.SimpleQueue.get.__code__
 _PUT_CODE = multiprocessing.queues.SimpleQueue.put.__code__
 # The pipe's reads and writes under those locks.
 _CONNECTION_FILE = multiprocessing.connection.__file__
-# A worker handing back a result when SIGTERM comes looks again this much later (s).
+# A worker handing back a result when SIGTERM comes looks again this much later (s), and
+# gives up on the result after HAND_BACK_LIMIT_S: a write that long is one nobody reads
+# (the pool's result reader has ended), and would otherwise keep the worker forever.
 HAND_BACK_RECHECK_S = 0.02
+HAND_BACK_LIMIT_S = 2.0
 
 
 def _queue_operation(frame) -> str | None:
@@ -183,14 +186,15 @@ def _queue_operation(frame) -> str | None:
     return None
 
 
-def worker_exit(signum, frame):
+def worker_exit(signum, frame, deadline: float | None = None):
     """SIGTERM in a worker. Waiting for a task (in the task queue's get, its pipe's read)
     it raises SystemExit, whose unwinding releases the queue's lock: a worker gone with the
     lock held would leave the pool's terminate waiting for it forever. Handing back a result
     (the result queue's put, its pipe's write) it finishes first: a message cut off half-way
     would leave the pool's result reader waiting forever for the rest, since the main
     process holds the pipe's writing end too; it looks again every HAND_BACK_RECHECK_S
-    (SIGALRM) and exits once out of the put. Anywhere else it exits at once: an exception
+    (SIGALRM) and exits once out of the put, or after HAND_BACK_LIMIT_S (`deadline`): a
+    write still blocked then has no reader left. Anywhere else it exits at once: an exception
     raised inside a run could be swallowed where the run's code calls back from C (numba's
     compiled-code cache does, through ctypes), leaving the worker alive with SIGTERM
     ignored; and one raised while a task is unpickled (after the queue's lock is released;
@@ -199,9 +203,12 @@ def worker_exit(signum, frame):
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     where = _queue_operation(frame)
     if where == "put":
-        signal.signal(signal.SIGALRM, lambda _s, f: worker_exit(signum, f))
-        signal.setitimer(signal.ITIMER_REAL, HAND_BACK_RECHECK_S)
-        return
+        if deadline is None:
+            deadline = time.monotonic() + HAND_BACK_LIMIT_S
+        if time.monotonic() < deadline:
+            signal.signal(signal.SIGALRM, lambda _s, f: worker_exit(signum, f, deadline))
+            signal.setitimer(signal.ITIMER_REAL, HAND_BACK_RECHECK_S)
+            return
     if where == "get":
         raise SystemExit(128 + signum)
     os._exit(128 + signum)
