@@ -309,7 +309,7 @@ def test_a_courier_at_rest_on_the_lanes_side_is_perceived_away_from_the_lane(
         points = traffic.repeller_points(seen["courier_offset"][0].tolist(), [(-1.0, 0.0)],
                                          [0.0], [1.0], R, p, nav.heading.robot_radius,
                                          [True], [shift])
-        turn = navigation.turn_rate(yaw, pose[:2], np.array(nav._lane_point(0.0, 6.5, *lane)),
+        turn = navigation.turn_rate(yaw, pose[:2], np.array(nav.lane_point(0.0, 6.5, *lane)),
                                     np.array(points), nav.heading)
         return shift, turn
     assert P.rest_pass_aside > 0.0

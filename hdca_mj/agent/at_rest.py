@@ -89,12 +89,12 @@ def _shift(navigator, pose, aside: float, lane, best, near: float) -> tuple[floa
     across = lane[0] - navigator.lane_offset(best[1], best[2])   # > 0: lane right of it
     if aside <= 0.0 or abs(across) < 1e-6:
         return 0.0, 0.0
-    (ax, ay), (wx, wy) = navigator._segment(x, y)
+    (ax, ay), (wx, wy) = navigator.segment(x, y)
     length = math.hypot(wx - ax, wy - ay)
     if length < 1e-6:
         return 0.0, 0.0
     c, s = math.cos(yaw), math.sin(yaw)
-    lx, ly = navigator._lane_point(x, y, *lane)
+    lx, ly = navigator.lane_point(x, y, *lane)
     lane_side = -s * (lx - x) + c * (ly - y)              # > 0: the lane is to the left
     rest_side = -s * (best[1] - x) + c * (best[2] - y)
     if lane_side * rest_side <= 0.0 or best[0] < near:
@@ -171,8 +171,7 @@ def pass_covered_waypoint(navigator, observation, k: int, pose, footprint: float
         return False
     for _, px, py, _, _, _ in _at_rest_ahead(observation, k, pose, at_rest_speed):
         if math.hypot(px - wx, py - wy) < 2.0 * footprint:
-            route.pop(0)
-            navigator._passed += 1
+            navigator.pass_waypoint()
             return True
     return False
 

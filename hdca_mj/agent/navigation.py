@@ -659,6 +659,12 @@ class Navigator:
         """Plans anew on the next tick (the goal may be the same)."""
         self.route = []
 
+    def pass_waypoint(self) -> None:
+        """Counts the route's next waypoint as passed (the courier is within the waypoint
+        radius of it; or, `at_rest.pass_covered_waypoint`, a courier at rest stands on it)."""
+        self.route.pop(0)
+        self._passed += 1
+
     def wheels(self, pose: np.ndarray, obstacles: np.ndarray, free: np.ndarray,
                goal: np.ndarray, lane: tuple[float, float] | None = None
                ) -> tuple[float, float]:
@@ -699,16 +705,15 @@ class Navigator:
         route = self.route
         while (len(route) > 1 and math.hypot(route[0][0] - x, route[0][1] - y)
                < self.waypoint_radius):
-            route.pop(0)
-            self._passed += 1
+            self.pass_waypoint()
         if self.substeps > 1:    # forward_speed, target_weight, heading_command, wheel_speeds
-            waypoint = route[0] if lane is None else self._lane_point(x, y, *lane)
+            waypoint = route[0] if lane is None else self.lane_point(x, y, *lane)
             left, right, v = kernels.wheel_command(
                 yaw, x, y, waypoint[0], waypoint[1], obstacles, free, self._heading_array,
                 self._drive_array, self.dt, self.substeps)
         else:
             v = forward_speed(*free.tolist(), self.speed)
-            waypoint = route[0] if lane is None else self._lane_point(x, y, *lane)
+            waypoint = route[0] if lane is None else self.lane_point(x, y, *lane)
             left, right = wheel_speeds(v, turn_rate(yaw, position, waypoint, obstacles,
                                                     self.heading, target_weight(v, self.speed)),
                                        self.heading)
@@ -716,7 +721,7 @@ class Navigator:
             self.braking_ticks += 1
         return left, right
 
-    def _segment(self, x: float, y: float):
+    def segment(self, x: float, y: float):
         """The line the courier follows: (its start, the next waypoint), m."""
         if self._passed > 0:
             a = tuple(self._route_xy[self._passed - 1].tolist())
@@ -729,19 +734,19 @@ class Navigator:
     def lane_offset(self, x: float, y: float) -> float:
         """How far (m) the courier at (x, y) is right of the line it follows (negative:
         left of it)."""
-        (ax, ay), (wx, wy) = self._segment(x, y)
+        (ax, ay), (wx, wy) = self.segment(x, y)
         dx, dy = wx - ax, wy - ay
         length = math.hypot(dx, dy)
         if length < 1e-6:
             return 0.0
         return ((x - ax) * dy - (y - ay) * dx) / length
 
-    def _lane_point(self, x: float, y: float, offset: float, lookahead: float
+    def lane_point(self, x: float, y: float, offset: float, lookahead: float
                     ) -> tuple[float, float]:
         """The attractor in a lane (`wheels`' `lane`): `lookahead` m ahead of the courier's
         projection on the line from the last waypoint (or where the route was planned) to
         the next, and `offset` m to the right of it; not beyond the next waypoint along."""
-        (ax, ay), (wx, wy) = self._segment(x, y)
+        (ax, ay), (wx, wy) = self.segment(x, y)
         dx, dy = wx - ax, wy - ay
         length = math.hypot(dx, dy)
         if length < 1e-6:
