@@ -24,11 +24,8 @@ def _sum(values):
 
 
 @numba.njit(cache=True, nogil=True)
-def all_finite(action, pose, states):
-    """`reference_finite`: whether the action (3n,), the poses (n, 3) and the arrays of
-    `states` (a tuple of pairs of 1-D arrays: each cognitive agent's intentions and
-    desires) sum to a finite number (of bounded values, finite exactly when each of them
-    is)."""
+def _action_pose_sum(action, pose):
+    """The sum of the action's values plus the sum of the poses' (in that order)."""
     total = 0.0
     for v in action:
         total += v
@@ -36,7 +33,16 @@ def all_finite(action, pose, states):
     for k in range(pose.shape[0]):
         for j in range(pose.shape[1]):
             posed += pose[k, j]
-    total += posed
+    return total + posed
+
+
+@numba.njit(cache=True, nogil=True)
+def all_finite(action, pose, states):
+    """`reference_finite`: whether the action (3n,), the poses (n, 3) and the arrays of
+    `states` (a tuple of pairs of 1-D arrays: each cognitive agent's intentions and
+    desires) sum to a finite number (of bounded values, finite exactly when each of them
+    is)."""
+    total = _action_pose_sum(action, pose)
     for pair in literal_unroll(states):     # (the pairs' array types may differ)
         total += _sum(pair[0]) + _sum(pair[1])
     return math.isfinite(total)
@@ -46,14 +52,7 @@ def all_finite(action, pose, states):
 def all_finite_one(action, pose, intentions, desires):
     """`all_finite` of one cognitive agent's (intentions, desires), given as two arrays: a
     tuple argument is typed in Python at every call (about half a microsecond), arrays in C."""
-    total = 0.0
-    for v in action:
-        total += v
-    posed = 0.0
-    for k in range(pose.shape[0]):
-        for j in range(pose.shape[1]):
-            posed += pose[k, j]
-    total += posed
+    total = _action_pose_sum(action, pose)
     total += _sum(intentions) + _sum(desires)
     return math.isfinite(total)
 

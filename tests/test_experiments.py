@@ -1,5 +1,6 @@
 """Experiment runs: parallel equals serial, resume skips what is written, interruptions
 leave nothing half-written, experiment files are validated."""
+import contextlib
 import json
 import os
 
@@ -272,51 +273,13 @@ def _hand_back_then_wait(results, tasks, started):
     tasks.get()
 
 
-@pytest.mark.slow
-def test_sigterm_while_handing_back_a_result_finishes_the_message():
-    """SIGTERM (the pool's terminate, or a signal to the process group) reaching a worker
-    in the middle of writing a result into the result pipe: the worker finishes the write
-    and only then exits. Cut off half-way, the message would leave the pool's result reader
-    waiting forever for the rest (the main process holds the pipe's writing end too), and
-    the pool's terminate with it."""
-    import multiprocessing
-    import signal
-    import threading
-    import time
-    ctx = multiprocessing.get_context("spawn")
-    results, tasks, started = ctx.SimpleQueue(), ctx.SimpleQueue(), ctx.Event()
-    worker = ctx.Process(target=_hand_back_then_wait, args=(results, tasks, started))
-    worker.start()
-    try:
-        assert started.wait(60.0), "the worker never started"
-        deadline = time.monotonic() + 30.0
-        while not results._reader.poll():   # the write has begun (and blocks: nobody reads)
-            assert time.monotonic() < deadline, "the worker never wrote"
-            time.sleep(0.01)
-        time.sleep(0.2)
-        os.kill(worker.pid, signal.SIGTERM)
-        got = []
-        reader = threading.Thread(target=lambda: got.append(results.get()), daemon=True)
-        reader.start()
-        reader.join(20.0)
-        assert not reader.is_alive(), "the result was cut off: the reader waits forever"
-        assert got and len(got[0]) == 20_000_000
-        worker.join(20.0)
-        assert worker.exitcode == 128 + signal.SIGTERM, worker.exitcode
-    finally:
-        if worker.is_alive():
-            worker.kill()
 
-
-@pytest.mark.slow
-def test_sigterm_while_handing_back_a_result_nobody_reads_still_ends_the_worker():
-    """The same worker when nobody reads the result pipe any more (the pool's result reader
-    has ended): its write would block forever, so after HAND_BACK_LIMIT_S it exits anyway
-    (waiting for the write to finish kept it, and the pool's join, forever)."""
+@contextlib.contextmanager
+def _worker_writing_a_result():
+    """(worker, its result queue) once `_hand_back_then_wait`'s worker has begun writing its
+    result (the write blocks: nobody reads yet); the worker is killed on the way out."""
     import multiprocessing
-    import signal
     import time
-    from hdca_mj.harness import jobs
     ctx = multiprocessing.get_context("spawn")
     results, tasks, started = ctx.SimpleQueue(), ctx.SimpleQueue(), ctx.Event()
     worker = ctx.Process(target=_hand_back_then_wait, args=(results, tasks, started))
@@ -327,11 +290,45 @@ def test_sigterm_while_handing_back_a_result_nobody_reads_still_ends_the_worker(
         while not results._reader.poll():
             assert time.monotonic() < deadline, "the worker never wrote"
             time.sleep(0.01)
+        yield worker, results
+    finally:
+        if worker.is_alive():
+            worker.kill()
+
+@pytest.mark.slow
+def test_sigterm_while_handing_back_a_result_finishes_the_message():
+    """SIGTERM (the pool's terminate, or a signal to the process group) reaching a worker
+    in the middle of writing a result into the result pipe: the worker finishes the write
+    and only then exits. Cut off half-way, the message would leave the pool's result reader
+    waiting forever for the rest (the main process holds the pipe's writing end too), and
+    the pool's terminate with it."""
+    import signal
+    import threading
+    import time
+    with _worker_writing_a_result() as (worker, results):
+        time.sleep(0.2)
+        os.kill(worker.pid, signal.SIGTERM)
+        got = []
+        reader = threading.Thread(target=lambda: got.append(results.get()), daemon=True)
+        reader.start()
+        reader.join(20.0)
+        assert not reader.is_alive(), "the result was cut off: the reader waits forever"
+        assert got and len(got[0]) == 20_000_000
+        worker.join(20.0)
+        assert worker.exitcode == 128 + signal.SIGTERM, worker.exitcode
+
+
+@pytest.mark.slow
+def test_sigterm_while_handing_back_a_result_nobody_reads_still_ends_the_worker():
+    """The same worker when nobody reads the result pipe any more (the pool's result reader
+    has ended): its write would block forever, so after HAND_BACK_LIMIT_S it exits anyway
+    (waiting for the write to finish kept it, and the pool's join, forever)."""
+    import signal
+    import time
+    from hdca_mj.harness import jobs
+    with _worker_writing_a_result() as (worker, _):
         os.kill(worker.pid, signal.SIGTERM)
         t0 = time.monotonic()
         worker.join(jobs.HAND_BACK_LIMIT_S + 20.0)
         assert worker.exitcode == 128 + signal.SIGTERM, worker.exitcode
         assert time.monotonic() - t0 >= jobs.HAND_BACK_LIMIT_S * 0.9   # it did wait for a reader
-    finally:
-        if worker.is_alive():
-            worker.kill()

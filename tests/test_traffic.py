@@ -329,16 +329,21 @@ def test_a_courier_at_rest_on_the_lanes_side_is_perceived_away_from_the_lane(
     assert passing(yaw, -0.05, 0.9, P.rest_pass_aside)[0] == (0.0, 0.0)
 
 
+
+def _completes_without_contact(case, time_limit: float) -> None:
+    """Two couriers drive `case` (a stress case): both finish, with no contact at all."""
+    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, time_limit)
+    assert all(d.finished for d in drivers)
+    assert int(np.sum(outcome["courier_contacts"])) == 0
+    assert int(np.sum(outcome["wall_contacts"])) == 0
+
 def test_a_courier_parked_off_the_centre_line_is_passed_without_contact():
     # the scene of `hdca stress --couriers 2 --seed 4`, case 352: a courier parked 0.09 m off
     # the centre line of the hallway y = 6, the other turning into that hallway with it
     # between its heading and its lane; from where it stands, its repeller turned the
     # passer into the 0.70 m gap beside it (4 ticks of contact with rest_pass_aside = 0)
     case = stress.make_cases(2, 353, 4, DOMAIN)[352]
-    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 120.0)
-    assert all(d.finished for d in drivers)
-    assert int(np.sum(outcome["courier_contacts"])) == 0
-    assert int(np.sum(outcome["wall_contacts"])) == 0
+    _completes_without_contact(case, 120.0)
 
 
 def test_a_courier_moving_away_beside_this_one_still_repels():
@@ -379,10 +384,7 @@ def test_a_courier_passing_one_parked_at_a_corner_keeps_off_it():
     # turns back toward its lane beside it; once abeam, moving away (this courier's own
     # motion), it was no repeller, and the two touched (4 ticks with receding_reach = 0)
     case = stress.make_cases(2, 41, 5, DOMAIN)[40]
-    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 60.0)
-    assert all(d.finished for d in drivers)
-    assert int(np.sum(outcome["courier_contacts"])) == 0
-    assert int(np.sum(outcome["wall_contacts"])) == 0
+    _completes_without_contact(case, 60.0)
 
 
 def test_a_waypoint_a_courier_at_rest_stands_on_is_passed_beside_it(office_navigator):
@@ -415,7 +417,4 @@ def test_a_courier_parked_on_an_intersection_is_passed_and_not_circled():
     # by the parked one's repeller, the other circled it 0.62 m off, never within the 0.45 m
     # waypoint radius, until its time ran out (pass_covered_waypoint = 0)
     case = stress.make_cases(2, 65, 5, DOMAIN)[64]
-    outcome, drivers = stress._drive(DOMAIN, case, [0, 1], None, 60.0)
-    assert all(d.finished for d in drivers)
-    assert int(np.sum(outcome["courier_contacts"])) == 0
-    assert int(np.sum(outcome["wall_contacts"])) == 0
+    _completes_without_contact(case, 60.0)
